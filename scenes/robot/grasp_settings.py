@@ -1,0 +1,56 @@
+"""Settings that let a Panda model hold what it grasps; applied to the embedded and the Menagerie model alike.
+
+Measured with the Menagerie model (panda.md): position servos sag ~8 mm
+without gravity compensation, and the stock gripper drops a 0.37 kg can under
+MuJoCo's default contacts. Elliptic cones with impratio 10, soft-rubber finger
+pads (condim 4, torsional friction) and a finger servo ten times stiffer fix both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+
+from scenes.robot import names
+
+
+@dataclass(frozen=True)
+class GraspSettings:
+    impratio: float = 10.0
+    pad_friction: tuple[float, float, float] = (1.5, 0.02, 1e-4)
+    pad_condim: int = 4
+    finger_kp: float = 1000.0  # N/m on the finger tendon (Menagerie: 100)
+    finger_kv: float = 100.0
+    finger_force: float = 140.0  # N on the tendon: 70 N on each finger
+
+
+def apply_option(spec: mujoco.MjSpec, settings: GraspSettings) -> None:
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = settings.impratio
+
+
+def finger_pads(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
+    """The fingertip collision boxes: the geoms that touch what the hand grasps."""
+    pads = []
+    for finger in names.FINGERS:
+        for geom in spec.body(finger).geoms:
+            if geom.type == mujoco.mjtGeom.mjGEOM_BOX and geom.contype | geom.conaffinity:
+                pads.append(geom)
+    return pads
+
+
+def apply(spec: mujoco.MjSpec, settings: GraspSettings = GraspSettings()) -> None:
+    """Gravity compensation, contact options, finger pads and the finger servo."""
+    apply_option(spec, settings)
+    for body in names.GRAVCOMP_BODIES:
+        spec.body(body).gravcomp = 1.0
+    for pad in finger_pads(spec):
+        pad.condim = settings.pad_condim
+        pad.friction = list(settings.pad_friction)
+        pad.priority = 1  # the pad's friction wins over the object's
+    act = spec.actuator(names.GRIPPER_ACTUATOR)
+    # ctrl 0..255 maps to a tendon target of 0..0.04 m, as in the Menagerie.
+    act.gainprm[0] = settings.finger_kp * names.FINGER_OPEN / names.GRIPPER_CTRL_OPEN
+    act.biasprm[:3] = [0.0, -settings.finger_kp, -settings.finger_kv]
+    act.forcerange = [-settings.finger_force, settings.finger_force]
