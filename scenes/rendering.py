@@ -1,0 +1,88 @@
+"""Offscreen RGB, metric depth and instance segmentation from one MuJoCo camera.
+
+Settings are chosen for a software renderer: no shadows, no multisampling
+(both cost several times the whole frame on Mesa's llvmpipe), one scene update
+shared by the three passes. Collision geoms (group 3) are never drawn.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from scenes.camera import CameraIntrinsics
+
+SHOWN_GEOM_GROUPS = (1, 1, 1, 0, 0, 0)  # groups 0-2 visible; 3 holds collision geoms
+
+
+class FrameRenderer:
+    """Renders one camera of a compiled model; holds an OpenGL context until closed."""
+
+    def __init__(self, model: mujoco.MjModel, camera: str, intrinsics: CameraIntrinsics,
+                 geom_to_instance: np.ndarray):
+        self.model = model
+        self.camera = camera
+        self.intrinsics = intrinsics
+        self.geom_to_instance = geom_to_instance.astype(np.int32)
+        self._renderer = mujoco.Renderer(model, intrinsics.height, intrinsics.width)
+        self._option = mujoco.MjvOption()
+        self._option.geomgroup[:] = SHOWN_GEOM_GROUPS
+        self._option.sitegroup[:] = 0
+        self._far = model.vis.map.zfar * model.stat.extent
+
+    def _update(self, data: mujoco.MjData) -> None:
+        self._renderer.update_scene(data, camera=self.camera, scene_option=self._option)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+
+    def _instances(self, raw: np.ndarray) -> np.ndarray:
+        objid, objtype = raw[..., 0], raw[..., 1]
+        is_geom = objtype == int(mujoco.mjtObj.mjOBJ_GEOM)
+        out = np.zeros(objid.shape, np.int32)
+        out[is_geom] = self.geom_to_instance[objid[is_geom]]
+        return out
+
+    def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8, z-depth (H, W) float32 metres (0: nothing seen), instances (H, W) int32."""
+        self._update(data)
+        r = self._renderer
+        r.disable_depth_rendering()
+        r.disable_segmentation_rendering()
+        rgb = r.render()
+        r.enable_depth_rendering()
+        depth = r.render()
+        r.disable_depth_rendering()
+        r.enable_segmentation_rendering()
+        seg = self._instances(r.render())
+        r.disable_segmentation_rendering()
+        depth[depth >= 0.99 * self._far] = 0.0
+        return rgb, depth, seg
+
+    def render_isolated(self, data: mujoco.MjData, instances: list[int]) -> dict[int, np.ndarray]:
+        """Each instance's full (unoccluded) mask: the scene drawn with only that instance's geoms."""
+        self._update(data)
+        scene = self._renderer.scene
+        geoms = [scene.geoms[i] for i in range(scene.ngeom)]
+        owner = np.array([
+            self.geom_to_instance[g.objid] if g.objtype == int(mujoco.mjtObj.mjOBJ_GEOM) else 0
+            for g in geoms
+        ])
+        saved = np.array([g.pos.copy() for g in geoms])
+        # Hidden geoms are moved far behind the camera, outside the view frustum.
+        cam = scene.camera[0]
+        behind = np.asarray(cam.pos) - 1e3 * np.asarray(cam.forward)
+        masks = {}
+        self._renderer.enable_segmentation_rendering()
+        try:
+            for inst in instances:
+                for k, (g, own) in enumerate(zip(geoms, owner, strict=True)):
+                    g.pos[:] = saved[k] if own == inst else behind
+                masks[inst] = self._instances(self._renderer.render()) == inst
+        finally:
+            for k, g in enumerate(geoms):
+                g.pos[:] = saved[k]
+            self._renderer.disable_segmentation_rendering()
+        return masks
+
+    def close(self) -> None:
+        self._renderer.close()

@@ -1,0 +1,128 @@
+"""A built scene: the compiled MuJoCo model and state, its objects, its camera, and ground truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from scenes.camera import MJ_FROM_CV, CameraIntrinsics
+from scenes.depth_noise import DepthNoiseModel
+from scenes.frame import Frame, ObjectGroundTruth, bbox_of
+from scenes.objects.mjcf import ObjectNames
+from scenes.objects.model import ObjectModel
+from scenes.rendering import FrameRenderer
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    model: ObjectModel
+    names: ObjectNames
+    obj_id: int  # its value in the segmentation image
+
+    @property
+    def name(self) -> str:
+        return self.model.name
+
+
+def pose_matrix(pos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = np.asarray(xmat).reshape(3, 3)
+    m[:3, 3] = pos
+    return m
+
+
+@dataclass(eq=False)
+class Scene:
+    name: str
+    seed: int
+    robot: str
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    objects: list[SceneObject]
+    camera: str
+    intrinsics: CameraIntrinsics
+    table_top_z: float
+    robot_base: np.ndarray  # world position of link0
+    settle_time: float = 0.0  # simulated seconds it took the objects to come to rest
+    _renderer: FrameRenderer | None = field(default=None, repr=False)
+
+    # --- poses ----------------------------------------------------------------------
+    def object(self, name: str) -> SceneObject:
+        for o in self.objects:
+            if o.name == name:
+                return o
+        raise KeyError(f"{name} is not in this scene; it holds {[o.name for o in self.objects]}")
+
+    def object_pose(self, name: str) -> np.ndarray:
+        """4x4 model-to-world pose: the body frame is the model file's frame."""
+        body = self.data.body(self.object(name).names.body)
+        return pose_matrix(body.xpos, body.xmat)
+
+    def camera_pose(self) -> np.ndarray:
+        """4x4 camera-to-world pose with OpenCV axes (x right, y down, z forward)."""
+        cam = self.data.cam(self.camera)
+        pose = pose_matrix(cam.xpos, cam.xmat)
+        pose[:3, :3] = pose[:3, :3] @ MJ_FROM_CV
+        return pose
+
+    # --- rendering ------------------------------------------------------------------
+    def _geom_to_instance(self) -> np.ndarray:
+        lut = np.zeros(self.model.ngeom, np.int32)
+        for o in self.objects:
+            lut[self.model.geom(o.names.visual_geom).id] = o.obj_id
+        return lut
+
+    @property
+    def renderer(self) -> FrameRenderer:
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.model, self.camera, self.intrinsics,
+                                           self._geom_to_instance())
+        return self._renderer
+
+    def render(
+        self,
+        noise: DepthNoiseModel | None = None,
+        rng: np.random.Generator | None = None,
+        amodal: bool = False,
+    ) -> Frame:
+        """RGB, depth, segmentation and ground truth of the current state.
+
+        `noise` corrupts the depth image (needs `rng`); ground truth is unaffected.
+        `amodal` also renders each object alone for its unoccluded mask and
+        visible fraction (one extra segmentation pass per object).
+        """
+        mujoco.mj_forward(self.model, self.data)
+        rgb, depth, seg = self.renderer.render(self.data)
+        if noise is not None:
+            if rng is None:
+                raise ValueError("depth noise needs a seeded rng: pass rng=np.random.default_rng(seed)")
+            depth = noise.apply(depth, self.intrinsics, rng)
+        full = self.renderer.render_isolated(self.data, [o.obj_id for o in self.objects]) if amodal else {}
+        world_to_cam = np.linalg.inv(self.camera_pose())
+        gts = []
+        for o in self.objects:
+            mask = seg == o.obj_id
+            m2w = self.object_pose(o.name)
+            count = int(mask.sum())
+            n_all = int(full[o.obj_id].sum()) if amodal else None
+            gts.append(ObjectGroundTruth(
+                name=o.name, obj_id=o.obj_id, model_to_world=m2w, model_to_camera=world_to_cam @ m2w,
+                mask_visible=mask, px_count_visible=count, bbox_visible=bbox_of(mask),
+                px_count_all=n_all,
+                visib_fract=(count / n_all if n_all else 0.0) if amodal else None,
+            ))
+        return Frame(rgb=rgb, depth=depth, segmentation=seg, intrinsics=self.intrinsics,
+                     camera_to_world=self.camera_pose(), objects=tuple(gts))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> Scene:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

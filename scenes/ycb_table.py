@@ -1,0 +1,297 @@
+"""The ycb_table scene: a table, the Panda at its edge, YCB-Video objects at rest, a fixed RGB-D camera.
+
+World frame: the floor is z = 0, the table top is z = TABLE_TOP, the Panda's
+base (link0) stands on the table at the origin's x-y, and the camera looks
+at the workspace from across the table, 0.8 to 1.2 m from every object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from scenes.camera import CameraIntrinsics, look_at, mujoco_camera_quat
+from scenes.errors import SceneError
+from scenes.objects.mjcf import add_object
+from scenes.objects.object_set import ObjectSet
+from scenes.randomization import Randomization
+from scenes.robot import build_robot_spec, names
+from scenes.scene import Scene, SceneObject
+
+TABLE_TOP = 0.75
+TABLE_X = (-0.2, 1.0)  # table extent, metres
+TABLE_Y = (-0.6, 0.6)
+WORKSPACE_X = (0.32, 0.70)  # where object centres are dropped
+WORKSPACE_Y = (-0.28, 0.28)
+REACH = (0.25, 0.78)  # horizontal distance from the robot base the arm can pick at
+CAMERA_EYE = (1.30, 0.0, TABLE_TOP + 0.62)
+CAMERA_TARGET = (0.52, 0.0, TABLE_TOP)
+CAMERA_NAME = "rgbd"
+TIMESTEP = 0.002
+
+
+@dataclass(frozen=True)
+class YcbTableConfig:
+    n_objects: int = 5
+    objects: tuple[str, ...] | None = None  # these exactly, instead of a random draw
+    robot: str = "embedded"
+    randomization: Randomization = field(default_factory=Randomization)
+    intrinsics: CameraIntrinsics = field(default_factory=CameraIntrinsics.realsense_d435)
+    settle_max_time: float = 3.0  # simulated seconds
+    settle_speed: float = 0.005  # m/s and rad/s under which an object counts as at rest
+    max_attempts: int = 8  # fresh draws before the scene is declared impossible
+    max_penetration: float = 0.003  # metres
+
+
+# --- the static world --------------------------------------------------------------
+
+
+def _add_world(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomization) -> None:
+    spec.option.timestep = TIMESTEP
+    spec.stat.extent = 2.0  # fixes the clip planes: 2 cm near, 100 m far
+    spec.stat.center = [0.4, 0.0, TABLE_TOP]
+    spec.visual.map.znear = 0.01
+    spec.visual.map.zfar = 50.0
+    spec.visual.quality.offsamples = 0
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+
+    floor_tex = spec.add_texture(name="floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                                 builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                                 rgb1=[0.35, 0.35, 0.38], rgb2=[0.3, 0.3, 0.33], width=256, height=256)
+    floor_mat = spec.add_material(name="floor", texrepeat=[8, 8])
+    floor_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = floor_tex.name
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.05],
+                            material=floor_mat.name)
+
+    if rand.table:
+        builtin = rng.choice([mujoco.mjtBuiltin.mjBUILTIN_FLAT, mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                              mujoco.mjtBuiltin.mjBUILTIN_GRADIENT])
+        rgb1 = rng.uniform(0.15, 0.9, 3)
+        rgb2 = np.clip(rgb1 + rng.uniform(-0.25, 0.25, 3), 0, 1)
+        repeat = float(rng.uniform(1, 12))
+    else:
+        builtin, rgb1, rgb2, repeat = mujoco.mjtBuiltin.mjBUILTIN_FLAT, [0.62, 0.55, 0.47], [0.62, 0.55, 0.47], 1.0
+    table_tex = spec.add_texture(name="table", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=builtin,
+                                 rgb1=list(rgb1), rgb2=list(rgb2), width=256, height=256,
+                                 mark=mujoco.mjtMark.mjMARK_RANDOM, random=0.02,
+                                 markrgb=list(np.clip(np.asarray(rgb1) * 0.8, 0, 1)))
+    table_mat = spec.add_material(name="table", texrepeat=[repeat, repeat], specular=0.1)
+    table_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = table_tex.name
+    cx, cy = np.mean(TABLE_X), np.mean(TABLE_Y)
+    hx, hy = np.ptp(TABLE_X) / 2, np.ptp(TABLE_Y) / 2
+    table = spec.worldbody.add_body(name="table", pos=[cx, cy, TABLE_TOP])
+    table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, 0.02],
+                   pos=[0, 0, -0.02], material=table_mat.name)
+    for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        table.add_geom(name=f"table_leg{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                       size=[0.03, 0.03, (TABLE_TOP - 0.04) / 2],
+                       pos=[sx * (hx - 0.05), sy * (hy - 0.05), -0.04 - (TABLE_TOP - 0.04) / 2],
+                       rgba=[0.3, 0.3, 0.3, 1], contype=0, conaffinity=0)
+
+    if rand.lighting:
+        azimuth, elevation = rng.uniform(-np.pi, np.pi), rng.uniform(np.radians(35), np.radians(85))
+        diffuse, ambient = rng.uniform(0.35, 0.9), rng.uniform(0.1, 0.45)
+    else:
+        azimuth, elevation, diffuse, ambient = np.radians(150), np.radians(60), 0.7, 0.3
+    direction = -np.array([np.cos(elevation) * np.cos(azimuth),
+                           np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    spec.worldbody.add_light(name="key", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                             pos=[0.5, 0, 3], dir=direction.tolist(), diffuse=[diffuse] * 3,
+                             specular=[0.2] * 3, castshadow=False)
+    spec.visual.headlight.ambient = [ambient] * 3
+    spec.visual.headlight.diffuse = [0.25] * 3
+    spec.visual.headlight.specular = [0.0] * 3
+
+
+def _camera_pose(rng: np.random.Generator, rand: Randomization) -> np.ndarray:
+    eye = np.asarray(CAMERA_EYE)
+    if rand.camera_jitter > 0:
+        eye = eye + rng.normal(0.0, rand.camera_jitter, 3)
+    return look_at(eye, np.asarray(CAMERA_TARGET))
+
+
+# --- objects -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Placement:
+    name: str
+    pos: np.ndarray
+    quat: np.ndarray  # w, x, y, z
+
+
+def _choose_objects(
+    object_set: ObjectSet, config: YcbTableConfig, rng: np.random.Generator
+) -> list[str]:
+    if config.objects is not None:
+        chosen = list(config.objects)
+        for n in chosen:
+            object_set.info(n)  # raises with the known names
+        if len(set(chosen)) != len(chosen):
+            raise SceneError(f"each object appears at most once in a scene, got {chosen}")
+        return chosen
+    n = config.n_objects
+    if config.randomization.object_count is not None:
+        lo, hi = config.randomization.object_count
+        n = int(rng.integers(lo, hi + 1))
+    if not 1 <= n <= len(object_set):
+        raise SceneError(
+            f"n_objects={n}, but the object set has {len(object_set)} objects (at most one of each)"
+        )
+    return [str(s) for s in rng.choice(object_set.names, size=n, replace=False)]
+
+
+def _drop_poses(
+    object_set: ObjectSet, chosen: list[str], rng: np.random.Generator, clutter: float
+) -> list[Placement] | None:
+    """Random orientations over non-overlapping footprints, lowest point 5 mm above the table."""
+    shrink = 1.0 - 0.5 * clutter  # clutter packs the drop region towards its centre
+    cx, cy = np.mean(WORKSPACE_X), np.mean(WORKSPACE_Y)
+    hx, hy = np.ptp(WORKSPACE_X) / 2 * shrink, np.ptp(WORKSPACE_Y) / 2 * shrink
+    boxes: list[tuple[np.ndarray, np.ndarray]] = []
+    placements = []
+    for name in chosen:
+        hull = np.vstack(object_set.get(name).collision)
+        for _ in range(200):
+            rot = Rotation.random(random_state=rng)
+            pts = rot.apply(hull)
+            xy = np.array([rng.uniform(cx - hx, cx + hx), rng.uniform(cy - hy, cy + hy)])
+            lo = pts.min(axis=0)
+            z = TABLE_TOP + 0.005 - lo[2]
+            world = pts + np.array([*xy, z])
+            bmin, bmax = world.min(axis=0), world.max(axis=0)
+            if all(np.any(bmax[:2] < b0[:2]) or np.any(bmin[:2] > b1[:2]) for b0, b1 in boxes):
+                boxes.append((bmin, bmax))
+                q = rot.as_quat()  # x, y, z, w
+                placements.append(Placement(name, np.array([*xy, z]), np.array([q[3], *q[:3]])))
+                break
+        else:
+            return None
+    return placements
+
+
+# --- build, settle, check --------------------------------------------------------------
+
+
+def _compile(
+    object_set: ObjectSet, config: YcbTableConfig, placements: list[Placement],
+    rng: np.random.Generator,
+) -> tuple[mujoco.MjModel, list[SceneObject], np.ndarray]:
+    rand = config.randomization
+    # The robot's spec is the root: attaching it under a prefix would rename its
+    # joints and actuators away from the Menagerie's names.
+    spec = build_robot_spec(config.robot)
+    spec.modelname = "ycb_table"
+    base = np.array([0.0, 0.0, TABLE_TOP])
+    spec.body(names.LINKS[0]).pos = base.tolist()
+    for key in list(spec.keys):
+        spec.delete(key)  # its qpos lacks the objects; the home pose is set by name instead
+    _add_world(spec, rng, rand)
+    cam_pose = _camera_pose(rng, rand)
+    cam = spec.worldbody.add_camera(name=CAMERA_NAME, pos=cam_pose[:3, 3].tolist(),
+                                    quat=mujoco_camera_quat(cam_pose).tolist())
+    config.intrinsics.apply_to(cam)
+    objects = []
+    for p in placements:
+        model = object_set.get(p.name)
+        obj_names = add_object(spec, model, p.pos, p.quat)
+        objects.append(SceneObject(model=model, names=obj_names, obj_id=model.info.id))
+    try:
+        compiled = spec.compile()
+    except ValueError as exc:
+        raise SceneError(f"the scene does not compile: {exc}") from exc
+    return compiled, objects, base
+
+
+def _set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    for joint, q in zip(names.ARM_JOINTS, names.HOME_ARM_QPOS, strict=True):
+        data.joint(joint).qpos = q
+        data.actuator(names.ARM_ACTUATORS[names.ARM_JOINTS.index(joint)]).ctrl = q
+    for joint in names.FINGER_JOINTS:
+        data.joint(joint).qpos = names.FINGER_OPEN
+    data.actuator(names.GRIPPER_ACTUATOR).ctrl = names.GRIPPER_CTRL_OPEN
+
+
+def _settle(model, data, objects: list[SceneObject], config: YcbTableConfig) -> float:
+    """Step until every object is at rest; returns the simulated time it took."""
+    dofs = np.concatenate([
+        np.arange(model.jnt_dofadr[model.joint(o.names.joint).id],
+                  model.jnt_dofadr[model.joint(o.names.joint).id] + 6) for o in objects
+    ])
+    steps_per_check = 25
+    max_steps = int(config.settle_max_time / model.opt.timestep)
+    for step in range(0, max_steps, steps_per_check):
+        mujoco.mj_step(model, data, nstep=steps_per_check)
+        if step * model.opt.timestep > 0.2 and np.abs(data.qvel[dofs]).max() < config.settle_speed:
+            break
+    return float(data.time)
+
+
+def _problems(model, data, objects: list[SceneObject], config: YcbTableConfig,
+              cam_to_world: np.ndarray) -> list[str]:
+    """Why a settled scene is unusable, or [] if it is fine."""
+    found = []
+    if not np.all(np.isfinite(data.qpos)):
+        return ["physics diverged"]
+    body_of = {model.body(o.names.body).id: o.name for o in objects}
+    table_id = model.body("table").id
+    for c in data.contact[: data.ncon]:
+        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+        if (b1 in body_of or b2 in body_of) and c.dist < -config.max_penetration:
+            other = body_of.get(b2, "table" if b2 == table_id else model.body(b2).name)
+            found.append(f"{body_of.get(b1, model.body(b1).name)} penetrates {other} "
+                         f"by {-c.dist * 1000:.1f} mm")
+    world_to_cam = np.linalg.inv(cam_to_world)
+    for o in objects:
+        body = data.body(o.names.body)
+        pos, rot = body.xpos, body.xmat.reshape(3, 3)
+        pts = o.model.points @ rot.T + pos
+        if pts[:, 2].min() < TABLE_TOP - 0.01 or not (
+            TABLE_X[0] < pos[0] < TABLE_X[1] and TABLE_Y[0] < pos[1] < TABLE_Y[1]
+        ):
+            found.append(f"{o.name} fell off the table")
+            continue
+        r = np.hypot(pos[0], pos[1])
+        if not REACH[0] <= r <= REACH[1]:
+            found.append(f"{o.name} is out of reach ({r:.2f} m from the base)")
+        cam_pts = pts @ world_to_cam[:3, :3].T + world_to_cam[:3, 3]
+        uv = config.intrinsics.project(cam_pts)
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] <= config.intrinsics.width - 1) & \
+                 (uv[:, 1] >= 0) & (uv[:, 1] <= config.intrinsics.height - 1)
+        if not inside.all() or cam_pts[:, 2].min() <= 0:
+            found.append(f"{o.name} is partly outside the camera's view")
+    return found
+
+
+def build_ycb_table(
+    seed: int = 0, object_set: ObjectSet | None = None, config: YcbTableConfig = YcbTableConfig()
+) -> Scene:
+    object_set = object_set or ObjectSet.embedded()
+    rng = np.random.default_rng(seed)
+    problems: list[str] = []
+    for _attempt in range(config.max_attempts):
+        chosen = _choose_objects(object_set, config, rng)
+        placements = _drop_poses(object_set, chosen, rng, config.randomization.clutter)
+        if placements is None:
+            problems = [f"{len(chosen)} objects ({', '.join(chosen)}) do not fit on the workspace"]
+            continue
+        model, objects, base = _compile(object_set, config, placements, rng)
+        data = mujoco.MjData(model)
+        _set_home(model, data)
+        mujoco.mj_forward(model, data)
+        settle_time = _settle(model, data, objects, config)
+        data.time = 0.0
+        scene = Scene(name="ycb_table", seed=seed, robot=config.robot, model=model, data=data,
+                      objects=objects, camera=CAMERA_NAME, intrinsics=config.intrinsics,
+                      table_top_z=TABLE_TOP, robot_base=base, settle_time=settle_time)
+        problems = _problems(model, data, objects, config, scene.camera_pose())
+        if not problems:
+            return scene
+    raise SceneError(
+        f"no valid ycb_table scene for seed {seed} in {config.max_attempts} attempts; last: "
+        f"{'; '.join(problems)}. Use fewer objects or less clutter"
+    )
