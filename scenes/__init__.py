@@ -1,13 +1,18 @@
 """The world: YCB-Video objects, the Panda, the ycb_table scene, its RGB-D camera and ground truth.
 
-    >>> from scenes import build_scene
-    >>> scene = build_scene("ycb_table", seed=3, n_objects=5)
-    >>> frame = scene.render()
+>>> from scenes import build_scene
+>>> scene = build_scene("ycb_table", seed=3, n_objects=5)
+>>> frame = scene.render()
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+
+# Rendering is offscreen: EGL needs no display. Set before MuJoCo is first imported;
+# a MUJOCO_GL the user chose (glfw, osmesa) is kept.
+os.environ.setdefault("MUJOCO_GL", "egl")
 from pathlib import Path
 
 from scenes.camera import CameraIntrinsics
@@ -36,12 +41,23 @@ def build_scene(
     known = {f.name for f in dataclasses.fields(config_cls)}
     unknown = sorted(set(options) - known)
     if unknown:
-        raise SceneError(f"{name} has no option {', '.join(unknown)}; its options: {', '.join(sorted(known))}")
+        raise SceneError(
+            f"{name} has no option {', '.join(unknown)}; its options: {', '.join(sorted(known))}"
+        )
     object_set = models if isinstance(models, ObjectSet) else ObjectSet.load(models)
     return builder(seed=seed, object_set=object_set, config=config_cls(**options))
 
 
 __all__ = [
-    "SCENES", "CameraIntrinsics", "DepthNoiseModel", "Frame", "ObjectGroundTruth", "ObjectSet",
-    "Randomization", "Scene", "SceneError", "YcbTableConfig", "build_scene",
+    "SCENES",
+    "CameraIntrinsics",
+    "DepthNoiseModel",
+    "Frame",
+    "ObjectGroundTruth",
+    "ObjectSet",
+    "Randomization",
+    "Scene",
+    "SceneError",
+    "YcbTableConfig",
+    "build_scene",
 ]

@@ -49,8 +49,9 @@ class CameraIntrinsics:
     def project(self, points_cam: np.ndarray) -> np.ndarray:
         """(N, 3) points in the OpenCV camera frame -> (N, 2) pixel coordinates."""
         z = points_cam[:, 2:3]
-        return np.hstack([self.fx * points_cam[:, :1] / z + self.cx,
-                          self.fy * points_cam[:, 1:2] / z + self.cy])
+        return np.hstack(
+            [self.fx * points_cam[:, :1] / z + self.cx, self.fy * points_cam[:, 1:2] / z + self.cy]
+        )
 
     def backproject(self, depth: np.ndarray) -> np.ndarray:
         """(H, W) z-depth in metres -> (H, W, 3) points in the OpenCV camera frame."""

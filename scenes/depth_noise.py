@@ -1,4 +1,4 @@
-"""A depth-sensor noise model for realism: axial noise, edge and grazing-angle dropouts, quantisation.
+"""Depth-sensor noise for realism: axial noise, edge and grazing-angle dropouts, quantisation.
 
 Axial noise follows the structured-light model of Nguyen et al. (2012),
 sigma(z) = a + b (z - z0)^2, which fits RealSense D400 sensors at short range.

@@ -17,11 +17,15 @@ class Randomization:
         if not 0.0 <= self.clutter <= 1.0:
             raise ValueError(f"clutter must lie in [0, 1], got {self.clutter}")
         if self.camera_jitter < 0:
-            raise ValueError(f"camera_jitter is a distance and cannot be negative: {self.camera_jitter}")
+            raise ValueError(
+                f"camera_jitter is a distance and cannot be negative: {self.camera_jitter}"
+            )
         if self.object_count is not None:
             lo, hi = self.object_count
             if not 1 <= lo <= hi:
-                raise ValueError(f"object_count must be (lo, hi) with 1 <= lo <= hi, got {self.object_count}")
+                raise ValueError(
+                    f"object_count must be (lo, hi) with 1 <= lo <= hi, got {self.object_count}"
+                )
 
     @classmethod
     def full(cls) -> Randomization:

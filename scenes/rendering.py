@@ -18,8 +18,13 @@ SHOWN_GEOM_GROUPS = (1, 1, 1, 0, 0, 0)  # groups 0-2 visible; 3 holds collision 
 class FrameRenderer:
     """Renders one camera of a compiled model; holds an OpenGL context until closed."""
 
-    def __init__(self, model: mujoco.MjModel, camera: str, intrinsics: CameraIntrinsics,
-                 geom_to_instance: np.ndarray):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        camera: str,
+        intrinsics: CameraIntrinsics,
+        geom_to_instance: np.ndarray,
+    ):
         self.model = model
         self.camera = camera
         self.intrinsics = intrinsics
@@ -43,7 +48,7 @@ class FrameRenderer:
         return out
 
     def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8, z-depth (H, W) float32 metres (0: nothing seen), instances (H, W) int32."""
+        """RGB (H, W, 3) uint8, z-depth (H, W) float32 metres (0: none), instance ids (H, W) int32."""
         self._update(data)
         r = self._renderer
         r.disable_depth_rendering()
@@ -59,14 +64,16 @@ class FrameRenderer:
         return rgb, depth, seg
 
     def render_isolated(self, data: mujoco.MjData, instances: list[int]) -> dict[int, np.ndarray]:
-        """Each instance's full (unoccluded) mask: the scene drawn with only that instance's geoms."""
+        """Each instance's unoccluded mask: the scene drawn with that instance's geoms alone."""
         self._update(data)
         scene = self._renderer.scene
         geoms = [scene.geoms[i] for i in range(scene.ngeom)]
-        owner = np.array([
-            self.geom_to_instance[g.objid] if g.objtype == int(mujoco.mjtObj.mjOBJ_GEOM) else 0
-            for g in geoms
-        ])
+        owner = np.array(
+            [
+                self.geom_to_instance[g.objid] if g.objtype == int(mujoco.mjtObj.mjOBJ_GEOM) else 0
+                for g in geoms
+            ]
+        )
         saved = np.array([g.pos.copy() for g in geoms])
         # Hidden geoms are moved far behind the camera, outside the view frustum.
         cam = scene.camera[0]

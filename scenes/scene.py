@@ -77,8 +77,9 @@ class Scene:
     @property
     def renderer(self) -> FrameRenderer:
         if self._renderer is None:
-            self._renderer = FrameRenderer(self.model, self.camera, self.intrinsics,
-                                           self._geom_to_instance())
+            self._renderer = FrameRenderer(
+                self.model, self.camera, self.intrinsics, self._geom_to_instance()
+            )
         return self._renderer
 
     def render(
@@ -97,9 +98,15 @@ class Scene:
         rgb, depth, seg = self.renderer.render(self.data)
         if noise is not None:
             if rng is None:
-                raise ValueError("depth noise needs a seeded rng: pass rng=np.random.default_rng(seed)")
+                raise ValueError(
+                    "depth noise needs a seeded rng: pass rng=np.random.default_rng(seed)"
+                )
             depth = noise.apply(depth, self.intrinsics, rng)
-        full = self.renderer.render_isolated(self.data, [o.obj_id for o in self.objects]) if amodal else {}
+        full = (
+            self.renderer.render_isolated(self.data, [o.obj_id for o in self.objects])
+            if amodal
+            else {}
+        )
         world_to_cam = np.linalg.inv(self.camera_pose())
         gts = []
         for o in self.objects:
@@ -107,14 +114,27 @@ class Scene:
             m2w = self.object_pose(o.name)
             count = int(mask.sum())
             n_all = int(full[o.obj_id].sum()) if amodal else None
-            gts.append(ObjectGroundTruth(
-                name=o.name, obj_id=o.obj_id, model_to_world=m2w, model_to_camera=world_to_cam @ m2w,
-                mask_visible=mask, px_count_visible=count, bbox_visible=bbox_of(mask),
-                px_count_all=n_all,
-                visib_fract=(count / n_all if n_all else 0.0) if amodal else None,
-            ))
-        return Frame(rgb=rgb, depth=depth, segmentation=seg, intrinsics=self.intrinsics,
-                     camera_to_world=self.camera_pose(), objects=tuple(gts))
+            gts.append(
+                ObjectGroundTruth(
+                    name=o.name,
+                    obj_id=o.obj_id,
+                    model_to_world=m2w,
+                    model_to_camera=world_to_cam @ m2w,
+                    mask_visible=mask,
+                    px_count_visible=count,
+                    bbox_visible=bbox_of(mask),
+                    px_count_all=n_all,
+                    visib_fract=(count / n_all if n_all else 0.0) if amodal else None,
+                )
+            )
+        return Frame(
+            rgb=rgb,
+            depth=depth,
+            segmentation=seg,
+            intrinsics=self.intrinsics,
+            camera_to_world=self.camera_pose(),
+            objects=tuple(gts),
+        )
 
     def close(self) -> None:
         if self._renderer is not None:

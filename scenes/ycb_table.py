@@ -1,4 +1,4 @@
-"""The ycb_table scene: a table, the Panda at its edge, YCB-Video objects at rest, a fixed RGB-D camera.
+"""The ycb_table scene: a table, the Panda at its edge, YCB-Video objects at rest, an RGB-D camera.
 
 World frame: the floor is z = 0, the table top is z = TABLE_TOP, the Panda's
 base (link0) stands on the table at the origin's x-y, and the camera looks
@@ -59,49 +59,95 @@ def _add_world(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomizatio
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
 
-    floor_tex = spec.add_texture(name="floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                                 builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                                 rgb1=[0.35, 0.35, 0.38], rgb2=[0.3, 0.3, 0.33], width=256, height=256)
+    floor_tex = spec.add_texture(
+        name="floor",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.35, 0.35, 0.38],
+        rgb2=[0.3, 0.3, 0.33],
+        width=256,
+        height=256,
+    )
     floor_mat = spec.add_material(name="floor", texrepeat=[8, 8])
     floor_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = floor_tex.name
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.05],
-                            material=floor_mat.name)
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.05], material=floor_mat.name
+    )
 
     if rand.table:
-        builtin = rng.choice([mujoco.mjtBuiltin.mjBUILTIN_FLAT, mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                              mujoco.mjtBuiltin.mjBUILTIN_GRADIENT])
+        builtin = rng.choice(
+            [
+                mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+                mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+            ]
+        )
         rgb1 = rng.uniform(0.15, 0.9, 3)
         rgb2 = np.clip(rgb1 + rng.uniform(-0.25, 0.25, 3), 0, 1)
         repeat = float(rng.uniform(1, 12))
     else:
-        builtin, rgb1, rgb2, repeat = mujoco.mjtBuiltin.mjBUILTIN_FLAT, [0.62, 0.55, 0.47], [0.62, 0.55, 0.47], 1.0
-    table_tex = spec.add_texture(name="table", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=builtin,
-                                 rgb1=list(rgb1), rgb2=list(rgb2), width=256, height=256,
-                                 mark=mujoco.mjtMark.mjMARK_RANDOM, random=0.02,
-                                 markrgb=list(np.clip(np.asarray(rgb1) * 0.8, 0, 1)))
+        builtin, rgb1, rgb2, repeat = (
+            mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+            [0.62, 0.55, 0.47],
+            [0.62, 0.55, 0.47],
+            1.0,
+        )
+    table_tex = spec.add_texture(
+        name="table",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=builtin,
+        rgb1=list(rgb1),
+        rgb2=list(rgb2),
+        width=256,
+        height=256,
+        mark=mujoco.mjtMark.mjMARK_RANDOM,
+        random=0.02,
+        markrgb=list(np.clip(np.asarray(rgb1) * 0.8, 0, 1)),
+    )
     table_mat = spec.add_material(name="table", texrepeat=[repeat, repeat], specular=0.1)
     table_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = table_tex.name
     cx, cy = np.mean(TABLE_X), np.mean(TABLE_Y)
     hx, hy = np.ptp(TABLE_X) / 2, np.ptp(TABLE_Y) / 2
     table = spec.worldbody.add_body(name="table", pos=[cx, cy, TABLE_TOP])
-    table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, 0.02],
-                   pos=[0, 0, -0.02], material=table_mat.name)
+    table.add_geom(
+        name="table_top",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, 0.02],
+        pos=[0, 0, -0.02],
+        material=table_mat.name,
+    )
     for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
-        table.add_geom(name=f"table_leg{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                       size=[0.03, 0.03, (TABLE_TOP - 0.04) / 2],
-                       pos=[sx * (hx - 0.05), sy * (hy - 0.05), -0.04 - (TABLE_TOP - 0.04) / 2],
-                       rgba=[0.3, 0.3, 0.3, 1], contype=0, conaffinity=0)
+        table.add_geom(
+            name=f"table_leg{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.03, 0.03, (TABLE_TOP - 0.04) / 2],
+            pos=[sx * (hx - 0.05), sy * (hy - 0.05), -0.04 - (TABLE_TOP - 0.04) / 2],
+            rgba=[0.3, 0.3, 0.3, 1],
+            contype=0,
+            conaffinity=0,
+        )
 
     if rand.lighting:
         azimuth, elevation = rng.uniform(-np.pi, np.pi), rng.uniform(np.radians(35), np.radians(85))
         diffuse, ambient = rng.uniform(0.35, 0.9), rng.uniform(0.1, 0.45)
     else:
         azimuth, elevation, diffuse, ambient = np.radians(150), np.radians(60), 0.7, 0.3
-    direction = -np.array([np.cos(elevation) * np.cos(azimuth),
-                           np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
-    spec.worldbody.add_light(name="key", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                             pos=[0.5, 0, 3], dir=direction.tolist(), diffuse=[diffuse] * 3,
-                             specular=[0.2] * 3, castshadow=False)
+    direction = -np.array(
+        [
+            np.cos(elevation) * np.cos(azimuth),
+            np.cos(elevation) * np.sin(azimuth),
+            np.sin(elevation),
+        ]
+    )
+    spec.worldbody.add_light(
+        name="key",
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        pos=[0.5, 0, 3],
+        dir=direction.tolist(),
+        diffuse=[diffuse] * 3,
+        specular=[0.2] * 3,
+        castshadow=False,
+    )
     spec.visual.headlight.ambient = [ambient] * 3
     spec.visual.headlight.diffuse = [0.25] * 3
     spec.visual.headlight.specular = [0.0] * 3
@@ -178,7 +224,9 @@ def _drop_poses(
 
 
 def _compile(
-    object_set: ObjectSet, config: YcbTableConfig, placements: list[Placement],
+    object_set: ObjectSet,
+    config: YcbTableConfig,
+    placements: list[Placement],
     rng: np.random.Generator,
 ) -> tuple[mujoco.MjModel, list[SceneObject], np.ndarray]:
     rand = config.randomization
@@ -192,8 +240,9 @@ def _compile(
         spec.delete(key)  # its qpos lacks the objects; the home pose is set by name instead
     _add_world(spec, rng, rand)
     cam_pose = _camera_pose(rng, rand)
-    cam = spec.worldbody.add_camera(name=CAMERA_NAME, pos=cam_pose[:3, 3].tolist(),
-                                    quat=mujoco_camera_quat(cam_pose).tolist())
+    cam = spec.worldbody.add_camera(
+        name=CAMERA_NAME, pos=cam_pose[:3, 3].tolist(), quat=mujoco_camera_quat(cam_pose).tolist()
+    )
     config.intrinsics.apply_to(cam)
     objects = []
     for p in placements:
@@ -218,10 +267,15 @@ def _set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
 
 def _settle(model, data, objects: list[SceneObject], config: YcbTableConfig) -> float:
     """Step until every object is at rest; returns the simulated time it took."""
-    dofs = np.concatenate([
-        np.arange(model.jnt_dofadr[model.joint(o.names.joint).id],
-                  model.jnt_dofadr[model.joint(o.names.joint).id] + 6) for o in objects
-    ])
+    dofs = np.concatenate(
+        [
+            np.arange(
+                model.jnt_dofadr[model.joint(o.names.joint).id],
+                model.jnt_dofadr[model.joint(o.names.joint).id] + 6,
+            )
+            for o in objects
+        ]
+    )
     steps_per_check = 25
     max_steps = int(config.settle_max_time / model.opt.timestep)
     for step in range(0, max_steps, steps_per_check):
@@ -231,8 +285,9 @@ def _settle(model, data, objects: list[SceneObject], config: YcbTableConfig) -> 
     return float(data.time)
 
 
-def _problems(model, data, objects: list[SceneObject], config: YcbTableConfig,
-              cam_to_world: np.ndarray) -> list[str]:
+def _problems(
+    model, data, objects: list[SceneObject], config: YcbTableConfig, cam_to_world: np.ndarray
+) -> list[str]:
     """Why a settled scene is unusable, or [] if it is fine."""
     found = []
     if not np.all(np.isfinite(data.qpos)):
@@ -243,8 +298,10 @@ def _problems(model, data, objects: list[SceneObject], config: YcbTableConfig,
         b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
         if (b1 in body_of or b2 in body_of) and c.dist < -config.max_penetration:
             other = body_of.get(b2, "table" if b2 == table_id else model.body(b2).name)
-            found.append(f"{body_of.get(b1, model.body(b1).name)} penetrates {other} "
-                         f"by {-c.dist * 1000:.1f} mm")
+            found.append(
+                f"{body_of.get(b1, model.body(b1).name)} penetrates {other} "
+                f"by {-c.dist * 1000:.1f} mm"
+            )
     world_to_cam = np.linalg.inv(cam_to_world)
     for o in objects:
         body = data.body(o.names.body)
@@ -260,8 +317,12 @@ def _problems(model, data, objects: list[SceneObject], config: YcbTableConfig,
             found.append(f"{o.name} is out of reach ({r:.2f} m from the base)")
         cam_pts = pts @ world_to_cam[:3, :3].T + world_to_cam[:3, 3]
         uv = config.intrinsics.project(cam_pts)
-        inside = (uv[:, 0] >= 0) & (uv[:, 0] <= config.intrinsics.width - 1) & \
-                 (uv[:, 1] >= 0) & (uv[:, 1] <= config.intrinsics.height - 1)
+        inside = (
+            (uv[:, 0] >= 0)
+            & (uv[:, 0] <= config.intrinsics.width - 1)
+            & (uv[:, 1] >= 0)
+            & (uv[:, 1] <= config.intrinsics.height - 1)
+        )
         if not inside.all() or cam_pts[:, 2].min() <= 0:
             found.append(f"{o.name} is partly outside the camera's view")
     return found
@@ -285,9 +346,19 @@ def build_ycb_table(
         mujoco.mj_forward(model, data)
         settle_time = _settle(model, data, objects, config)
         data.time = 0.0
-        scene = Scene(name="ycb_table", seed=seed, robot=config.robot, model=model, data=data,
-                      objects=objects, camera=CAMERA_NAME, intrinsics=config.intrinsics,
-                      table_top_z=TABLE_TOP, robot_base=base, settle_time=settle_time)
+        scene = Scene(
+            name="ycb_table",
+            seed=seed,
+            robot=config.robot,
+            model=model,
+            data=data,
+            objects=objects,
+            camera=CAMERA_NAME,
+            intrinsics=config.intrinsics,
+            table_top_z=TABLE_TOP,
+            robot_base=base,
+            settle_time=settle_time,
+        )
         problems = _problems(model, data, objects, config, scene.camera_pose())
         if not problems:
             return scene

@@ -1,4 +1,4 @@
-"""Adds an `ObjectModel` to a MuJoCo spec as a free body with textured visual and convex collision geoms.
+"""Adds an `ObjectModel` to a MuJoCo spec: a free body, a textured visual, convex collision geoms.
 
 MuJoCo re-centres every mesh on its centroid and principal axes when it
 compiles, and moves the geom by the inverse offset (`mesh_pos`, `mesh_quat`).

@@ -52,9 +52,8 @@ class ObjectModel:
         from PIL import Image
 
         visual = trimesh.visual.TextureVisuals(
-            uv=self.uv, material=trimesh.visual.material.SimpleMaterial(
-                image=Image.fromarray(self.texture)
-            )
+            uv=self.uv,
+            material=trimesh.visual.material.SimpleMaterial(image=Image.fromarray(self.texture)),
         )
         return trimesh.Trimesh(self.vertices, self.faces, visual=visual, process=False)
 
@@ -72,7 +71,9 @@ class ObjectModel:
         for h, v, c in zip(hulls, vols, coms, strict=True):
             # trimesh's moment_inertia is about the hull's own centre of mass, at unit density.
             d = c - com
-            inertia += density * h.moment_inertia + density * v * (d @ d * np.eye(3) - np.outer(d, d))
+            inertia += density * h.moment_inertia + density * v * (
+                d @ d * np.eye(3) - np.outer(d, d)
+            )
         return MassProperties(mass=self.info.mass_kg, com=com, inertia=inertia)
 
 

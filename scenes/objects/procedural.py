@@ -68,18 +68,20 @@ def _handle(
     """A D-shaped handle in the x-z plane from (attach_x, z_high) out to attach_x + reach."""
     zc, half = (z_low + z_high) / 2, (z_high - z_low) / 2
     a = np.linspace(np.pi / 2, -np.pi / 2, 17)
-    path = np.stack(
-        [attach_x + reach * np.cos(a), np.zeros_like(a), zc + half * np.sin(a)], axis=1
-    )
+    path = np.stack([attach_x + reach * np.cos(a), np.zeros_like(a), zc + half * np.sin(a)], axis=1)
     return g.tube(path, radius, paint, segments=12, pieces=6)
 
 
 def _wrap(base, text, bands=(), text_colour=(255, 255, 255), seed=0) -> Paint:
-    return Paint(base=base, layout="wrap", text=text, bands=bands, text_colour=text_colour, seed=seed)
+    return Paint(
+        base=base, layout="wrap", text=text, bands=bands, text_colour=text_colour, seed=seed
+    )
 
 
 def _box_paint(base, text, text_colour=(255, 255, 255), seed=0, marks=True) -> Paint:
-    return Paint(base=base, layout="box", text=text, text_colour=text_colour, seed=seed, marks=marks)
+    return Paint(
+        base=base, layout="box", text=text, text_colour=text_colour, seed=seed, marks=marks
+    )
 
 
 def _plain(base, seed=0, marks=False, grain=False) -> Paint:
@@ -92,12 +94,22 @@ def _plain(base, seed=0, marks=False, grain=False) -> Paint:
 def build_can(info: ObjectInfo) -> list[g.Part]:
     x, _, z = info.size_m
     paints = {
-        "002_master_chef_can": _wrap((30, 70, 160), "MASTER CHEF", ((0.0, 0.12, (200, 200, 210)),
-                                     (0.88, 1.0, (200, 200, 210))), seed=1),
-        "005_tomato_soup_can": _wrap((200, 30, 30), "TOMATO SOUP", ((0.0, 0.45, (235, 235, 230)),
-                                     (0.92, 1.0, (190, 190, 200))), (230, 180, 40), seed=4),
-        "007_tuna_fish_can": _wrap((190, 190, 200), "TUNA", ((0.25, 0.75, (40, 90, 170)),),
-                                   (250, 220, 60), seed=6),
+        "002_master_chef_can": _wrap(
+            (30, 70, 160),
+            "MASTER CHEF",
+            ((0.0, 0.12, (200, 200, 210)), (0.88, 1.0, (200, 200, 210))),
+            seed=1,
+        ),
+        "005_tomato_soup_can": _wrap(
+            (200, 30, 30),
+            "TOMATO SOUP",
+            ((0.0, 0.45, (235, 235, 230)), (0.92, 1.0, (190, 190, 200))),
+            (230, 180, 40),
+            seed=4,
+        ),
+        "007_tuna_fish_can": _wrap(
+            (190, 190, 200), "TUNA", ((0.25, 0.75, (40, 90, 170)),), (250, 220, 60), seed=6
+        ),
     }
     return [_can(x / 2, z, paints[info.name])]
 
@@ -117,8 +129,13 @@ def build_box(info: ObjectInfo) -> list[g.Part]:
 
 def build_rounded_box(info: ObjectInfo) -> list[g.Part]:
     x, y, z = info.size_m
-    paint = _wrap((40, 80, 170), "SPAM", ((0.0, 0.1, (190, 190, 200)), (0.9, 1.0, (190, 190, 200))),
-                  (250, 220, 60), seed=9)
+    paint = _wrap(
+        (40, 80, 170),
+        "SPAM",
+        ((0.0, 0.1, (190, 190, 200)), (0.9, 1.0, (190, 190, 200))),
+        (250, 220, 60),
+        seed=9,
+    )
     h = z / 2
     sx, sy = x / 2, y / 2
     rim = RIM / max(sx, 1e-9)
@@ -136,13 +153,15 @@ def build_rounded_box(info: ObjectInfo) -> list[g.Part]:
 def build_bottle(info: ObjectInfo) -> list[g.Part]:
     x, y, z = info.size_m
     if info.name == "006_mustard_bottle":
-        body_paint = _wrap((240, 200, 30), "MUSTARD", ((0.3, 0.6, (250, 250, 240)),),
-                           (200, 30, 30), seed=5)
+        body_paint = _wrap(
+            (240, 200, 30), "MUSTARD", ((0.3, 0.6, (250, 250, 240)),), (200, 30, 30), seed=5
+        )
         cap_paint = _plain((220, 40, 30), seed=15, marks=True)
         body_frac, neck_r, cap_r = 0.72, 0.012, 0.014
     else:
-        body_paint = _wrap((245, 245, 245), "BLEACH", ((0.25, 0.65, (40, 110, 200)),),
-                           (250, 250, 250), seed=12)
+        body_paint = _wrap(
+            (245, 245, 245), "BLEACH", ((0.25, 0.65, (40, 110, 200)),), (250, 250, 250), seed=12
+        )
         cap_paint = _plain((40, 110, 200), seed=22, marks=True)
         body_frac, neck_r, cap_r = 0.8, 0.014, 0.017
     h = z / 2
@@ -160,9 +179,7 @@ def build_bottle(info: ObjectInfo) -> list[g.Part]:
         (0, 0, neck_top),
     ]
     # Scale the section per row so that the neck is round while the body is flat.
-    body = g.loft(
-        [(p[0], p[1], p[2]) for p in profile], body_paint, section=g.superellipse(3.0)
-    )
+    body = g.loft([(p[0], p[1], p[2]) for p in profile], body_paint, section=g.superellipse(3.0))
     cap = _can(cap_r, cap_h, cap_paint, segments=32).transformed(
         g.rigid(translation=(0, 0, neck_top + cap_h / 2))
     )
@@ -181,9 +198,14 @@ def build_banana(info: ObjectInfo) -> list[g.Part]:
     path = np.stack([radius * np.cos(a) - radius + sagitta / 2, radius * np.sin(a), 0 * a], axis=1)
     s = np.linspace(0, 1, len(a))
     r = thick / 2 * np.clip(np.sin(np.pi * s) ** 0.4, tip, 1.0)
-    paint = Paint(base=(235, 205, 60), layout="wrap",
-                  bands=((0.0, 0.04, (90, 70, 30)), (0.96, 1.0, (60, 90, 40))),
-                  text="", text_colour=(120, 90, 40), seed=10)
+    paint = Paint(
+        base=(235, 205, 60),
+        layout="wrap",
+        bands=((0.0, 0.04, (90, 70, 30)), (0.96, 1.0, (60, 90, 40))),
+        text="",
+        text_colour=(120, 90, 40),
+        seed=10,
+    )
     return [g.tube(path, r, paint, segments=20, pieces=6)]
 
 
@@ -194,9 +216,16 @@ def build_pitcher(info: ObjectInfo) -> list[g.Part]:
     body = _shell([(R * 0.9, -h), (R, -h + 0.03), (R, h)], WALL, paint)
     handle = _handle(R - 0.004, 0.045, -h + 0.05, h - 0.03, 0.008, _plain((40, 90, 160), 31, True))
     spout = g.hull(
-        np.array([[-R + 0.01, -0.018, h - 0.04], [-R + 0.01, 0.018, h - 0.04],
-                  [-R - 0.02, -0.012, h], [-R - 0.02, 0.012, h], [-R + 0.004, -0.02, h],
-                  [-R + 0.004, 0.02, h]]),
+        np.array(
+            [
+                [-R + 0.01, -0.018, h - 0.04],
+                [-R + 0.01, 0.018, h - 0.04],
+                [-R - 0.02, -0.012, h],
+                [-R - 0.02, 0.012, h],
+                [-R + 0.004, -0.02, h],
+                [-R + 0.004, 0.02, h],
+            ]
+        ),
         _plain((60, 130, 200), 32, True),
     )
     return [body, handle, spout]
@@ -228,18 +257,32 @@ def build_drill(info: ObjectInfo) -> list[g.Part]:
     rot_y = Rotation.from_euler("x", -90, degrees=True).as_matrix()  # loft z -> object +y
     barrel_len = y - 0.03
     barrel = g.loft(
-        [(0, 0, -barrel_len / 2), (t, 0.038, -barrel_len / 2 + 0.004),
-         (t, 0.038, barrel_len / 2 - 0.004), (0, 0, barrel_len / 2)],
+        [
+            (0, 0, -barrel_len / 2),
+            (t, 0.038, -barrel_len / 2 + 0.004),
+            (t, 0.038, barrel_len / 2 - 0.004),
+            (0, 0, barrel_len / 2),
+        ],
         Paint(base=teal, layout="wrap", text="DRILL", text_colour=(250, 250, 250), seed=15),
-        section=g.superellipse(3.0), segments=32,
+        section=g.superellipse(3.0),
+        segments=32,
     ).transformed(g.rigid(rot_y, (0, -hy + barrel_len / 2, hz - 0.038)))
     chuck = _can(0.014, 0.03, _plain(dark, 35, True), segments=24).transformed(
         g.rigid(rot_y, (0, hy - 0.015, hz - 0.04))
     )
     grip = g.hull(
-        np.array([[sx * 0.017, yy, zz] for sx in (-1, 1)
-                  for yy, zz in ((-0.055, -hz + 0.04), (-0.02, -hz + 0.04),
-                                 (-0.035, hz - 0.06), (0.005, hz - 0.06))]),
+        np.array(
+            [
+                [sx * 0.017, yy, zz]
+                for sx in (-1, 1)
+                for yy, zz in (
+                    (-0.055, -hz + 0.04),
+                    (-0.02, -hz + 0.04),
+                    (-0.035, hz - 0.06),
+                    (0.005, hz - 0.06),
+                )
+            ]
+        ),
         _plain(dark, 36, True),
     )
     battery = g.box((x, 0.10, 0.045), _box_paint(dark, "20V", (250, 200, 40), seed=37)).transformed(
@@ -255,8 +298,12 @@ def build_scissors(info: ObjectInfo) -> list[g.Part]:
     blade_t = 0.0015
     parts = []
     for side, tip_x in ((-1, -0.003), (1, 0.003)):
-        pts = [[side * 0.008, 0.0, -blade_t + side * blade_t], [tip_x, hy, side * blade_t],
-               [-side * 0.004, 0.0, side * blade_t], [side * 0.004, hy - 0.03, side * blade_t]]
+        pts = [
+            [side * 0.008, 0.0, -blade_t + side * blade_t],
+            [tip_x, hy, side * blade_t],
+            [-side * 0.004, 0.0, side * blade_t],
+            [side * 0.004, hy - 0.03, side * blade_t],
+        ]
         pts += [[px, py, pz + blade_t] for px, py, pz in pts]
         parts.append(g.hull(np.array(pts), _plain(steel, 40 + side, True)))
     # Two finger loops of different sizes: the pose of a scissors is not symmetric.
@@ -265,12 +312,14 @@ def build_scissors(info: ObjectInfo) -> list[g.Part]:
         cy = -hy + hz / 2 + ry
         a = np.linspace(0, 2 * np.pi, 33)
         path = np.stack([cx + rx * np.cos(a), cy + ry * np.sin(a), 0 * a], axis=1)
-        loop = g.tube(path, hz, _plain(handle, 42 + side, True), segments=10, pieces=8,
-                      scale=(0.5, 1.0))
+        loop = g.tube(
+            path, hz, _plain(handle, 42 + side, True), segments=10, pieces=8, scale=(0.5, 1.0)
+        )
         parts.append(loop)
         neck = np.array([[cx * 0.4, cy + ry, -0.004], [side * 0.004, 0.0, -0.004]])
-        parts.append(g.tube(np.linspace(neck[0], neck[1], 5), 0.005,
-                            _plain(handle, 44 + side), segments=10))
+        parts.append(
+            g.tube(np.linspace(neck[0], neck[1], 5), 0.005, _plain(handle, 44 + side), segments=10)
+        )
     return parts
 
 
@@ -278,8 +327,12 @@ def build_marker(info: ObjectInfo) -> list[g.Part]:
     x, _, z = info.size_m
     r, h = x / 2, z / 2
     cap_h = 0.035
-    body = _can(r, z - cap_h, _wrap((245, 245, 245), "EXPO", ((0.85, 1.0, (20, 20, 20)),),
-                                    (20, 20, 20), seed=18), segments=24)
+    body = _can(
+        r,
+        z - cap_h,
+        _wrap((245, 245, 245), "EXPO", ((0.85, 1.0, (20, 20, 20)),), (20, 20, 20), seed=18),
+        segments=24,
+    )
     body = body.transformed(g.rigid(translation=(0, 0, -cap_h / 2)))
     cap = _can(r * 0.98, cap_h, _plain((20, 20, 20), 48, True), segments=24).transformed(
         g.rigid(translation=(0, 0, h - cap_h / 2))
@@ -296,13 +349,27 @@ def build_clamp(info: ObjectInfo) -> list[g.Part]:
     for side in (-1, 1):
         # Handle: from the pivot out to the splayed end, a flat slab.
         t = 0.010
-        handle = np.array([[side * 0.004, pivot_y, 0], [side * (hx - 0.015), -hy, 0],
-                           [side * hx, -hy + 0.025, 0], [side * 0.018, pivot_y + 0.005, 0]])
+        handle = np.array(
+            [
+                [side * 0.004, pivot_y, 0],
+                [side * (hx - 0.015), -hy, 0],
+                [side * hx, -hy + 0.025, 0],
+                [side * 0.018, pivot_y + 0.005, 0],
+            ]
+        )
         slab = np.vstack([handle + [0, 0, -t], handle + [0, 0, t]])
         parts.append(g.hull(slab, _plain(orange, 50 + side)))
-        jaw = np.array([[side * 0.004, pivot_y, 0], [side * 0.02, pivot_y, 0],
-                        [side * 0.008, hy, 0], [side * 0.002, hy, 0]])
-        parts.append(g.hull(np.vstack([jaw + [0, 0, -hz], jaw + [0, 0, hz]]), _plain(black, 52 + side)))
+        jaw = np.array(
+            [
+                [side * 0.004, pivot_y, 0],
+                [side * 0.02, pivot_y, 0],
+                [side * 0.008, hy, 0],
+                [side * 0.002, hy, 0],
+            ]
+        )
+        parts.append(
+            g.hull(np.vstack([jaw + [0, 0, -hz], jaw + [0, 0, hz]]), _plain(black, 52 + side))
+        )
     spring = _can(0.012, z * 0.9, _plain((120, 120, 120), 54), segments=20).transformed(
         g.rigid(translation=(0, pivot_y, 0))
     )

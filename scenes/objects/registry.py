@@ -76,6 +76,4 @@ def get_object(key: str | int) -> ObjectInfo:
     matches = [o for o in YCB_VIDEO_OBJECTS if o.name.split("_", 1)[1] == key]
     if len(matches) == 1:
         return matches[0]
-    raise SceneError(
-        f"unknown object {key!r}; known objects: {', '.join(object_names())}"
-    )
+    raise SceneError(f"unknown object {key!r}; known objects: {', '.join(object_names())}")

@@ -58,15 +58,22 @@ def read_infos(path: Path) -> list[ObjectInfo]:
         meta = {m["name"]: m for m in json.loads(meta_path.read_text())}
         missing = [n for n in names if n not in meta]
         if missing:
-            raise SceneError(f"{meta_path} does not describe {', '.join(missing)}; add an entry each")
+            raise SceneError(
+                f"{meta_path} does not describe {', '.join(missing)}; add an entry each"
+            )
         infos = []
         for n in names:
             m = meta[n]
-            infos.append(ObjectInfo(
-                id=int(m["id"]), name=n, shape=m.get("shape", "mesh"),
-                size_mm=tuple(m.get("size_mm", (0, 0, 0))), mass_g=float(m["mass_g"]),
-                symmetric=bool(m.get("symmetric", False)),
-            ))
+            infos.append(
+                ObjectInfo(
+                    id=int(m["id"]),
+                    name=n,
+                    shape=m.get("shape", "mesh"),
+                    size_mm=tuple(m.get("size_mm", (0, 0, 0))),
+                    mass_g=float(m["mass_g"]),
+                    symmetric=bool(m.get("symmetric", False)),
+                )
+            )
         return infos
     infos = []
     for n in names:
@@ -75,7 +82,8 @@ def read_infos(path: Path) -> list[ObjectInfo]:
         except SceneError:
             raise SceneError(
                 f"{root / n} is not a YCB-Video object and {meta_path} is missing: write "
-                f'{OBJECTS_JSON} as [{{"name": "{n}", "id": 1, "mass_g": 100, "symmetric": false}}, ...]'
+                f'{OBJECTS_JSON} as [{{"name": "{n}", "id": 1, "mass_g": 100, '
+                f'"symmetric": false}}, ...]'
             ) from None
     return infos
 
@@ -100,11 +108,14 @@ def convex_parts(vertices: np.ndarray, faces: np.ndarray, max_parts: int = 16) -
             return [z[k] for k in sorted(z.files, key=lambda s: int(s.split("_")[1]))]
     mesh = trimesh.Trimesh(vertices, faces)
     try:
-        parts = [np.asarray(p["vertices"]) for p in
-                 trimesh.decomposition.convex_decomposition(mesh, maxConvexHulls=max_parts)]
+        parts = [
+            np.asarray(p["vertices"])
+            for p in trimesh.decomposition.convex_decomposition(mesh, maxConvexHulls=max_parts)
+        ]
     except (ImportError, ValueError) as exc:
-        warnings.warn(f"convex decomposition unavailable ({exc}); using the convex hull",
-                      stacklevel=2)
+        warnings.warn(
+            f"convex decomposition unavailable ({exc}); using the convex hull", stacklevel=2
+        )
         parts = [np.asarray(mesh.convex_hull.vertices)]
     cache.parent.mkdir(parents=True, exist_ok=True)
     tmp = cache.with_suffix(".tmp.npz")
@@ -129,16 +140,26 @@ def read_model(folder: Path, info: ObjectInfo) -> ObjectModel:
             "in metres (YCB-Video's are); convert millimetres by dividing by 1000"
         )
     points_file = folder / "points.xyz"
-    points = (np.loadtxt(points_file, dtype=np.float64).reshape(-1, 3) if points_file.exists()
-              else sample_surface_points(vertices, faces, seed=info.id))
+    points = (
+        np.loadtxt(points_file, dtype=np.float64).reshape(-1, 3)
+        if points_file.exists()
+        else sample_surface_points(vertices, faces, seed=info.id)
+    )
     collision_file = folder / "collision.npz"
     if collision_file.exists():
         with np.load(collision_file) as z:
             collision = [z[k] for k in sorted(z.files, key=lambda s: int(s.split("_")[1]))]
     else:
         collision = convex_parts(vertices, faces)
-    return ObjectModel(info=info, vertices=vertices, faces=faces, uv=np.asarray(uv, np.float64),
-                       texture=texture, collision=collision, points=points)
+    return ObjectModel(
+        info=info,
+        vertices=vertices,
+        faces=faces,
+        uv=np.asarray(uv, np.float64),
+        texture=texture,
+        collision=collision,
+        points=points,
+    )
 
 
 def _write_obj(path: Path, model: ObjectModel) -> None:
@@ -158,17 +179,27 @@ def write_models(models: list[ObjectModel], out: Path, overwrite: bool = False) 
     for model in models:
         folder = root / model.name
         if folder.exists() and not overwrite:
-            raise SceneError(f"{folder} exists; choose another folder or pass overwrite=True (--force)")
+            raise SceneError(
+                f"{folder} exists; choose another folder or pass overwrite=True (--force)"
+            )
     for model in models:
         folder = root / model.name
         folder.mkdir(parents=True, exist_ok=True)
         _write_obj(folder / "textured.obj", model)
         Image.fromarray(model.texture).save(folder / "texture_map.png")
         np.savetxt(folder / "points.xyz", model.points, fmt="%.9g")
-        np.savez(folder / "collision.npz", **{f"part_{k}": p for k, p in enumerate(model.collision)})
+        np.savez(
+            folder / "collision.npz", **{f"part_{k}": p for k, p in enumerate(model.collision)}
+        )
     meta = [
-        {"name": m.name, "id": m.info.id, "mass_g": m.info.mass_g, "symmetric": m.info.symmetric,
-         "shape": m.info.shape, "size_mm": list(m.info.size_mm)}
+        {
+            "name": m.name,
+            "id": m.info.id,
+            "mass_g": m.info.mass_g,
+            "symmetric": m.info.symmetric,
+            "shape": m.info.shape,
+            "size_mm": list(m.info.size_mm),
+        }
         for m in models
     ]
     (root / OBJECTS_JSON).write_text(json.dumps(meta, indent=1))

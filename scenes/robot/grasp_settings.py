@@ -1,4 +1,4 @@
-"""Settings that let a Panda model hold what it grasps; applied to the embedded and the Menagerie model alike.
+"""Settings that let a Panda hold what it grasps, for the embedded and the Menagerie model alike.
 
 Measured with the Menagerie model (panda.md): position servos sag ~8 mm
 without gravity compensation, and the stock gripper drops a 0.37 kg can under
@@ -25,6 +25,9 @@ class GraspSettings:
     finger_force: float = 140.0  # N on the tendon: 70 N on each finger
 
 
+DEFAULT = GraspSettings()
+
+
 def apply_option(spec: mujoco.MjSpec, settings: GraspSettings) -> None:
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = settings.impratio
@@ -40,7 +43,7 @@ def finger_pads(spec: mujoco.MjSpec) -> list[mujoco.MjsGeom]:
     return pads
 
 
-def apply(spec: mujoco.MjSpec, settings: GraspSettings = GraspSettings()) -> None:
+def apply(spec: mujoco.MjSpec, settings: GraspSettings = DEFAULT) -> None:
     """Gravity compensation, contact options, finger pads and the finger servo."""
     apply_option(spec, settings)
     for body in names.GRAVCOMP_BODIES:

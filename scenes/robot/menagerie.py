@@ -1,4 +1,4 @@
-"""The official MuJoCo Menagerie Panda, through the `mujoco-menagerie` package, with our grasp settings."""
+"""The official MuJoCo Menagerie Panda, via the `mujoco-menagerie` package, with our grasp settings."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def menagerie_panda_path() -> str:
 
 
 def build_menagerie_panda_spec(
-    settings: grasp_settings.GraspSettings = grasp_settings.GraspSettings(),
+    settings: grasp_settings.GraspSettings = grasp_settings.DEFAULT,
 ) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(menagerie_panda_path())
     grasp_settings.apply(spec, settings)

@@ -53,7 +53,7 @@ DARK = (0.25, 0.25, 0.25, 1.0)
 
 
 def dh_transform(row: DHRow) -> tuple[np.ndarray, np.ndarray]:
-    """Position and quaternion (w, x, y, z) of frame i in frame i-1: RotX(alpha) TransX(a) TransZ(d)."""
+    """Pose (pos, quat w-x-y-z) of frame i in frame i-1: RotX(alpha) TransX(a) TransZ(d)."""
     ca, sa = np.cos(row.alpha), np.sin(row.alpha)
     pos = np.array([row.a, -sa * row.d, ca * row.d])
     quat = np.array([np.cos(row.alpha / 2), np.sin(row.alpha / 2), 0.0, 0.0])
@@ -77,8 +77,12 @@ def _add_shape(
     """
     for suffix, group, contype, conaffinity in (("visual", 2, 0, 0), ("collision", 3, 2, 1)):
         geom = body.add_geom(
-            name=f"{name}_{suffix}", type=geom_type, group=group,
-            contype=contype, conaffinity=conaffinity, rgba=list(rgba),
+            name=f"{name}_{suffix}",
+            type=geom_type,
+            group=group,
+            contype=contype,
+            conaffinity=conaffinity,
+            rgba=list(rgba),
         )
         if size is not None:
             geom.size = list(size) + [0.0] * (3 - len(size))
@@ -100,14 +104,27 @@ def _link_geometry(body: mujoco.MjsBody, index: int, next_pos: np.ndarray) -> No
         return
     half = 0.065 if index <= 4 else 0.055
     colour = DARK if index in (1, 7) else WHITE
-    _add_shape(body, f"link{index}_joint", cyl, colour, size=(radius,),
-               fromto=(0, 0, -half, 0, 0, half))
+    _add_shape(
+        body, f"link{index}_joint", cyl, colour, size=(radius,), fromto=(0, 0, -half, 0, 0, half)
+    )
     if index == 1:  # the shoulder column turns with joint 1, down to the base
-        _add_shape(body, "link1_column", cyl, WHITE, size=(radius,),
-                   fromto=(0, 0, -0.333 + 0.24, 0, 0, -half))
+        _add_shape(
+            body,
+            "link1_column",
+            cyl,
+            WHITE,
+            size=(radius,),
+            fromto=(0, 0, -0.333 + 0.24, 0, 0, -half),
+        )
     if np.linalg.norm(next_pos) > 1e-6:
-        _add_shape(body, f"link{index}_strut", cap, WHITE, size=(radius * 0.85,),
-                   fromto=(0, 0, 0, *next_pos))
+        _add_shape(
+            body,
+            f"link{index}_strut",
+            cap,
+            WHITE,
+            size=(radius * 0.85,),
+            fromto=(0, 0, 0, *next_pos),
+        )
 
 
 def _add_hand(flange: mujoco.MjsBody) -> None:
@@ -121,28 +138,59 @@ def _add_hand(flange: mujoco.MjsBody) -> None:
     )
     box = mujoco.mjtGeom.mjGEOM_BOX
     _add_shape(hand, "hand_body", box, OFF_WHITE, size=(0.025, 0.1, 0.029), pos=(0, 0, 0.029))
-    _add_shape(hand, "hand_mount", mujoco.mjtGeom.mjGEOM_CYLINDER, DARK, size=(0.045, 0.005),
-               pos=(0, 0, 0.0))
-    hand.add_site(name=names.TCP_SITE, pos=[0.0, 0.0, TCP_OFFSET], size=[0.01, 0, 0],
-                  rgba=[1, 0, 0, 1], group=1)
+    _add_shape(
+        hand,
+        "hand_mount",
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+        DARK,
+        size=(0.045, 0.005),
+        pos=(0, 0, 0.0),
+    )
+    hand.add_site(
+        name=names.TCP_SITE,
+        pos=[0.0, 0.0, TCP_OFFSET],
+        size=[0.01, 0, 0],
+        rgba=[1, 0, 0, 1],
+        group=1,
+    )
     for finger, joint, quat in (
         (names.FINGERS[0], names.FINGER_JOINTS[0], [1, 0, 0, 0]),
         (names.FINGERS[1], names.FINGER_JOINTS[1], [0, 0, 0, 1]),
     ):
         body = hand.add_body(
-            name=finger, pos=[0.0, 0.0, FINGER_BASE], quat=quat, mass=FINGER_MASS,
-            ipos=[0, 0.012, 0.028], inertia=[2.4e-6, 2.4e-6, 7.5e-7],
+            name=finger,
+            pos=[0.0, 0.0, FINGER_BASE],
+            quat=quat,
+            mass=FINGER_MASS,
+            ipos=[0, 0.012, 0.028],
+            inertia=[2.4e-6, 2.4e-6, 7.5e-7],
         )
         body.add_joint(
-            name=joint, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 1, 0],
-            range=[0.0, names.FINGER_OPEN], armature=0.1, damping=1.0,
+            name=joint,
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0, 1, 0],
+            range=[0.0, names.FINGER_OPEN],
+            armature=0.1,
+            damping=1.0,
         )
         # The finger's inner face lies on its joint's y = 0 plane, so the
         # opening between the pads is exactly the sum of the two joint values.
-        _add_shape(body, f"{finger}_body", box, OFF_WHITE, size=(0.0105, 0.008, 0.028),
-                   pos=(0, 0.012, 0.028))
-        _add_shape(body, f"{finger}_pad", box, DARK, size=(0.009, 0.002, 0.011),
-                   pos=(0, 0.002, TCP_OFFSET - FINGER_BASE))
+        _add_shape(
+            body,
+            f"{finger}_body",
+            box,
+            OFF_WHITE,
+            size=(0.0105, 0.008, 0.028),
+            pos=(0, 0.012, 0.028),
+        )
+        _add_shape(
+            body,
+            f"{finger}_pad",
+            box,
+            DARK,
+            size=(0.009, 0.002, 0.011),
+            pos=(0, 0.002, TCP_OFFSET - FINGER_BASE),
+        )
 
 
 def build_panda_spec() -> mujoco.MjSpec:
@@ -151,8 +199,9 @@ def build_panda_spec() -> mujoco.MjSpec:
     spec.modelname = "panda"
     spec.compiler.degree = False
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    parent = spec.worldbody.add_body(name="link0", mass=LINK_MASSES[0], ipos=[-0.04, 0, 0.05],
-                                     inertia=[0.0032, 0.0039, 0.0043])
+    parent = spec.worldbody.add_body(
+        name="link0", mass=LINK_MASSES[0], ipos=[-0.04, 0, 0.05], inertia=[0.0032, 0.0039, 0.0043]
+    )
     rows = list(PANDA_DH) + [FLANGE]
     _link_geometry(parent, 0, dh_transform(rows[0])[0])
     for i, row in enumerate(PANDA_DH, start=1):
@@ -160,12 +209,20 @@ def build_panda_spec() -> mujoco.MjSpec:
         r = 0.06 if i <= 4 else 0.05
         m = LINK_MASSES[i]
         body = parent.add_body(
-            name=f"link{i}", pos=pos.tolist(), quat=quat.tolist(), mass=m,
-            ipos=[0, 0, 0], inertia=[m * r * r / 2 + 0.01] * 3,
+            name=f"link{i}",
+            pos=pos.tolist(),
+            quat=quat.tolist(),
+            mass=m,
+            ipos=[0, 0, 0],
+            inertia=[m * r * r / 2 + 0.01] * 3,
         )
         body.add_joint(
-            name=f"joint{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
-            range=list(row.limits), armature=0.1, damping=1.0,
+            name=f"joint{i}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0, 0, 1],
+            range=list(row.limits),
+            armature=0.1,
+            damping=1.0,
         )
         _link_geometry(body, i, dh_transform(rows[i])[0])
         parent = body
@@ -175,21 +232,31 @@ def build_panda_spec() -> mujoco.MjSpec:
     for joint in names.FINGER_JOINTS:
         tendon.wrap_joint(joint, 0.5)
     spec.add_equality(
-        type=mujoco.mjtEq.mjEQ_JOINT, name1=names.FINGER_JOINTS[0], name2=names.FINGER_JOINTS[1],
-        solimp=[0.95, 0.99, 0.001, 0.5, 2], solref=[0.005, 1],
+        type=mujoco.mjtEq.mjEQ_JOINT,
+        name1=names.FINGER_JOINTS[0],
+        name2=names.FINGER_JOINTS[1],
+        solimp=[0.95, 0.99, 0.001, 0.5, 2],
+        solref=[0.005, 1],
     )
     for i, (kp, tau) in enumerate(zip(SERVO_KP, TORQUE_LIMITS, strict=True)):
         lo, hi = PANDA_DH[i].limits
         spec.add_actuator(
-            name=names.ARM_ACTUATORS[i], target=names.ARM_JOINTS[i],
-            trntype=mujoco.mjtTrn.mjTRN_JOINT, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-            gainprm=[kp] + [0] * 9, biasprm=[0, -kp, -kp / 10] + [0] * 7,
-            ctrlrange=[lo, hi], forcerange=[-tau, tau],
+            name=names.ARM_ACTUATORS[i],
+            target=names.ARM_JOINTS[i],
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+            gainprm=[kp] + [0] * 9,
+            biasprm=[0, -kp, -kp / 10] + [0] * 7,
+            ctrlrange=[lo, hi],
+            forcerange=[-tau, tau],
         )
     spec.add_actuator(
-        name=names.GRIPPER_ACTUATOR, target=names.FINGER_TENDON,
-        trntype=mujoco.mjtTrn.mjTRN_TENDON, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-        gainprm=[1.0] + [0] * 9, biasprm=[0, -1, -1] + [0] * 7,
+        name=names.GRIPPER_ACTUATOR,
+        target=names.FINGER_TENDON,
+        trntype=mujoco.mjtTrn.mjTRN_TENDON,
+        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+        gainprm=[1.0] + [0] * 9,
+        biasprm=[0, -1, -1] + [0] * 7,
         ctrlrange=[0, names.GRIPPER_CTRL_OPEN],
     )
     grasp_settings.apply(spec)
