@@ -48,7 +48,7 @@ class FrameRenderer:
         return out
 
     def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8, z-depth (H, W) float32 metres (0: none), instance ids (H, W) int32."""
+        """RGB (H, W, 3) uint8, z-depth (H, W) float32 metres (0: none), ids (H, W) int32."""
         self._update(data)
         r = self._renderer
         r.disable_depth_rendering()

@@ -1,4 +1,4 @@
-"""The official MuJoCo Menagerie Panda, via the `mujoco-menagerie` package, with our grasp settings."""
+"""The official MuJoCo Menagerie Panda, via the mujoco-menagerie package, with grasp settings."""
 
 from __future__ import annotations
 
