@@ -80,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         frame = scene.render(noise=noise, rng=np.random.default_rng(args.seed), amodal=True)
     args.out.mkdir(parents=True, exist_ok=True)
     rgb = frame.rgb
-    depth_rgb = colourize_depth(frame.depth)
+    on_objects = frame.depth[(frame.segmentation > 0) & (frame.depth > 0)]
+    near, far = (on_objects.min() - 0.05, on_objects.max() + 0.15) if on_objects.size else (None, None)
+    depth_rgb = colourize_depth(frame.depth, near, far)
     seg_rgb = colourize_segmentation(frame.segmentation)
     cv2.imwrite(str(args.out / "rgb.png"), rgb[..., ::-1])
     cv2.imwrite(str(args.out / "depth.png"), depth_rgb[..., ::-1])

@@ -20,6 +20,9 @@ class GraspSettings:
     impratio: float = 10.0
     pad_friction: tuple[float, float, float] = (1.5, 0.02, 1e-4)
     pad_condim: int = 4
+    # Stiff pad contacts (2 timesteps) stop the creep soft contacts allow under load.
+    pad_solref: tuple[float, float] = (0.004, 1.0)
+    pad_solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     finger_kp: float = 1000.0  # N/m on the finger tendon (Menagerie: 100)
     finger_kv: float = 100.0
     finger_force: float = 140.0  # N on the tendon: 70 N on each finger
@@ -51,7 +54,9 @@ def apply(spec: mujoco.MjSpec, settings: GraspSettings = DEFAULT) -> None:
     for pad in finger_pads(spec):
         pad.condim = settings.pad_condim
         pad.friction = list(settings.pad_friction)
-        pad.priority = 1  # the pad's friction wins over the object's
+        pad.solref = list(settings.pad_solref)
+        pad.solimp = [*settings.pad_solimp, 0.5, 2.0]
+        pad.priority = 1  # the pad's friction and stiffness win over the object's
     act = spec.actuator(names.GRIPPER_ACTUATOR)
     # ctrl 0..255 maps to a tendon target of 0..0.04 m, as in the Menagerie.
     act.gainprm[0] = settings.finger_kp * names.FINGER_OPEN / names.GRIPPER_CTRL_OPEN

@@ -1,0 +1,33 @@
+"""Shared fixtures: headless rendering, one BLAS thread, the reference data beside the checkout."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+MENAGERIE_ROOT = SHARED / "menagerie"
+
+
+@pytest.fixture(scope="session")
+def menagerie_root() -> Path:
+    """The Menagerie checkout in ../shared; tests that need it skip where it is absent."""
+    if not (MENAGERIE_ROOT / "franka_emika_panda" / "panda.xml").exists():
+        pytest.skip(f"the Menagerie model is not at {MENAGERIE_ROOT}")
+    os.environ["MENAGERIE_ROOT"] = str(MENAGERIE_ROOT)
+    return MENAGERIE_ROOT
+
+
+ROBOTS = ["embedded", "menagerie"]
+
+
+@pytest.fixture(params=ROBOTS)
+def robot(request) -> str:
+    if request.param == "menagerie":
+        request.getfixturevalue("menagerie_root")
+    return request.param
