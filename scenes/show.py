@@ -81,7 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     rgb = frame.rgb
     on_objects = frame.depth[(frame.segmentation > 0) & (frame.depth > 0)]
-    near, far = (on_objects.min() - 0.05, on_objects.max() + 0.15) if on_objects.size else (None, None)
+    near, far = (
+        (on_objects.min() - 0.05, on_objects.max() + 0.15) if on_objects.size else (None, None)
+    )
     depth_rgb = colourize_depth(frame.depth, near, far)
     seg_rgb = colourize_segmentation(frame.segmentation)
     cv2.imwrite(str(args.out / "rgb.png"), rgb[..., ::-1])

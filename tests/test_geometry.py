@@ -14,8 +14,9 @@ def _volume(part: g.Part) -> float:
 
 def test_loft_of_a_circle_is_a_closed_outward_cylinder():
     r, h = 0.03, 0.1
-    part = g.loft([(0, 0, -h / 2), (r, r, -h / 2), (r, r, h / 2), (0, 0, h / 2)], PAINT,
-                  segments=128)
+    part = g.loft(
+        [(0, 0, -h / 2), (r, r, -h / 2), (r, r, h / 2), (0, 0, h / 2)], PAINT, segments=128
+    )
     # Positive volume means the faces wind outward; 128 segments lose < 0.1 %.
     assert _volume(part) == pytest.approx(np.pi * r * r * h, rel=1e-3)
     assert part.uv.min() >= 0 and part.uv.max() <= 1
@@ -26,7 +27,9 @@ def test_box_has_its_size_and_outward_faces():
     assert np.ptp(part.vertices, axis=0) == pytest.approx([0.02, 0.04, 0.06])
     assert _volume(part) == pytest.approx(0.02 * 0.04 * 0.06)
     # Each face samples its own cell of the 3 x 2 atlas grid.
-    cells = {(int(u * 3 - 1e-9), int((1 - v) * 2 - 1e-9)) for u, v in part.uv.reshape(6, 4, 2).mean(1)}
+    cells = {
+        (int(u * 3 - 1e-9), int((1 - v) * 2 - 1e-9)) for u, v in part.uv.reshape(6, 4, 2).mean(1)
+    }
     assert len(cells) == 6
 
 

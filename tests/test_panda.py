@@ -18,8 +18,14 @@ def _compiled(robot: str):
 def _dh(a, d, alpha, theta):
     """Craig's modified DH: RotX(alpha) TransX(a) RotZ(theta) TransZ(d), as 4x4."""
     ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
-    return np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d],
-                     [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
+    return np.array(
+        [
+            [ct, -st, 0, a],
+            [st * ca, ct * ca, -sa, -sa * d],
+            [st * sa, ct * sa, ca, ca * d],
+            [0, 0, 0, 1],
+        ]
+    )
 
 
 def test_forward_kinematics_follow_the_published_dh_table():
@@ -53,10 +59,17 @@ def _names(model, obj, count):
 def test_same_element_names_as_the_menagerie(menagerie_root):
     ours, _ = _compiled("embedded")
     theirs, _ = _compiled("menagerie")
-    for obj, count in ((mujoco.mjtObj.mjOBJ_BODY, "nbody"), (mujoco.mjtObj.mjOBJ_JOINT, "njnt"),
-                       (mujoco.mjtObj.mjOBJ_ACTUATOR, "nu"), (mujoco.mjtObj.mjOBJ_SITE, "nsite"),
-                       (mujoco.mjtObj.mjOBJ_KEY, "nkey"), (mujoco.mjtObj.mjOBJ_TENDON, "ntendon")):
-        assert _names(ours, obj, getattr(ours, count)) == _names(theirs, obj, getattr(theirs, count))
+    for obj, count in (
+        (mujoco.mjtObj.mjOBJ_BODY, "nbody"),
+        (mujoco.mjtObj.mjOBJ_JOINT, "njnt"),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, "nu"),
+        (mujoco.mjtObj.mjOBJ_SITE, "nsite"),
+        (mujoco.mjtObj.mjOBJ_KEY, "nkey"),
+        (mujoco.mjtObj.mjOBJ_TENDON, "ntendon"),
+    ):
+        assert _names(ours, obj, getattr(ours, count)) == _names(
+            theirs, obj, getattr(theirs, count)
+        )
 
 
 def test_kinematics_agree_with_the_menagerie(menagerie_root):
@@ -70,7 +83,10 @@ def test_kinematics_agree_with_the_menagerie(menagerie_root):
             mujoco.mj_kinematics(m, d)
         # The Menagerie puts its TCP 0.35 mm further out (0.10375 vs Franka's 0.1034 m).
         assert d1.site(names.TCP_SITE).xpos == pytest.approx(d2.site(names.TCP_SITE).xpos, abs=5e-4)
-        r1, r2 = d1.site(names.TCP_SITE).xmat.reshape(3, 3), d2.site(names.TCP_SITE).xmat.reshape(3, 3)
+        r1, r2 = (
+            d1.site(names.TCP_SITE).xmat.reshape(3, 3),
+            d2.site(names.TCP_SITE).xmat.reshape(3, 3),
+        )
         angle = np.degrees(np.arccos(np.clip((np.trace(r1.T @ r2) - 1) / 2, -1, 1)))
         assert angle < 0.1
 
@@ -91,10 +107,15 @@ def _lift_scene(robot: str, mass: float, width: float):
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, hand.ravel())
     height = 0.08
-    spec.worldbody.add_geom(name="pedestal", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.1],
-                            pos=[tcp[0], tcp[1], tcp[2] - height / 2 + 0.015 - 0.1])
-    box = spec.worldbody.add_body(name="box", pos=[tcp[0], tcp[1], tcp[2] + 0.015],
-                                  quat=quat.tolist())
+    spec.worldbody.add_geom(
+        name="pedestal",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.03, 0.03, 0.1],
+        pos=[tcp[0], tcp[1], tcp[2] - height / 2 + 0.015 - 0.1],
+    )
+    box = spec.worldbody.add_body(
+        name="box", pos=[tcp[0], tcp[1], tcp[2] + 0.015], quat=quat.tolist()
+    )
     box.add_freejoint()
     box.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, width / 2, height / 2], mass=mass)
     for key in list(spec.keys):
@@ -138,8 +159,10 @@ def test_gripper_lifts_600_grams_without_slipping(robot):
     _move_tcp_up(model, data, 0.15, seconds=1.5)
     mujoco.mj_step(model, data, nstep=1000)  # hold 2 s
     slip = np.linalg.norm(box.xpos - data.site(names.TCP_SITE).xpos - offset0)
-    print(f"lift {box.xpos[2] - z0:.4f} m, hand {data.site(names.TCP_SITE).xpos[2] - tcp0:.4f} m, "
-          f"slip {slip * 1000:.2f} mm")
+    print(
+        f"lift {box.xpos[2] - z0:.4f} m, hand {data.site(names.TCP_SITE).xpos[2] - tcp0:.4f} m, "
+        f"slip {slip * 1000:.2f} mm"
+    )
     assert box.xpos[2] - z0 > 0.13
     assert slip < 0.002
 

@@ -54,8 +54,9 @@ def test_same_inputs_same_meshes():
     assert all(np.array_equal(x, y) for x, y in zip(a.collision, b.collision, strict=True))
 
 
-@pytest.mark.parametrize("name", ["025_mug", "024_bowl", "051_large_clamp", "019_pitcher_base",
-                                  "037_scissors"])
+@pytest.mark.parametrize(
+    "name", ["025_mug", "024_bowl", "051_large_clamp", "019_pitcher_base", "037_scissors"]
+)
 def test_concave_objects_are_not_their_convex_hull(name):
     model = build_object(name)
     assert len(model.collision) > 3
@@ -68,7 +69,7 @@ def test_mug_opening_is_free_of_collision_geometry():
     """A point inside the mug's cup, above the floor, lies in no collision part."""
     model = build_object("025_mug")
     zmin = model.vertices[:, 2].min()
-    cup_axis_x = (model.vertices[:, 0].min() + 0.04)  # body radius 40 mm from its far side
+    cup_axis_x = model.vertices[:, 0].min() + 0.04  # body radius 40 mm from its far side
     probe = np.array([[cup_axis_x, 0.0, zmin + 0.04]])
     for part in model.collision:
         assert not trimesh.convex.convex_hull(part).contains(probe)[0]

@@ -3,8 +3,13 @@ import pytest
 from scenes.errors import SceneError
 from scenes.objects.registry import YCB_VIDEO_OBJECTS, get_object, object_names
 
-SYMMETRIC = {"024_bowl", "036_wood_block", "051_large_clamp", "052_extra_large_clamp",
-             "061_foam_brick"}
+SYMMETRIC = {
+    "024_bowl",
+    "036_wood_block",
+    "051_large_clamp",
+    "052_extra_large_clamp",
+    "061_foam_brick",
+}
 
 
 def test_twenty_one_objects_with_dataset_ids_in_order():

@@ -17,8 +17,11 @@ def test_a_label_is_not_invariant_under_rotation_about_the_axis():
 
 def test_box_faces_all_differ():
     img = paint_cell(Paint(base=(230, 210, 60), layout="box", text="SUGAR", seed=3), 300)
-    cells = [img[r * 150:(r + 1) * 150, c * 100:(c + 1) * 100].astype(int)
-             for r in range(2) for c in range(3)]
+    cells = [
+        img[r * 150 : (r + 1) * 150, c * 100 : (c + 1) * 100].astype(int)
+        for r in range(2)
+        for c in range(3)
+    ]
     for i in range(6):
         for j in range(i + 1, 6):
             assert np.abs(cells[i] - cells[j]).mean() > 5

@@ -23,7 +23,9 @@ def test_layout_files(exported):
         folder = exported / "models" / name
         for f in ("textured.obj", "textured.mtl", "texture_map.png", "points.xyz"):
             assert (folder / f).exists(), f
-    assert [m["name"] for m in json.loads((exported / "models/objects.json").read_text())] == OBJECTS
+    assert [
+        m["name"] for m in json.loads((exported / "models/objects.json").read_text())
+    ] == OBJECTS
 
 
 @pytest.mark.parametrize("name", OBJECTS)
@@ -40,7 +42,9 @@ def test_written_and_read_back_is_the_same_model(exported, name):
     assert np.array_equal(original.texture, loaded.texture)
     assert np.abs(original.points - loaded.points).max() < 1e-8
     assert len(loaded.collision) == len(original.collision)
-    assert original.mass_properties.inertia == pytest.approx(loaded.mass_properties.inertia, rel=1e-6)
+    assert original.mass_properties.inertia == pytest.approx(
+        loaded.mass_properties.inertia, rel=1e-6
+    )
 
 
 def test_object_set_reads_the_folder(exported):
@@ -74,7 +78,9 @@ def test_millimetre_models_are_refused(tmp_path):
     write_models([build_object("061_foam_brick")], tmp_path)
     obj = tmp_path / "models/061_foam_brick/textured.obj"
     lines = [
-        " ".join(["v"] + [str(float(x) * 1000) for x in ln.split()[1:]]) if ln.startswith("v ") else ln
+        " ".join(["v"] + [str(float(x) * 1000) for x in ln.split()[1:]])
+        if ln.startswith("v ")
+        else ln
         for ln in obj.read_text().splitlines()
     ]
     obj.write_text("\n".join(lines))
