@@ -35,7 +35,8 @@ class FrameRenderer:
         self._option.sitegroup[:] = 0
         self._far = model.vis.map.zfar * model.stat.extent
 
-    def _update(self, data: mujoco.MjData) -> None:
+    def update(self, data: mujoco.MjData) -> None:
+        """Take the scene's state; the passes below then draw it."""
         self._renderer.update_scene(data, camera=self.camera, scene_option=self._option)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
@@ -47,25 +48,36 @@ class FrameRenderer:
         out[is_geom] = self.geom_to_instance[objid[is_geom]]
         return out
 
-    def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8, z-depth (H, W) float32 metres (0: none), ids (H, W) int32."""
-        self._update(data)
-        r = self._renderer
-        r.disable_depth_rendering()
-        r.disable_segmentation_rendering()
-        rgb = r.render()
-        r.enable_depth_rendering()
-        depth = r.render()
-        r.disable_depth_rendering()
-        r.enable_segmentation_rendering()
-        seg = self._instances(r.render())
-        r.disable_segmentation_rendering()
+    def rgb(self) -> np.ndarray:
+        """(H, W, 3) uint8."""
+        return self._renderer.render()
+
+    def depth(self) -> np.ndarray:
+        """(H, W) float32 z-depth in metres, 0 where nothing was hit."""
+        self._renderer.enable_depth_rendering()
+        try:
+            depth = self._renderer.render()
+        finally:
+            self._renderer.disable_depth_rendering()
         depth[depth >= 0.99 * self._far] = 0.0
-        return rgb, depth, seg
+        return depth
+
+    def segmentation(self) -> np.ndarray:
+        """(H, W) int32 instance id per pixel, 0 for background."""
+        self._renderer.enable_segmentation_rendering()
+        try:
+            return self._instances(self._renderer.render())
+        finally:
+            self._renderer.disable_segmentation_rendering()
+
+    def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB, depth and segmentation of one state, sharing one scene update."""
+        self.update(data)
+        return self.rgb(), self.depth(), self.segmentation()
 
     def render_isolated(self, data: mujoco.MjData, instances: list[int]) -> dict[int, np.ndarray]:
         """Each instance's unoccluded mask: the scene drawn with that instance's geoms alone."""
-        self._update(data)
+        self.update(data)
         scene = self._renderer.scene
         geoms = [scene.geoms[i] for i in range(scene.ngeom)]
         owner = np.array(

@@ -41,7 +41,8 @@ class YcbTableConfig:
     randomization: Randomization = field(default_factory=Randomization)
     intrinsics: CameraIntrinsics = field(default_factory=CameraIntrinsics.realsense_d435)
     settle_max_time: float = 3.0  # simulated seconds
-    settle_speed: float = 0.005  # m/s and rad/s under which an object counts as at rest
+    settle_speed: float = 0.01  # m/s and rad/s under which an object counts as at rest
+    still_moving: float = 0.03  # faster than this after settle_max_time: the scene is redrawn
     max_attempts: int = 8  # fresh draws before the scene is declared impossible
     max_penetration: float = 0.003  # metres
 
@@ -304,6 +305,9 @@ def _problems(
             )
     world_to_cam = np.linalg.inv(cam_to_world)
     for o in objects:
+        dof = model.jnt_dofadr[model.joint(o.names.joint).id]
+        if np.abs(data.qvel[dof : dof + 6]).max() > config.still_moving:
+            found.append(f"{o.name} is still moving after {config.settle_max_time} s")
         body = data.body(o.names.body)
         pos, rot = body.xpos, body.xmat.reshape(3, 3)
         pts = o.model.points @ rot.T + pos
