@@ -26,8 +26,12 @@ from scenes.objects import object_set  # noqa: E402
 
 def _ms(samples: list[float]) -> dict[str, float]:
     a = np.asarray(samples) * 1000
-    return {"median_ms": float(np.median(a)), "p90_ms": float(np.percentile(a, 90)),
-            "min_ms": float(a.min()), "n": len(a)}
+    return {
+        "median_ms": float(np.median(a)),
+        "p90_ms": float(np.percentile(a, 90)),
+        "min_ms": float(a.min()),
+        "n": len(a),
+    }
 
 
 def _timed(fn) -> float:
@@ -55,9 +59,14 @@ def machine() -> dict[str, str]:
         renderer = GL.glGetString(GL.GL_RENDERER).decode()
     except Exception:  # PyOpenGL missing or no current context: say so, do not fail
         pass
-    return {"cpu": _cpu_name(), "cores": str(os.cpu_count()),
-            "python": platform.python_version(), "mujoco": mujoco.__version__,
-            "gl": os.environ.get("MUJOCO_GL", ""), "gl_renderer": renderer}
+    return {
+        "cpu": _cpu_name(),
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "gl": os.environ.get("MUJOCO_GL", ""),
+        "gl_renderer": renderer,
+    }
 
 
 def _costly_settings(n_objects: int, frames: int) -> list[float]:
@@ -87,7 +96,7 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/scene.json"))
     args = p.parse_args(argv)
 
-    object_set._EMBEDDED_CACHE.clear()
+    object_set.embedded_model.cache_clear()
     cold = _timed(lambda: build_scene("ycb_table", seed=0, n_objects=args.n_objects).close())
     build, settle_sim = [], []
     passes = {"rgb": [], "depth": [], "segmentation": [], "update": [], "all_three": []}
@@ -126,10 +135,15 @@ def main(argv: list[str] | None = None) -> dict:
         "machine": info,
         "render": {k: _ms(v) for k, v in passes.items()},
         "rgb_with_shadows_and_4x_msaa": _ms(costly),
-        "build_and_settle_s": {"median": float(np.median(build)), "max": float(np.max(build)),
-                               "first_cold_s": cold},
-        "settle_simulated_s": {"median": float(np.median(settle_sim)),
-                               "max": float(np.max(settle_sim))},
+        "build_and_settle_s": {
+            "median": float(np.median(build)),
+            "max": float(np.max(build)),
+            "first_cold_s": cold,
+        },
+        "settle_simulated_s": {
+            "median": float(np.median(settle_sim)),
+            "max": float(np.max(settle_sim)),
+        },
     }
     print(f"machine: {result['machine']}")
     print(f"{'pass (640x480)':28s} {'median ms':>10s} {'p90 ms':>8s}")

@@ -32,6 +32,15 @@ class ObjectModel:
     collision: list[np.ndarray]  # convex point sets; each one's hull is one collision geom
     points: np.ndarray  # (M, 3) model points for pose metrics
 
+    def __post_init__(self) -> None:
+        # Models are shared (cached, used by many scenes): their arrays are read-only.
+        for name in ("vertices", "faces", "uv", "texture", "points"):
+            array = np.ascontiguousarray(getattr(self, name))
+            array.setflags(write=False)
+            setattr(self, name, array)
+        for part in self.collision:
+            part.setflags(write=False)
+
     @property
     def name(self) -> str:
         return self.info.name

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cache
 from pathlib import Path
 
 from scenes.errors import SceneError
@@ -9,7 +10,11 @@ from scenes.objects import procedural, ycb_layout
 from scenes.objects.model import ObjectModel
 from scenes.objects.registry import YCB_VIDEO_OBJECTS, ObjectInfo
 
-_EMBEDDED_CACHE: dict[str, ObjectModel] = {}
+
+@cache
+def embedded_model(name: str) -> ObjectModel:
+    """The procedural proxy, built once per process: the build is deterministic."""
+    return procedural.build_object(name)
 
 
 class ObjectSet:
@@ -54,9 +59,7 @@ class ObjectSet:
         info = self.info(name)
         if name not in self._models:
             if self.models_dir is None:
-                if name not in _EMBEDDED_CACHE:
-                    _EMBEDDED_CACHE[name] = procedural.build_object(name)
-                self._models[name] = _EMBEDDED_CACHE[name]
+                self._models[name] = embedded_model(name)
             else:
                 self._models[name] = ycb_layout.read_model(self.models_dir / name, info)
         return self._models[name]
