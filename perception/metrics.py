@@ -1,0 +1,68 @@
+"""Pose errors and accuracy summaries as small pure functions over numpy arrays (BOP-toolkit style).
+
+Poses are (R, t): R a 3x3 rotation, t a translation in metres; `pts` are (N, 3)
+model points in the model frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def transform(pts: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return pts @ np.asarray(R).T + np.asarray(t).reshape(1, 3)
+
+
+def add(R_est, t_est, R_gt, t_gt, pts: np.ndarray) -> float:
+    """Average distance of model points: e_ADD = mean_x || (R_est x + t_est) - (R_gt x + t_gt) ||."""
+    return float(
+        np.linalg.norm(transform(pts, R_est, t_est) - transform(pts, R_gt, t_gt), axis=1).mean()
+    )
+
+
+def adds(R_est, t_est, R_gt, t_gt, pts: np.ndarray) -> float:
+    """Average closest-point distance: e_ADD-S = mean_x1 min_x2 || (R_gt x1 + t_gt) - (R_est x2 + t_est) ||.
+
+    Invariant to the object's symmetries; never larger than e_ADD.
+    """
+    est = transform(pts, R_est, t_est)
+    gt = transform(pts, R_gt, t_gt)
+    dist, _ = cKDTree(est).query(gt, k=1)
+    return float(dist.mean())
+
+
+def add_or_adds(R_est, t_est, R_gt, t_gt, pts: np.ndarray, symmetric: bool) -> float:
+    """ADD(S): ADD-S for the objects YCB-Video treats as symmetric, ADD for the rest."""
+    return (adds if symmetric else add)(R_est, t_est, R_gt, t_gt, pts)
+
+
+def rotation_error_deg(R_est, R_gt) -> float:
+    """e_RE = arccos((tr(R_est R_gt^T) - 1) / 2), in degrees."""
+    cos = (np.trace(np.asarray(R_est) @ np.asarray(R_gt).T) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+
+
+def translation_error(t_est, t_gt) -> float:
+    """e_TE = || t_est - t_gt ||, metres."""
+    return float(np.linalg.norm(np.asarray(t_est).ravel() - np.asarray(t_gt).ravel()))
+
+
+def auc(errors: np.ndarray, max_threshold: float = 0.10, steps: int = 1000) -> float:
+    """Area under the accuracy-threshold curve for thresholds 0..max_threshold, in [0, 1].
+
+    The YCB-Video protocol (PoseCNN, DenseFusion): accuracy(th) is the share of
+    errors below th; the area is normalised by max_threshold. Failed estimates
+    count as an infinite error.
+    """
+    errors = np.asarray(errors, dtype=float)
+    if errors.size == 0:
+        return float("nan")
+    thresholds = np.linspace(0.0, max_threshold, steps + 1)
+    accuracy = (errors[None, :] < thresholds[:, None]).mean(axis=1)
+    return float(np.trapezoid(accuracy, thresholds) / max_threshold)
+
+
+def share_below(errors: np.ndarray, threshold: float) -> float:
+    errors = np.asarray(errors, dtype=float)
+    return float((errors < threshold).mean()) if errors.size else float("nan")
