@@ -15,14 +15,16 @@ def transform(pts: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def add(R_est, t_est, R_gt, t_gt, pts: np.ndarray) -> float:
-    """Average distance of model points: e_ADD = mean_x || (R_est x + t_est) - (R_gt x + t_gt) ||."""
+    """Average distance: e_ADD = mean_x || (R_est x + t_est) - (R_gt x + t_gt) ||."""
     return float(
         np.linalg.norm(transform(pts, R_est, t_est) - transform(pts, R_gt, t_gt), axis=1).mean()
     )
 
 
 def adds(R_est, t_est, R_gt, t_gt, pts: np.ndarray) -> float:
-    """Average closest-point distance: e_ADD-S = mean_x1 min_x2 || (R_gt x1 + t_gt) - (R_est x2 + t_est) ||.
+    """Average closest-point distance:
+
+        e_ADD-S = mean_x1 min_x2 || (R_gt x1 + t_gt) - (R_est x2 + t_est) ||.
 
     Invariant to the object's symmetries; never larger than e_ADD.
     """
