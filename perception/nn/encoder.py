@@ -1,0 +1,46 @@
+"""Per-pixel features of one object crop: CNN colour features at the chosen pixels, PointNet
+geometry features of their 3D points, and their pixel-wise fusion (DenseFusion, Sec. III-A)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from perception.nn.resnet_psp import PSPNet
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    width: float = 0.5  # ResNet-18 width multiplier
+    d_rgb: int = 32  # per-pixel colour feature
+    d_point: int = 64  # per-modality feature after the first shared layer
+    crop: int = 96
+    n_points: int = 500
+
+
+class PixelEncoder(nn.Module):
+    def __init__(self, cfg: EncoderConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.cnn = PSPNet(cfg.width, cfg.d_rgb)
+        d = cfg.d_point
+        self.geo1 = nn.Conv1d(3, d, 1)
+        self.col1 = nn.Conv1d(cfg.d_rgb, d, 1)
+        self.geo2 = nn.Conv1d(d, 2 * d, 1)
+        self.col2 = nn.Conv1d(d, 2 * d, 1)
+        self.out_channels = 6 * d  # [geo1, col1] and [geo2, col2] concatenated
+
+    def forward(self, rgb: torch.Tensor, points: torch.Tensor, choose: torch.Tensor):
+        """rgb (B, 3, H, W), points (B, N, 3) centred on their mean, choose (B, N) pixel indices.
+
+        Returns per-point fused features (B, 6 d, N) and the colour features (B, d_rgb, N),
+        which the refiner reuses.
+        """
+        emb = self.cnn(rgb).flatten(2)  # (B, d_rgb, H*W)
+        emb = torch.gather(emb, 2, choose.unsqueeze(1).expand(-1, emb.shape[1], -1))
+        x = points.transpose(1, 2)
+        g1, c1 = torch.relu(self.geo1(x)), torch.relu(self.col1(emb))
+        g2, c2 = torch.relu(self.geo2(g1)), torch.relu(self.col2(c1))
+        return torch.cat([g1, c1, g2, c2], dim=1), emb

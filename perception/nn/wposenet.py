@@ -1,0 +1,90 @@
+"""W-PoseNet (Sec. III): pixel-wise fusion, PointNet++ aggregation, pixel pairs, pair encoding,
+max pooling into one global feature, one pose per object instance, and the dense correspondence
+mapping (DCM) head that regresses each pixel's 3D coordinate in the object's frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+from perception.nn.encoder import EncoderConfig, PixelEncoder
+from perception.nn.pair_encoding import PairEncoding, pair_partners
+from perception.nn.pointnet2 import FeaturePropagation, SetAbstraction
+
+
+@dataclass(frozen=True)
+class WPoseNetConfig:
+    n_objects: int
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    pair_encoding: str = "lrbp"
+    d_fusion: int = 128
+    d_pair: int = 256
+    rank: int = 64  # l, the low-rank dimension of LRBP
+    sa_points: tuple[int, int] = (128, 32)
+    k: int = 16
+    dcm: bool = True
+
+
+def _mlp(*dims: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for a, b in zip(dims[:-1], dims[1:], strict=True):
+        layers += [nn.Conv1d(a, b, 1), nn.ReLU(inplace=True)]
+    return nn.Sequential(*layers)
+
+
+class WPoseNet(nn.Module):
+    architecture = "wposenet"
+
+    def __init__(self, cfg: WPoseNetConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = PixelEncoder(cfg.encoder)
+        d = cfg.d_fusion
+        self.fuse = _mlp(self.encoder.out_channels, d)
+        self.sa1 = SetAbstraction(cfg.sa_points[0], cfg.k, d, (d, d))
+        self.sa2 = SetAbstraction(cfg.sa_points[1], cfg.k, d, (d, 2 * d))
+        self.fp2 = FeaturePropagation(2 * d + d, (2 * d,))
+        self.fp1 = FeaturePropagation(2 * d + d, (d,))
+        self.pairs = PairEncoding(cfg.pair_encoding, d, cfg.d_pair, cfg.rank)
+        n = cfg.n_objects
+        self.head = nn.Sequential(
+            nn.Linear(cfg.d_pair, 512),
+            nn.ReLU(inplace=True),
+            nn.Linear(512, 256),
+            nn.ReLU(inplace=True),
+        )
+        self.quat = nn.Linear(256, 4 * n)
+        self.trans = nn.Linear(256, 3 * n)
+        self.dcm = nn.Sequential(_mlp(d, d, 64), nn.Conv1d(64, 3 * n, 1)) if cfg.dcm else None
+
+    def forward(self, rgb, points, choose, obj, generator: torch.Generator | None = None):
+        """One pose per instance.
+
+        rgb (B, 3, H, W); points (B, N, 3) camera frame, metres; choose (B, N); obj (B,) class
+        indices. Returns quaternion (B, 4), translation (B, 3), canonical coordinates (B, N, 3)
+        or None, and the colour features (B, d_rgb, N) for the refiner.
+        """
+        centre = points.mean(dim=1, keepdim=True)
+        local = points - centre  # centring makes the features translation invariant
+        feat, emb = self.encoder(rgb, local, choose)
+        x0 = self.fuse(feat)
+        xyz1, x1 = self.sa1(local, x0)
+        xyz2, x2 = self.sa2(xyz1, x1)
+        x1 = self.fp2(xyz1, xyz2, x1, x2)
+        x = self.fp1(local, xyz1, x0, x1)  # (B, d, N) pixel-wise fused features
+        b, _, n = x.shape
+        if generator is None and not self.training:
+            generator = torch.Generator().manual_seed(0)  # same input, same pairs, same pose
+        partner = pair_partners(n, b, generator, x.device)
+        xb = torch.gather(x, 2, partner.unsqueeze(1).expand(-1, x.shape[1], -1))
+        g = self.pairs(x, xb).max(dim=2).values  # (B, d_pair)
+        h = self.head(g)
+        sel = torch.arange(b, device=x.device)
+        quat = self.quat(h).view(b, -1, 4)[sel, obj]
+        trans = self.trans(h).view(b, -1, 3)[sel, obj] + centre.squeeze(1)
+        canon = None
+        if self.dcm is not None:
+            canon = self.dcm(x).view(b, -1, 3, n)[sel, obj].transpose(1, 2)
+        return quat, trans, canon, emb
