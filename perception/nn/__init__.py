@@ -1,1 +1,1 @@
-"""The networks: colour and geometry encoders, PointNet++, pair encodings, W-PoseNet, DenseFusion, the refiner."""
+"""The networks: encoders, PointNet++, pair encodings, W-PoseNet, DenseFusion, the refiner."""

@@ -1,4 +1,4 @@
-"""Pixel-pair feature encodings (W-PoseNet, Sec. III-B): each pixel's feature with a random partner's.
+"""Pixel-pair feature encodings (W-PoseNet, Sec. III-B): each pixel paired with a random other.
 
 lrbp: G(a, b) = P^T relu(U^T a o V^T b)   low-rank bilinear pooling (the paper's)
 els:  G(a, b) = relu(W (a + b))           element-wise sum

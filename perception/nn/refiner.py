@@ -47,7 +47,7 @@ class Refiner(nn.Module):
             self.quat.bias.view(-1, 4)[:, 0] = 1.0
 
     def step(self, points_local: torch.Tensor, emb: torch.Tensor, obj: torch.Tensor):
-        """points_local (B, N, 3) in the current estimate's frame -> residual (R (B,3,3), t (B,3))."""
+        """Points (B, N, 3) in the current estimate's frame -> residual R (B, 3, 3), t (B, 3)."""
         x = points_local.transpose(1, 2)
         g1, c1 = torch.relu(self.geo1(x)), torch.relu(self.col1(emb))
         g2, c2 = torch.relu(self.geo2(g1)), torch.relu(self.col2(c1))
@@ -60,7 +60,7 @@ class Refiner(nn.Module):
         return quaternion_to_matrix(q), t
 
     def forward(self, points, emb, obj, R, t, iterations: int = 2):
-        """Refine (R, t) (model to camera) `iterations` times; returns the list of poses after each."""
+        """Refine (R, t), model to camera, `iterations` times; returns the pose after each."""
         poses = []
         for _ in range(iterations):
             local = torch.einsum("bij,bni->bnj", R, points - t.unsqueeze(1))  # (p - t) R

@@ -1,4 +1,4 @@
-"""The colour encoder: a PSPNet on a ResNet-18-like backbone, width configurable (DenseFusion's CNN).
+"""The colour encoder: a PSPNet on a ResNet-18-like backbone of configurable width (DenseFusion).
 
 Dilated layers 3 and 4 keep the output stride at 8; the pyramid pools at 1, 2,
 3 and 6 bins; three x2 upsampling stages return to full resolution with a
