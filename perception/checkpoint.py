@@ -1,0 +1,54 @@
+"""Checkpoints: plain tensors and containers (loadable with weights_only=True: data, never code),
+written atomically, with the architecture, its configuration and the object set they serve."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+
+FORMAT = "wposenet-grasp/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, damaged, or of another architecture or object set."""
+
+
+def save(path: Path, payload: dict) -> None:
+    """Write to a temporary file in the same folder, fsync, then rename: never half-written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as f:
+        torch.save({"format": FORMAT, **payload}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load(
+    path: Path,
+    architecture: str | tuple[str, ...] | None = None,
+    map_location: str | torch.device = "cpu",
+) -> dict:
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointError(
+            f"checkpoint {path} does not exist; train one with "
+            "python -m perception.train or pass another path"
+        )
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # torch raises several types for damaged or foreign files
+        raise CheckpointError(f"{path} is not a readable checkpoint: {exc}") from exc
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not a {FORMAT} checkpoint")
+    if architecture is not None:
+        allowed = (architecture,) if isinstance(architecture, str) else architecture
+        if ckpt.get("architecture") not in allowed:
+            raise CheckpointError(
+                f"{path} holds a {ckpt.get('architecture')} network, "
+                f"expected {' or '.join(allowed)}"
+            )
+    return ckpt
