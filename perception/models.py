@@ -1,4 +1,4 @@
-"""Build a network from its architecture name and plain-dict configuration (as stored in checkpoints)."""
+"""Build a network from its architecture name and plain-dict configuration (as checkpoints hold)."""
 
 from __future__ import annotations
 
