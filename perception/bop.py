@@ -23,7 +23,7 @@ import numpy as np
 import trimesh
 
 from scenes.frame import Frame
-from scenes.objects.model import ObjectModel, sample_surface_points
+from scenes.objects.model import ObjectModel
 
 DEPTH_SCALE = 0.1  # BOP's YCB-V convention: one depth unit is 0.1 mm
 
@@ -82,6 +82,7 @@ class BopModel:
     obj_id: int
     name: str
     points: np.ndarray  # (N, 3) metres, uniform surface sample
+    normals: np.ndarray  # (N, 3) outward unit normals at those points
     diameter: float  # metres
     symmetric: bool
 
@@ -97,7 +98,9 @@ def read_models(root: Path, n_points: int = 2620) -> dict[int, BopModel]:
         obj_id = int(key)
         mesh = trimesh.load(folder / f"obj_{obj_id:06d}.ply", process=False, force="mesh")
         verts = np.asarray(mesh.vertices, dtype=np.float64) / 1000.0
-        pts = sample_surface_points(verts, np.asarray(mesh.faces), count=n_points, seed=obj_id)
+        scaled = trimesh.Trimesh(verts, np.asarray(mesh.faces), process=False)
+        pts, faces = trimesh.sample.sample_surface(scaled, n_points, seed=obj_id)
+        normals = np.asarray(scaled.face_normals[faces], dtype=np.float64)
         # Real YCB-V marks symmetry with symmetries_*; ours with ycbv_symmetric.
         sym = bool(
             entry.get(
@@ -107,7 +110,8 @@ def read_models(root: Path, n_points: int = 2620) -> dict[int, BopModel]:
         models[obj_id] = BopModel(
             obj_id,
             entry.get("name", f"obj_{obj_id:06d}"),
-            pts,
+            np.asarray(pts, dtype=np.float64),
+            normals,
             float(entry["diameter"]) / 1000.0,
             sym,
         )

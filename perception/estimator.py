@@ -1,0 +1,171 @@
+"""The inference API the grasping side uses: RGB-D and masks in, one pose per object out.
+
+estimator = PoseEstimator.from_checkpoint("runs/wposenet/best.pt",
+                                          refiner="runs/refiner/best.pt")
+poses = estimator.estimate(rgb, depth, K, {"025_mug": mask}, iterations=2)
+R, t, score = poses["025_mug"]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from perception import checkpoint, models, predict
+from perception.dataset import IMAGENET_MEAN, IMAGENET_STD, CropConfig, crop_instance
+
+SHIPPED = Path(__file__).resolve().parent / "weights"
+
+
+class PoseEstimate(NamedTuple):
+    R: np.ndarray  # (3, 3) model to camera
+    t: np.ndarray  # (3,) metres
+    score: float  # the network's confidence (DenseFusion) or 1.0 (W-PoseNet)
+
+
+class Estimates(dict):
+    """name -> PoseEstimate; `skipped` says why an object got no pose."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.skipped: dict[str, str] = {}
+
+
+class PoseEstimator:
+    def __init__(
+        self,
+        net: torch.nn.Module,
+        ckpt: dict,
+        refiner: torch.nn.Module | None,
+        device: torch.device,
+    ):
+        self.net, self.refiner, self.device = net.eval(), refiner, device
+        self.objects = ckpt["objects"]
+        self.by_name = {o["name"]: k for k, o in enumerate(self.objects)}
+        self.by_id = {o["id"]: k for k, o in enumerate(self.objects)}
+        train = ckpt["train"]
+        self.crop = CropConfig(crop=train["crop"])
+        self.n_points = train["points"]
+        self.min_points = self.crop.min_points
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path: str | Path | None = None,
+        refiner: str | Path | None = None,
+        device: str | None = None,
+    ) -> PoseEstimator:
+        """Load an estimator (and optionally a refiner); with no path, the shipped weights."""
+        if path is None:
+            path = SHIPPED / "wposenet.pt"
+            refiner = refiner or (
+                SHIPPED / "refiner.pt" if (SHIPPED / "refiner.pt").exists() else None
+            )
+            if not path.exists():
+                raise checkpoint.CheckpointError(
+                    f"no shipped weights at {path} yet: train them with python -m perception.train"
+                    " and pass the checkpoint's path"
+                )
+        dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        ckpt = checkpoint.load(path, models.ESTIMATORS, map_location=dev)
+        net = models.build(ckpt["architecture"], ckpt["config"]).to(dev)
+        net.load_state_dict(ckpt["model"])
+        ref = None
+        if refiner is not None:
+            rc = checkpoint.load(refiner, "refiner", map_location=dev)
+            if [o["id"] for o in rc["objects"]] != [o["id"] for o in ckpt["objects"]]:
+                raise checkpoint.CheckpointError(
+                    f"{refiner} was trained for another object set than {path}"
+                )
+            ref = models.build("refiner", rc["config"]).to(dev)
+            ref.load_state_dict(rc["model"])
+            ref.eval()
+        return cls(net, ckpt, ref, dev)
+
+    @property
+    def object_names(self) -> list[str]:
+        return [o["name"] for o in self.objects]
+
+    def _class_index(self, key: str | int) -> int:
+        table = self.by_id if isinstance(key, int | np.integer) else self.by_name
+        if key not in table:
+            raise KeyError(
+                f"this checkpoint was not trained on {key!r}; it knows "
+                f"{', '.join(self.object_names)}"
+            )
+        return table[key]
+
+    @staticmethod
+    def check_inputs(rgb: np.ndarray, depth: np.ndarray, K: np.ndarray) -> None:
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        if depth.shape != rgb.shape[:2]:
+            raise ValueError(f"depth {depth.shape} and rgb {rgb.shape[:2]} differ in size")
+        valid = depth[depth > 0]
+        if valid.size and np.median(valid) > 20.0:
+            raise ValueError(
+                f"depth looks like millimetres (median {np.median(valid):.0f}): pass metres, "
+                "e.g. depth_mm / 1000.0"
+            )
+        if K.shape != (3, 3):
+            raise ValueError(f"K must be a 3x3 intrinsic matrix, got {K.shape}")
+
+    @torch.no_grad()
+    def estimate(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        K: np.ndarray,
+        masks: dict[str | int, np.ndarray],
+        iterations: int = 2,
+    ) -> Estimates:
+        """Pose of each masked object; objects whose mask has too few depth points are reported in
+        `result.skipped` instead of guessed."""
+        self.check_inputs(rgb, depth, K)
+        if iterations > 0 and self.refiner is None:
+            iterations = 0
+        result = Estimates()
+        rng = np.random.default_rng(0)
+        items = []
+        for key, mask in masks.items():
+            k = self._class_index(key)
+            name = self.objects[k]["name"]
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != depth.shape:
+                raise ValueError(f"mask of {name} is {mask.shape}, the image {depth.shape}")
+            ys, xs = np.nonzero(mask)
+            if len(xs) == 0:
+                result.skipped[name] = "empty mask"
+                continue
+            bbox = (xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1)
+            crop, pts, choose, count = crop_instance(rgb, depth, mask, K, bbox, self.crop, rng)
+            if count < self.min_points:
+                result.skipped[name] = (
+                    f"only {count} pixels with depth in the mask; {self.min_points} needed"
+                )
+                continue
+            sel = rng.choice(len(pts), self.n_points, replace=len(pts) < self.n_points)
+            img = (crop.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
+            items.append((name, k, img.transpose(2, 0, 1), pts[sel], choose[sel]))
+        if not items:
+            return result
+        batch = {
+            "rgb": torch.from_numpy(np.stack([i[2] for i in items])).float(),
+            "points": torch.from_numpy(np.stack([i[3] for i in items])).float(),
+            "choose": torch.from_numpy(np.stack([i[4] for i in items])).long(),
+            "obj": torch.tensor([i[1] for i in items]),
+        }
+        batch = {k: v.to(self.device) for k, v in batch.items()}
+        R, t, score, emb = predict.estimate(self.net, batch)
+        if iterations > 0:
+            R, t = predict.refine(self.refiner, batch, emb, R, t, iterations)
+        for j, (name, *_rest) in enumerate(items):
+            result[name] = PoseEstimate(
+                R[j].cpu().numpy().astype(np.float64),
+                t[j].cpu().numpy().astype(np.float64),
+                float(score[j]),
+            )
+        return result

@@ -1,0 +1,90 @@
+"""Point-to-plane ICP against an object model: the classical baseline, from a coarse start or
+from the network's pose.
+
+Each iteration matches the observed points (moved into the model frame by the
+current estimate) to their nearest model points (scipy KD-tree) and solves the
+linearised point-to-plane problem min sum(((I + [w]x) s + v - m) . n)^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+
+@dataclass(frozen=True)
+class IcpResult:
+    R: np.ndarray  # model to camera
+    t: np.ndarray
+    fitness: float  # share of observed points within `inlier` of the model
+    rmse: float  # of the inliers, metres
+
+
+class PointToPlaneIcp:
+    def __init__(
+        self,
+        model_points: np.ndarray,
+        model_normals: np.ndarray,
+        iterations: int = 30,
+        max_distance: float = 0.02,
+        inlier: float = 0.005,
+    ):
+        self.points, self.normals = model_points, model_normals
+        self.tree = cKDTree(model_points)
+        self.iterations, self.max_distance, self.inlier = iterations, max_distance, inlier
+
+    def refine(self, observed: np.ndarray, R: np.ndarray, t: np.ndarray) -> IcpResult:
+        """Align `observed` (N, 3) camera-frame points starting from model-to-camera (R, t)."""
+        R, t = np.array(R, dtype=np.float64), np.array(t, dtype=np.float64)
+        max_d = self.max_distance
+        for _ in range(self.iterations):
+            src = (observed - t) @ R
+            d, idx = self.tree.query(src)
+            keep = d < max_d
+            if keep.sum() < 6:
+                break
+            s, m, n = src[keep], self.points[idx[keep]], self.normals[idx[keep]]
+            A = np.hstack([np.cross(s, n), n])
+            b = np.einsum("ij,ij->i", m - s, n)
+            x, *_ = np.linalg.lstsq(A, b, rcond=None)
+            dR = Rotation.from_rotvec(x[:3]).as_matrix()
+            # src' = dR src + dv  <=>  R' = R dR^T, t' = t - R' dv
+            R = R @ dR.T
+            t = t - R @ x[3:]
+            max_d = max(self.inlier * 2, max_d * 0.8)
+            if np.linalg.norm(x) < 1e-6:
+                break
+        d, _ = self.tree.query((observed - t) @ R)
+        inl = d < self.inlier
+        rmse = float(np.sqrt((d[inl] ** 2).mean())) if inl.any() else float("inf")
+        return IcpResult(R, t, float(inl.mean()), rmse)
+
+    def from_coarse(self, observed: np.ndarray) -> IcpResult:
+        """No prior pose: start at the cloud's centroid, pushed back by the model's radius along
+        the viewing ray, in each of the 24 rotations of the cube; keep the best fit."""
+        centre = observed.mean(axis=0)
+        radius = np.linalg.norm(self.points - self.points.mean(0), axis=1).mean()
+        t0 = centre + centre / np.linalg.norm(centre) * radius * 0.5
+        best = None
+        for R0 in cube_rotations():
+            res = self.refine(observed, R0, t0)
+            if best is None or (res.fitness, -res.rmse) > (best.fitness, -best.rmse):
+                best = res
+        return best
+
+
+def cube_rotations() -> list[np.ndarray]:
+    """The 24 proper rotations that map the axes onto the axes."""
+    out = []
+    for perm in ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)):
+        for signs in product((1, -1), repeat=3):
+            M = np.zeros((3, 3))
+            for row, (col, sgn) in enumerate(zip(perm, signs, strict=True)):
+                M[row, col] = sgn
+            if np.isclose(np.linalg.det(M), 1.0):
+                out.append(M)
+    return out
