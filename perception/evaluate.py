@@ -225,8 +225,9 @@ def summarize(run: dict) -> dict:
     return out
 
 
-def occlusion_curve(rows: list[dict], models_: dict, bins=np.arange(0, 101, 10)) -> list:
+def occlusion_curve(rows: list[dict], models_: dict, step: int = 10) -> list:
     """ADD(S) < 2 cm accuracy per bin of invisible surface percentage (1 - visib_fract)."""
+    bins = np.arange(0, 101, step)
     hidden = np.array([100 * (1 - r["visib_fract"]) for r in rows])
     ok = np.array([(r["adds"] if models_[r["obj_id"]][1] else r["add"]) < 0.02 for r in rows])
     out = []
