@@ -6,6 +6,12 @@ from __future__ import annotations
 import torch
 
 
+def _cdist(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Exact pairwise distances in fp32, even under autocast: bf16 cannot resolve millimetres at
+    a metre, and the matrix-product shortcut loses a tenth of a millimetre."""
+    return torch.cdist(a.float(), b.float(), compute_mode="donot_use_mm_for_euclid_dist")
+
+
 def point_matching(
     R: torch.Tensor,
     t: torch.Tensor,
@@ -23,8 +29,7 @@ def point_matching(
     add = (pred - target).norm(dim=-1).mean(dim=1)
     if not bool(symmetric.any()):
         return add
-    # Distances in fp32 even under autocast: bf16 cannot resolve millimetres at a metre.
-    d = torch.cdist(target.float(), pred.float()).min(dim=2).values.mean(dim=1)
+    d = _cdist(target, pred).min(dim=2).values.mean(dim=1)
     return torch.where(symmetric, d.to(add.dtype), add)
 
 
@@ -61,7 +66,7 @@ def densefusion_confidence(
     if bool(symmetric.any()):
         flat_pred = pred.reshape(b * n, -1, 3).float()
         flat_tgt = tgt.expand(-1, n, -1, -1).reshape(b * n, -1, 3).float()
-        adds = torch.cdist(flat_tgt, flat_pred).min(dim=2).values.mean(dim=1).view(b, n)
+        adds = _cdist(flat_tgt, flat_pred).min(dim=2).values.mean(dim=1).view(b, n)
         add = torch.where(symmetric.unsqueeze(1), adds.to(add.dtype), add)
     loss = (add * conf - w * torch.log(conf.clamp_min(1e-6))).mean(dim=1)
     return loss, add

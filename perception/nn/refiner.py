@@ -43,6 +43,7 @@ class Refiner(nn.Module):
         nn.init.zeros_(self.trans.weight)  # start as the identity: no correction
         nn.init.zeros_(self.trans.bias)
         nn.init.zeros_(self.quat.weight)
+        nn.init.zeros_(self.quat.bias)
         with torch.no_grad():
             self.quat.bias.view(-1, 4)[:, 0] = 1.0
 

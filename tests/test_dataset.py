@@ -1,0 +1,49 @@
+import numpy as np
+import torch
+
+from perception.dataset import Augmentation, CropCache, PoseDataset
+
+
+def test_samples_are_consistent_with_their_ground_truth(tiny_bop):
+    ds = PoseDataset(
+        tiny_bop, "train", list(range(1, 22)), augmentation=Augmentation.none(), progress=False
+    )
+    assert len(ds) > 20
+    for i in range(0, len(ds), 5):
+        s = ds[i]
+        R, t = s["R"].numpy(), s["t"].numpy()
+        # The DCM target moved by the true pose gives back the observed points.
+        assert np.abs(s["canonical"].numpy() @ R.T + t - s["points"].numpy()).max() < 1e-5
+        assert np.allclose(s["target"].numpy(), s["model_points"].numpy() @ R.T + t, atol=1e-6)
+        assert s["choose"].min() >= 0 and s["choose"].max() < 96 * 96
+        assert s["rgb"].shape == (3, 96, 96)
+        model = ds.models[int(s["obj_id"])]
+        assert bool(s["symmetric"]) == model.symmetric
+
+
+def test_augmentation_is_seeded_and_changes_the_sample(tiny_bop):
+    a = PoseDataset(tiny_bop, "train", list(range(1, 22)), seed=3, progress=False)
+    b = PoseDataset(tiny_bop, "train", list(range(1, 22)), seed=3, progress=False)
+    plain = PoseDataset(
+        tiny_bop,
+        "train",
+        list(range(1, 22)),
+        augmentation=Augmentation.none(),
+        seed=3,
+        progress=False,
+    )
+    for key in ("rgb", "points", "t"):
+        assert torch.equal(a[4][key], b[4][key])
+    assert not torch.equal(a[4]["points"], plain[4]["points"])
+    a.set_epoch(1)
+    assert not torch.equal(a[4]["points"], b[4]["points"])
+
+
+def test_cache_is_built_once_and_limits_objects(tiny_bop):
+    ds = PoseDataset(tiny_bop, "train", [2, 3, 4], progress=False)
+    assert set(int(ds[i]["obj_id"]) for i in range(len(ds))) <= {2, 3, 4}
+    assert [int(ds[i]["obj"]) for i in range(len(ds))] == [
+        [2, 3, 4].index(int(ds[i]["obj_id"])) for i in range(len(ds))
+    ]
+    folders = list((tiny_bop / "cache").glob("train_*"))
+    assert len(folders) == 1 and CropCache(folders[0]).meta["instances"] >= len(ds)

@@ -1,0 +1,87 @@
+import numpy as np
+import pytest
+import torch
+
+from perception import checkpoint
+from perception.bop import BopSplit
+from perception.estimator import PoseEstimator
+from perception.train import _parser, train
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_bop, tmp_path_factory):
+    out = tmp_path_factory.mktemp("est")
+    args = [
+        "--data",
+        str(tiny_bop),
+        "--batch",
+        "8",
+        "--width",
+        "0.25",
+        "--quiet",
+        "--eval-every",
+        "100",
+        "--steps",
+        "5",
+    ]
+    train(_parser().parse_args([*args, "--out", str(out / "w")]))
+    train(
+        _parser().parse_args(
+            [
+                *args,
+                "--out",
+                str(out / "r"),
+                "--stage",
+                "refiner",
+                "--estimator",
+                str(out / "w" / "best.pt"),
+            ]
+        )
+    )
+    return out / "w" / "best.pt", out / "r" / "best.pt"
+
+
+@pytest.fixture(scope="module")
+def frame(tiny_bop):
+    split = BopSplit(tiny_bop, "val")
+    sid, iid = split.images[0]
+    masks = {i.obj_id: split.mask_visib(i) for i in split.instances_of(sid, iid)}
+    return split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid), masks
+
+
+def test_estimate_returns_a_rigid_pose_per_object(trained, frame):
+    est = PoseEstimator.from_checkpoint(trained[0], refiner=trained[1])
+    rgb, depth, K, masks = frame
+    poses = est.estimate(rgb, depth, K, masks, iterations=2)
+    assert len(poses) + len(poses.skipped) == len(masks)
+    for name, (R, t, score) in poses.items():
+        assert name in est.object_names
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-5) and t.shape == (3,)
+        assert 0.3 < t[2] < 2.0 and score > 0
+    again = est.estimate(rgb, depth, K, masks, iterations=2)
+    for name in poses:
+        assert np.array_equal(poses[name].R, again[name].R)
+
+
+def test_bad_input_is_explained(trained, frame):
+    est = PoseEstimator.from_checkpoint(trained[0])
+    rgb, depth, K, masks = frame
+    with pytest.raises(ValueError, match="millimetres"):
+        est.estimate(rgb, depth * 1000, K, masks)
+    with pytest.raises(KeyError, match="not trained on"):
+        est.estimate(rgb, depth, K, {"999_teapot": next(iter(masks.values()))})
+    tiny = np.zeros(depth.shape, bool)
+    tiny[200:204, 300:304] = True
+    key = next(iter(masks))
+    result = est.estimate(rgb, depth, K, {key: tiny})
+    assert len(result) == 0 and "needed" in next(iter(result.skipped.values()))
+
+
+def test_checkpoints_of_another_kind_are_refused(trained, tmp_path):
+    with pytest.raises(checkpoint.CheckpointError, match="refiner network"):
+        PoseEstimator.from_checkpoint(trained[1])
+    other = checkpoint.load(trained[1])
+    other["objects"] = other["objects"][:3]
+    torch.save(other, tmp_path / "r.pt")
+    with pytest.raises(checkpoint.CheckpointError, match="another object set"):
+        PoseEstimator.from_checkpoint(trained[0], refiner=tmp_path / "r.pt")

@@ -1,0 +1,120 @@
+import pytest
+import torch
+
+from perception import models
+from perception.nn.pair_encoding import ENCODINGS, PairEncoding
+from perception.nn.pointnet2 import SetAbstraction, farthest_point_sample, gather, knn
+from perception.nn.refiner import Refiner, RefinerConfig
+from perception.nn.rotation import quaternion_to_matrix
+from perception.nn.wposenet import WPoseNet, WPoseNetConfig
+
+torch.manual_seed(0)
+
+
+def _inputs(b=2, n=200, crop=32):
+    return (
+        torch.randn(b, 3, crop, crop),
+        torch.randn(b, n, 3) * 0.03 + torch.tensor([0, 0, 1.0]),
+        torch.randint(0, crop * crop, (b, n)),
+        torch.tensor([0, 2])[:b],
+    )
+
+
+def test_quaternions_give_rotations():
+    R = quaternion_to_matrix(torch.randn(10, 4))
+    eye = torch.eye(3).expand(10, -1, -1)
+    assert torch.allclose(R @ R.transpose(1, 2), eye, atol=1e-5)
+    assert torch.allclose(torch.linalg.det(R), torch.ones(10), atol=1e-5)
+
+
+def test_farthest_point_sampling_spreads_out():
+    xyz = torch.rand(1, 400, 3)
+    idx = farthest_point_sample(xyz, 32)
+    assert len(set(idx[0].tolist())) == 32
+    chosen = xyz[0, idx[0]]
+    random = xyz[0, torch.randperm(400)[:32]]
+
+    def spacing(p):
+        return torch.cdist(p, p).add(torch.eye(32) * 9).min(1).values.mean()
+
+    assert spacing(chosen) > spacing(random)
+
+
+def test_knn_matches_brute_force():
+    q, r = torch.rand(2, 20, 3), torch.rand(2, 100, 3)
+    idx = knn(q, r, 5)
+    brute = torch.cdist(q, r).argsort(-1)[..., :5]
+    assert torch.equal(idx.sort(-1).values, brute.sort(-1).values)
+
+
+def test_set_abstraction_first_layer_trick_is_exact():
+    sa = SetAbstraction(npoint=16, k=8, cin=5, mlp=(12, 12))
+    xyz, feat = torch.rand(2, 64, 3), torch.randn(2, 5, 64)
+    centres, out = sa(xyz, feat)
+    # Naive PointNet++: group [feature, xyz - centre], then the shared layers.
+    cidx = farthest_point_sample(xyz, 16)
+    c = gather(xyz, cidx)
+    nb = knn(c, xyz, 8)
+    g_xyz = gather(xyz, nb) - c.unsqueeze(2)
+    g_f = gather(feat.transpose(1, 2), nb)
+    w_f, w_x = sa.first_f.weight.squeeze(-1), sa.first_x.weight.squeeze(-1)
+    h = torch.relu(g_f @ w_f.T + sa.first_f.bias + g_xyz @ w_x.T).permute(0, 3, 1, 2)
+    assert torch.allclose(centres, c)
+    assert torch.allclose(out, sa.rest(h).max(-1).values, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ENCODINGS)
+def test_pair_encodings(kind):
+    enc = PairEncoding(kind, 16, 24, rank=8)
+    a, b = torch.randn(2, 16, 30), torch.randn(2, 16, 30)
+    assert enc(a, b).shape == (2, 24, 30)
+
+
+def test_unknown_pair_encoding():
+    with pytest.raises(ValueError, match="lrbp"):
+        PairEncoding("outer", 4, 4)
+
+
+@pytest.mark.parametrize("arch", models.ESTIMATORS)
+def test_estimators_run_and_are_deterministic_in_eval(arch):
+    from perception.nn.encoder import EncoderConfig
+
+    enc = EncoderConfig(width=0.125, crop=32, n_points=200)
+    cfg = {"n_objects": 3, "encoder": enc.__dict__}
+    net = models.build(arch, cfg).eval()
+    rgb, pts, choose, obj = _inputs()
+    with torch.no_grad():
+        a, b = net(rgb, pts, choose, obj), net(rgb, pts, choose, obj)
+    for x, y in zip(a, b, strict=True):
+        if x is not None:
+            assert torch.equal(x, y)
+
+
+def test_wposenet_outputs_and_dcm_switch():
+    from perception.nn.encoder import EncoderConfig
+
+    enc = EncoderConfig(width=0.125, crop=32, n_points=200)
+    with_dcm = WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc))
+    without = WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc, dcm=False))
+    rgb, pts, choose, obj = _inputs()
+    q, t, canon, emb = with_dcm(rgb, pts, choose, obj)
+    assert q.shape == (2, 4) and t.shape == (2, 3) and canon.shape == (2, 200, 3)
+    assert emb.shape == (2, 32, 200)
+    assert without(rgb, pts, choose, obj)[2] is None
+
+
+def test_an_untrained_refiner_leaves_the_pose_alone():
+    ref = Refiner(RefinerConfig(n_objects=3)).eval()
+    pts = torch.randn(2, 100, 3)
+    R = quaternion_to_matrix(torch.randn(2, 4))
+    t = torch.randn(2, 3)
+    with torch.no_grad():
+        ((R2, t2),) = ref(pts, torch.randn(2, 32, 100), torch.tensor([0, 1]), R, t, iterations=1)
+    assert torch.allclose(R2, R, atol=1e-6) and torch.allclose(t2, t, atol=1e-6)
+
+
+def test_crops_must_be_multiples_of_eight():
+    from perception.nn.resnet_psp import PSPNet
+
+    with pytest.raises(ValueError, match="multiple of 8"):
+        PSPNet(0.125)(torch.randn(1, 3, 30, 30))

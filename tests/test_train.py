@@ -1,0 +1,138 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from perception import checkpoint, models
+from perception.dataset import Augmentation, PoseDataset
+from perception.train import _loss, _parser, train
+
+ARGS = [
+    "--steps",
+    "40",
+    "--batch",
+    "8",
+    "--eval-every",
+    "40",
+    "--log-every",
+    "10",
+    "--width",
+    "0.25",
+    "--quiet",
+]
+
+
+def _fixed_batch(root):
+    ds = PoseDataset(
+        root, "train", list(range(1, 22)), augmentation=Augmentation.none(), progress=False
+    )
+    return torch.utils.data.default_collate([ds[i] for i in range(min(16, len(ds)))])
+
+
+def _loss_of(ckpt_or_run, batch):
+    net = models.build(ckpt_or_run["architecture"], ckpt_or_run["config"])
+    if "model" in ckpt_or_run:
+        net.load_state_dict(ckpt_or_run["model"])
+    net.eval()
+    with torch.no_grad():
+        loss, _ = _loss(ckpt_or_run["architecture"], net, batch, ckpt_or_run["train"])
+    return float(loss)
+
+
+def test_a_short_training_lowers_the_loss_and_writes_its_run(tiny_bop, tmp_path):
+    out = tmp_path / "run"
+    args = _parser().parse_args(["--data", str(tiny_bop), "--out", str(out), *ARGS])
+    torch.manual_seed(0)
+    train(args)
+    ckpt = checkpoint.load(out / "last.pt", "wposenet")
+    run = json.loads((out / "run.json").read_text())
+    torch.manual_seed(0)  # the same initial weights as the run started from
+    before = _loss_of(run, _fixed_batch(tiny_bop))
+    after = _loss_of(ckpt, _fixed_batch(tiny_bop))
+    assert after < 0.8 * before
+    assert ckpt["step"] == 40
+    assert (out / "best.pt").exists() and (out / "curves.png").exists()
+    kinds = [json.loads(line)["kind"] for line in (out / "log.jsonl").read_text().splitlines()]
+    assert kinds.count("train") == 4 and kinds.count("val") == 1
+
+
+def test_rerunning_resumes_and_another_configuration_is_refused(tiny_bop, tmp_path):
+    out = tmp_path / "run"
+    base = ["--data", str(tiny_bop), "--out", str(out), *ARGS]
+    train(_parser().parse_args([*base[:-1], "--steps", "10", "--quiet"]))
+    assert checkpoint.load(out / "last.pt")["step"] == 10
+    train(_parser().parse_args([*base, "--steps", "20"]))  # the same run, extended
+    assert checkpoint.load(out / "last.pt")["step"] == 20
+    with pytest.raises(SystemExit, match="another configuration"):
+        train(_parser().parse_args([*base, "--no-dcm"]))
+
+
+def test_refiner_stage_trains_on_a_frozen_estimator(tiny_bop, tmp_path):
+    est = tmp_path / "est"
+    train(
+        _parser().parse_args(
+            ["--data", str(tiny_bop), "--out", str(est), *ARGS[:1], "5", *ARGS[2:]]
+        )
+    )
+    ref = tmp_path / "ref"
+    train(
+        _parser().parse_args(
+            [
+                "--data",
+                str(tiny_bop),
+                "--out",
+                str(ref),
+                "--stage",
+                "refiner",
+                "--estimator",
+                str(est / "best.pt"),
+                *ARGS[:1],
+                "5",
+                *ARGS[2:],
+            ]
+        )
+    )
+    assert checkpoint.load(ref / "last.pt", "refiner")["step"] == 5
+
+
+WRITER = """
+import sys, torch
+from perception import checkpoint
+i = 0
+while True:
+    i += 1
+    checkpoint.save(sys.argv[1], {"step": i, "model": {"w": torch.full((2_000_000,), float(i))}})
+"""
+
+
+def test_a_checkpoint_killed_mid_write_is_never_half_written(tmp_path):
+    path = tmp_path / "last.pt"
+    checkpoint.save(path, {"step": 0, "model": {"w": torch.zeros(2_000_000)}})
+    for delay in (0.0, 0.013, 0.031):
+        proc = subprocess.Popen(
+            [sys.executable, "-c", WRITER, str(path)], env={**os.environ, "PYTHONPATH": os.getcwd()}
+        )
+        deadline = time.time() + 60
+        while checkpoint.load(path)["step"] < 2 and time.time() < deadline:
+            time.sleep(0.01)  # wait until the writer is saving in a loop
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        ckpt = checkpoint.load(path)
+        assert ckpt["step"] >= 2
+        w = ckpt["model"]["w"]
+        assert torch.all(w == float(ckpt["step"]))  # a whole, consistent checkpoint
+
+
+def test_checkpoints_are_data_not_code(tmp_path):
+    path = tmp_path / "evil.pt"
+    torch.save({"format": checkpoint.FORMAT, "payload": object()}, path)  # needs unpickling code
+    with pytest.raises(checkpoint.CheckpointError, match="not a readable checkpoint"):
+        checkpoint.load(path)
+    with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
+        checkpoint.load(tmp_path / "missing.pt")
