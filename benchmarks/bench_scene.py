@@ -19,6 +19,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from machine import cpu_name  # noqa: E402
 
 from scenes import build_scene  # noqa: E402
 from scenes.objects import object_set  # noqa: E402
@@ -40,16 +41,6 @@ def _timed(fn) -> float:
     return time.perf_counter() - t
 
 
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine() -> dict[str, str]:
     """Call while a renderer's context is current, so that the GL renderer can be named."""
     renderer = "unknown"
@@ -60,7 +51,7 @@ def machine() -> dict[str, str]:
     except Exception:  # PyOpenGL missing or no current context: say so, do not fail
         pass
     return {
-        "cpu": _cpu_name(),
+        "cpu": cpu_name(),
         "cores": str(os.cpu_count()),
         "python": platform.python_version(),
         "mujoco": mujoco.__version__,

@@ -1,0 +1,164 @@
+"""Perception benchmark: per-object latency of W-PoseNet alone and with refinement, batch 1, and
+training throughput, on random inputs of the real sizes.
+
+    python benchmarks/bench_perception.py [--threads 2] [--out benchmarks/results/perception.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from machine import cpu_name  # noqa: E402
+
+from perception import losses, models, predict  # noqa: E402
+from perception.nn.encoder import EncoderConfig  # noqa: E402
+from perception.nn.rotation import quaternion_to_matrix  # noqa: E402
+
+
+def _batch(b: int, crop: int, n: int, n_obj: int) -> dict:
+    g = torch.Generator().manual_seed(0)
+    pts = torch.randn(b, n, 3, generator=g) * 0.03 + torch.tensor([0.0, 0.0, 1.0])
+    mp = torch.randn(b, 500, 3, generator=g) * 0.03
+    return {
+        "rgb": torch.randn(b, 3, crop, crop, generator=g),
+        "points": pts,
+        "choose": torch.randint(0, crop * crop, (b, n), generator=g),
+        "obj": torch.randint(0, n_obj, (b,), generator=g),
+        "model_points": mp,
+        "target": mp + torch.tensor([0.0, 0.0, 1.0]),
+        "canonical": pts - pts.mean(1, True),
+        "symmetric": torch.zeros(b, dtype=torch.bool),
+    }
+
+
+def _median_ms(fn, repeats: int, warmup: int = 5) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1000 * float(np.median(times))
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--width", type=float, default=0.5)
+    p.add_argument("--crop", type=int, default=96)
+    p.add_argument("--points", type=int, default=500)
+    p.add_argument("--repeats", type=int, default=30)
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/perception.json"))
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.set_flush_denormal(True)
+    n_obj = 21
+    enc = EncoderConfig(width=args.width, crop=args.crop, n_points=args.points).__dict__
+    nets = {
+        "wposenet": models.build("wposenet", {"n_objects": n_obj, "encoder": enc}),
+        "densefusion": models.build("densefusion", {"n_objects": n_obj, "encoder": enc}),
+    }
+    refiner = models.build("refiner", {"n_objects": n_obj}).eval()
+    rows = {}
+    one = _batch(1, args.crop, args.points, n_obj)
+    for name, net in nets.items():
+        net.eval().to(memory_format=torch.channels_last)
+        params = sum(p.numel() for p in net.parameters()) / 1e6
+        with torch.no_grad():
+            alone = _median_ms(lambda net=net: predict.estimate(net, one), args.repeats)
+
+            def with_refiner(net=net):
+                R, t, _, emb = predict.estimate(net, one)
+                predict.refine(refiner, one, emb, R, t, 2)
+
+            refined = _median_ms(with_refiner, args.repeats)
+        rows[name] = {
+            "params_M": params,
+            "ms_per_object": alone,
+            "ms_per_object_with_2_refinements": refined,
+        }
+
+    def train_rate(arch: str, batch: int, bf16: bool) -> float:
+        net = models.build(arch, {"n_objects": n_obj, "encoder": enc}).train()
+        net = net.to(memory_format=torch.channels_last)
+        opt = torch.optim.Adam(net.parameters(), 1e-3)
+        b = _batch(batch, args.crop, args.points, n_obj)
+        from perception.train import _loss
+
+        def step():
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                loss, _ = _loss(arch, net, b, {"lambda_dcm": 1.0})
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+        ms = _median_ms(step, max(5, args.repeats // 3), warmup=2)
+        return batch / (ms / 1000)
+
+    training = {
+        "wposenet_fp32_batch16": train_rate("wposenet", 16, False),
+        "wposenet_bf16_batch16": train_rate("wposenet", 16, True),
+        "densefusion_bf16_batch16": train_rate("densefusion", 16, True),
+    }
+    ref_net = models.build("refiner", {"n_objects": n_obj}).train()
+    ref_opt = torch.optim.Adam(ref_net.parameters(), 1e-3)
+    b16 = _batch(16, args.crop, args.points, n_obj)
+    emb = torch.randn(16, 32, args.points)
+
+    def ref_step():
+        R = quaternion_to_matrix(torch.randn(16, 4))
+        ((R2, t2),) = ref_net(b16["points"], emb, b16["obj"], R, b16["points"].mean(1), 1)
+        loss = losses.point_matching(
+            R2, t2, b16["model_points"], b16["target"], b16["symmetric"]
+        ).mean()
+        ref_opt.zero_grad()
+        loss.backward()
+        ref_opt.step()
+
+    training["refiner_fp32_batch16"] = 16 / (_median_ms(ref_step, 10, 2) / 1000)
+
+    result = {
+        "benchmark": "perception",
+        "threads": args.threads,
+        "width": args.width,
+        "crop": args.crop,
+        "points": args.points,
+        "machine": {
+            "cpu": cpu_name(),
+            "cores": os.cpu_count(),
+            "torch": torch.__version__,
+            "python": platform.python_version(),
+        },
+        "latency_batch1": rows,
+        "training_samples_per_s": training,
+    }
+    print(f"machine: {result['machine']}, {args.threads} threads")
+    print(f"{'network':14s} {'params':>8s} {'ms/object':>10s} {'+2 refine':>10s}")
+    for k, v in rows.items():
+        print(
+            f"{k:14s} {v['params_M']:7.1f}M {v['ms_per_object']:10.1f} "
+            f"{v['ms_per_object_with_2_refinements']:10.1f}"
+        )
+    print(f"{'training':28s} {'samples/s':>10s}")
+    for k, v in training.items():
+        print(f"{k:28s} {v:10.1f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    os.replace(tmp, args.out)
+    print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
