@@ -42,7 +42,7 @@ def test_mass_and_inertia_are_physical(model):
 
 def test_model_points_lie_on_the_visual_surface(model):
     mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
-    _, dist, _ = trimesh.proximity.closest_point(mesh, model.points[::10])
+    _, dist, _ = trimesh.proximity.closest_point_naive(mesh, model.points[::10])
     assert dist.max() < 1e-6
     assert len(model.points) == 2620
 
@@ -72,7 +72,10 @@ def test_mug_opening_is_free_of_collision_geometry():
     cup_axis_x = model.vertices[:, 0].min() + 0.04  # body radius 40 mm from its far side
     probe = np.array([[cup_axis_x, 0.0, zmin + 0.04]])
     for part in model.collision:
-        assert not trimesh.convex.convex_hull(part).contains(probe)[0]
+        hull = trimesh.convex.convex_hull(part)
+        # Inside a convex hull means behind every face plane.
+        offsets = np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
+        assert not np.all(hull.face_normals @ probe[0] - offsets <= 0)
 
 
 def test_non_symmetric_textures_carry_print_and_symmetric_ones_may_not():

@@ -50,7 +50,7 @@ def test_rendered_depth_lies_on_the_posed_model_surfaces(scene, frame):
         pm = (pw - m2w[:3, 3]) @ m2w[:3, :3]
         model = scene.object(gt.name).model
         mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
-        _, dist, _ = trimesh.proximity.closest_point(mesh, pm[:: max(1, len(pm) // 2000)])
+        _, dist, _ = trimesh.proximity.closest_point_naive(mesh, pm[:: max(1, len(pm) // 2000)])
         assert dist.max() < 1e-3, gt.name
 
 
