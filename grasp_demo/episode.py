@@ -1,0 +1,279 @@
+"""One grasping episode: perceive, plan, pick (one object or each in turn, re-perceiving after
+every pick), judge each attempt in physics, and record it all.
+
+Success: the object ends at least 10 cm above its resting height, touching both
+fingers, after being held for 2 s of simulated time after the lift.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
+from grasp_demo.grasps import cached_grasps
+from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
+from grasp_demo.pose_sources import PoseSource, masks_of, observed_points
+from grasp_demo.recording import Recorder
+from perception import metrics
+from scenes import build_scene
+from scenes.robot import names
+from scenes.scene import Scene
+
+DROP_POSITION = np.array([0.25, -0.68, 1.05])  # beside the table: a dropped object leaves the scene
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    scene: str = "ycb_table"
+    seed: int = 0
+    n_objects: int = 5
+    target: str = "all"  # an object's name, or "all"
+    pose_source: str = "oracle"
+    masks: str = "oracle"
+    robot: str = "embedded"
+    models: Path | None = None
+    checkpoint: Path | None = None
+    refiner: Path | None = None
+    refine_iterations: int = 2
+    record: Path | None = None
+    success_height: float = 0.10
+    hold_time: float = 2.0
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+
+
+@dataclass
+class PickRecord:
+    object: str
+    outcome: str  # success | failed | no grasp | not perceived
+    reason: str
+    pose_error: float | None = None  # ADD(S) of the estimated pose, metres
+    translation_error: float | None = None
+    rotation_error_deg: float | None = None
+    lift: float | None = None  # how far the object rose, metres
+    seconds: float = 0.0  # wall time of this pick: perception, planning and motion
+    sim_seconds: float = 0.0
+
+
+@dataclass
+class EpisodeResult:
+    config: dict
+    picks: list[PickRecord]
+    seconds: float
+
+    def summary(self) -> dict:
+        return {
+            "config": self.config,
+            "seconds": self.seconds,
+            "picks": [asdict(p) for p in self.picks],
+        }
+
+
+def _body_geoms(model: mujoco.MjModel, body: str) -> list[int]:
+    bid = model.body(body).id
+    return [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] == bid and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
+
+
+def _touches_both_fingers(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> bool:
+    obj = model.body(body).id
+    fingers = {model.body(f).id for f in names.FINGERS}
+    touched = set()
+    for c in data.contact[: data.ncon]:
+        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+        if b1 == obj and b2 in fingers:
+            touched.add(b2)
+        elif b2 == obj and b1 in fingers:
+            touched.add(b1)
+    return touched == fingers
+
+
+class Episode:
+    def __init__(self, config: EpisodeConfig, scene: Scene | None = None):
+        self.cfg = config
+        self.scene = scene or build_scene(
+            config.scene,
+            seed=config.seed,
+            models=config.models,
+            n_objects=config.n_objects,
+            robot=config.robot,
+        )
+        if config.target != "all":
+            self.scene.object(config.target)  # fails early, naming what the scene holds
+        self.recorder = Recorder(config.record)
+        m, d = self.scene.model, self.scene.data
+        self.ctl = ArmController(m, d, config.controller, on_tick=self._on_tick)
+        self.planner = GraspPlanner(m, self.scene.table_top_z, config.planner)
+        self.pose_source = PoseSource(
+            config.pose_source,
+            self.scene,
+            config.checkpoint,
+            config.refiner,
+            config.refine_iterations,
+        )
+        self.home = self.ctl.tcp_pose()
+        self._current: str | None = None
+        table = m.geom("table_top")
+        self.recorder.table(d.geom(table.id).xpos, table.size)
+
+    def _on_tick(self, data: mujoco.MjData) -> None:
+        rec = self.recorder
+        if not rec.enabled:
+            return
+        rec.robot(self.scene.model, data)
+        rec.scalar("gripper_opening", self.ctl.finger_opening())
+        if self._current is not None:
+            rec.scalar(
+                f"object_height/{self._current}",
+                data.body(self.scene.object(self._current).names.body).xpos[2],
+            )
+
+    def _obstacle_geoms(self, exclude: str | None) -> list[int]:
+        m = self.scene.model
+        geoms = [m.geom("table_top").id]
+        for o in self.scene.objects:
+            if o.name != exclude and self._in_workspace(o.name):
+                geoms += _body_geoms(m, o.names.body)
+        return geoms
+
+    def _in_workspace(self, name: str) -> bool:
+        return self.scene.object_pose(name)[2, 3] > self.scene.table_top_z - 0.05
+
+    def _order(self) -> list[str]:
+        if self.cfg.target != "all":
+            return [self.cfg.target]
+        # Top of any pile first, so that lifting one object does not drag another.
+        return sorted(
+            (o.name for o in self.scene.objects), key=lambda n: -self.scene.object_pose(n)[2, 3]
+        )
+
+    def pick(self, name: str) -> PickRecord:
+        start, sim0 = time.perf_counter(), self.scene.data.time
+        scene, m, d = self.scene, self.scene.model, self.scene.data
+        obj = scene.object(name)
+        self.recorder.set_time(d.time)
+        frame = scene.render()
+        self.recorder.camera(frame)
+        masks = masks_of(frame, self.cfg.masks)
+        masks = {k: v for k, v in masks.items() if self._in_workspace(k)}
+        c2w = frame.camera_to_world
+        observed = {
+            k: observed_points(frame, v) @ c2w[:3, :3].T + c2w[:3, 3] for k, v in masks.items()
+        }
+        for k, pts in observed.items():
+            self.recorder.observed(k, pts)
+        result = self.pose_source.estimate(frame, masks)
+        true = scene.object_pose(name)
+        est = result.poses.get(name)
+        self.recorder.poses(name, obj.model.points, true, est)
+        record = PickRecord(name, "not perceived", result.skipped.get(name, "not visible"))
+        if est is None:
+            return self._finish(record, start, sim0)
+        sym = obj.model.info.symmetric
+        record.pose_error = metrics.add_or_adds(
+            est[:3, :3], est[:3, 3], true[:3, :3], true[:3, 3], obj.model.points, sym
+        )
+        record.translation_error = metrics.translation_error(est[:3, 3], true[:3, 3])
+        record.rotation_error_deg = metrics.rotation_error_deg(est[:3, :3], true[:3, :3])
+        self.recorder.scalar(f"pose_error/{name}", record.pose_error)
+
+        grasps = cached_grasps(obj.model)
+        obstacles = [Obstacle(k, p) for k, p in observed.items() if k != name and len(p)]
+        plan, why = self.planner.plan(grasps, est, obstacles, d.qpos.copy())
+        self.recorder.grasps(
+            name,
+            candidates_in_world(grasps, est) if grasps.feasible else np.zeros((0, 4, 4)),
+            None if plan is None else plan.grasp,
+        )
+        if plan is None:
+            record.outcome, record.reason = "no grasp", why
+            return self._finish(record, start, sim0)
+
+        self._current = name
+        z_rest = d.body(obj.names.body).xpos[2]
+        phase = "to the pre-grasp"
+        try:
+            self.ctl.avoid(self._obstacle_geoms(exclude=None))
+            self.ctl.move_to(plan.pregrasp)
+            # The planner checked the fingertips' clearance above the table; on the way in the
+            # IK keeps away from the other objects only, or it would stop short of low grasps.
+            phase = "to the grasp"
+            self.ctl.avoid(self._obstacle_geoms(exclude=name)[1:])
+            self.ctl.move_to(plan.grasp, speed=0.1)
+            phase = "closing"
+            opening = self.ctl.gripper(close=True)
+            if opening < 0.002:
+                raise ControlFailure("the gripper closed on nothing")
+            phase = "lifting"
+            self.ctl.avoid([])
+            self.ctl.move_to(plan.lift, speed=0.15)
+            self.ctl.hold(self.cfg.hold_time)
+            record.lift = float(d.body(obj.names.body).xpos[2] - z_rest)
+            held = _touches_both_fingers(m, d, obj.names.body)
+            if record.lift >= self.cfg.success_height and held:
+                record.outcome, record.reason = "success", f"lifted {record.lift * 100:.1f} cm"
+            else:
+                record.outcome = "failed"
+                record.reason = (
+                    "the object slipped out of the hand"
+                    if not held
+                    else f"lifted only {record.lift * 100:.1f} cm"
+                )
+            self._clear_hand(record.outcome == "success")
+        except ControlFailure as exc:
+            record.outcome, record.reason = "failed", f"{phase}: {exc}"
+            self._recover()
+        self._current = None
+        return self._finish(record, start, sim0)
+
+    def _clear_hand(self, holding: bool) -> None:
+        """Drop what the hand holds beside the table, then return home."""
+        if holding:
+            drop = self.home.copy()
+            drop[:3, 3] = DROP_POSITION
+            self.ctl.avoid([])
+            self.ctl.move_to(drop)
+        self.ctl.gripper(close=False)
+        self.ctl.move_joints(names.HOME_ARM_QPOS)
+
+    def _recover(self) -> None:
+        """After a failure: open, back off along the approach if the arm can, and go home."""
+        self.ctl.gripper(close=False)
+        try:
+            back = self.ctl.tcp_pose()
+            back[:3, 3] -= 0.08 * back[:3, 2]
+            self.ctl.avoid([])
+            self.ctl.move_to(back)
+        except ControlFailure:
+            pass  # the joint-space move home below needs no IK
+        self.ctl.move_joints(names.HOME_ARM_QPOS)
+
+    def _finish(self, record: PickRecord, start: float, sim0: float) -> PickRecord:
+        record.seconds = time.perf_counter() - start
+        record.sim_seconds = float(self.scene.data.time - sim0)
+        return record
+
+    def run(self) -> EpisodeResult:
+        start = time.perf_counter()
+        picks = []
+        for name in self._order():
+            if self._in_workspace(name):
+                picks.append(self.pick(name))
+        cfg = {
+            k: (str(v) if isinstance(v, Path) else v)
+            for k, v in asdict(self.cfg).items()
+            if k not in ("controller", "planner")
+        }
+        result = EpisodeResult(cfg, picks, time.perf_counter() - start)
+        self.recorder.summary(result.summary())
+        self.recorder.close()
+        self.scene.close()
+        return result

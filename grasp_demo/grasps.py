@@ -1,0 +1,174 @@
+"""Antipodal grasp candidates for the Panda hand, computed from an object's model in its own frame.
+
+A candidate is a tool-centre-point pose in the object frame: z is the approach
+direction (out of the palm, between the fingers), y the closing axis. Pairs of
+surface points whose normals lie inside each other's friction cone give the
+closing axis and width; approach directions are sampled around that axis.
+Candidates whose hand or swept fingers would pass through the object are
+dropped; the rest are scored for robustness. Results are cached on disk by
+the model's content, so any object set in the YCB-Video layout works.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from scenes.objects.model import ObjectModel
+
+# Panda hand geometry relative to the TCP, metres (panda.md; scenes.robot.panda).
+MAX_OPENING = 0.08
+FINGER_THICKNESS = 0.02  # inner pad face to the outside of the finger
+FINGER_HALF_DEPTH = 0.0105  # finger half-extent along the hand's x
+FINGERTIP = 0.011  # fingertips past the TCP along the approach
+FINGER_LENGTH = 0.056  # finger base to fingertip
+PALM = (0.025, 0.1, 0.058)  # half x, half y, depth of the palm behind the fingers
+PAD_HALF = (0.009, 0.011)  # pad half-extent along x and along the approach
+VERSION = 3  # part of the cache key: bump when the sampling or the checks change
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    surface_samples: int = 1200
+    friction_deg: float = 20.0  # half-angle of the friction cone used for antipodality
+    min_width: float = 0.004
+    max_width: float = MAX_OPENING - 0.004  # leave room to open around the object
+    approaches: int = 12  # approach directions around each closing axis
+    approach_clearance: float = 0.10  # the pre-grasp stands this far back along the approach
+    max_pairs: int = 500
+    # The TCP may stand back from the contacts along the approach, so that contacts fall on the
+    # lower part of the pads and the fingertips clear the table under low objects.
+    depth_offsets: tuple[float, ...] = (0.0, 0.006, 0.010)
+    keep: int = 3000
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class GraspSet:
+    poses: np.ndarray  # (K, 4, 4) TCP poses in the object frame
+    widths: np.ndarray  # (K,) distance between the contact points
+    scores: np.ndarray  # (K,) in (0, 1], higher is more robust
+
+    def __len__(self) -> int:
+        return len(self.scores)
+
+    @property
+    def feasible(self) -> bool:
+        return len(self) > 0
+
+
+def _frames_around(axis: np.ndarray, n: int) -> np.ndarray:
+    """n rotations whose y column is `axis` and whose z columns turn around it."""
+    helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    out = []
+    for phi in np.linspace(0, 2 * np.pi, n, endpoint=False):
+        z = np.cos(phi) * e1 + np.sin(phi) * e2
+        x = np.cross(axis, z)
+        out.append(np.stack([x, axis, z], axis=1))
+    return np.asarray(out)
+
+
+def hand_collides(
+    points_tcp: np.ndarray, clearance: float, opening: float = MAX_OPENING
+) -> np.ndarray:
+    """Whether the hand open to `opening` at a TCP pose, and its fingers swept in from `clearance`
+    back along the approach, would pass through any of `points_tcp` (..., N, 3) in TCP frames."""
+    x, y, z = points_tcp[..., 0], points_tcp[..., 1], points_tcp[..., 2]
+    inner = opening / 2
+    fingers = (
+        (np.abs(x) < FINGER_HALF_DEPTH + 0.002)
+        & (np.abs(y) > inner - 0.001)
+        & (np.abs(y) < inner + FINGER_THICKNESS)
+        & (z < FINGERTIP)
+        & (z > -clearance - FINGER_LENGTH)
+    )
+    palm_front = FINGERTIP - FINGER_LENGTH
+    palm = (
+        (np.abs(x) < PALM[0])
+        & (np.abs(y) < PALM[1])
+        & (z < palm_front)
+        & (z > palm_front - PALM[2] - clearance)
+    )
+    return (fingers | palm).any(axis=-1)
+
+
+def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> GraspSet:
+    mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
+    pts, face = trimesh.sample.sample_surface(mesh, cfg.surface_samples, seed=cfg.seed)
+    normals = mesh.face_normals[face]
+    d = pts[None, :, :] - pts[:, None, :]  # d[i, j] = p_j - p_i
+    w = np.linalg.norm(d, axis=-1)
+    u = d / np.maximum(w, 1e-9)[..., None]
+    cos = np.cos(np.radians(cfg.friction_deg))
+    in_i = np.einsum("ijk,ik->ij", u, -normals)  # closing force at i points into the object
+    in_j = np.einsum("ijk,jk->ij", u, normals)
+    ok = (w > cfg.min_width) & (w < cfg.max_width) & (in_i > cos) & (in_j > cos)
+    ok = np.triu(ok, 1)
+    ii, jj = np.nonzero(ok)
+    empty = GraspSet(np.zeros((0, 4, 4)), np.zeros(0), np.zeros(0))
+    if len(ii) == 0:
+        return empty
+    quality = np.minimum(in_i[ii, jj], in_j[ii, jj])
+    rng = np.random.default_rng(cfg.seed)
+    if len(ii) > cfg.max_pairs:
+        pick = rng.choice(len(ii), cfg.max_pairs, replace=False, p=quality / quality.sum())
+        ii, jj, quality = ii[pick], jj[pick], quality[pick]
+    com = model.mass_properties.com
+    check = model.points[:: max(1, len(model.points) // 1200)]
+    poses, widths, scores = [], [], []
+    for i, j, q in zip(ii, jj, quality, strict=True):
+        contact, width, axis = (pts[i] + pts[j]) / 2, w[i, j], u[i, j]
+        rots = _frames_around(axis, cfg.approaches)
+        off_axis = np.linalg.norm(np.cross(com - contact, axis))
+        score = (
+            q * np.exp(-off_axis / 0.05) * (0.5 + 0.5 * min(1.0, (cfg.max_width - width) / 0.02))
+        )
+        for depth in cfg.depth_offsets:
+            centres = contact - depth * rots[:, :, 2]  # (K, 3): backed off along each approach
+            local = np.einsum("kji,knj->kni", rots, check[None] - centres[:, None])
+            free = ~hand_collides(local, cfg.approach_clearance)
+            for R, c in zip(rots[free], centres[free], strict=True):
+                T = np.eye(4)
+                T[:3, :3], T[:3, 3] = R, c
+                poses.append(T)
+                widths.append(width)
+                scores.append(
+                    score * (1.0 - 2.0 * depth)
+                )  # contacts off the pad centre: a bit worse
+    if not poses:
+        return empty
+    order = np.argsort(scores)[::-1][: cfg.keep]
+    return GraspSet(np.asarray(poses)[order], np.asarray(widths)[order], np.asarray(scores)[order])
+
+
+def _cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "wposenet-grasp" / "grasps"
+
+
+def cached_grasps(
+    model: ObjectModel, cfg: GraspConfig = GraspConfig(), cache: Path | None = None
+) -> GraspSet:
+    """`compute_grasps`, memoised on disk by the model's geometry and the configuration."""
+    h = hashlib.sha256()
+    for arr in (model.vertices, model.faces, model.points):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(repr((VERSION, sorted(asdict(cfg).items()))).encode())
+    path = (cache or _cache_dir()) / f"{model.name}_{h.hexdigest()[:16]}.npz"
+    if path.exists():
+        with np.load(path) as z:
+            return GraspSet(z["poses"], z["widths"], z["scores"])
+    grasps = compute_grasps(model, cfg)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.npz")
+    np.savez(tmp, poses=grasps.poses, widths=grasps.widths, scores=grasps.scores)
+    os.replace(tmp, path)
+    return grasps

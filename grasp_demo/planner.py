@@ -1,0 +1,178 @@
+"""Grasp planning in the world: candidates moved by the estimated pose, filtered for collisions
+with the table and the other objects and for reach (mink IK), the best one turned into a plan.
+
+The plan is pre-grasp (the grasp backed off along its approach), grasp, close, and lift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mink
+import mujoco
+import numpy as np
+
+from grasp_demo.grasps import GraspSet, hand_collides
+from scenes.robot import names
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    approach_offset: float = 0.10  # pre-grasp distance back along the approach, metres
+    lift_height: float = 0.15
+    max_tilt_deg: float = 100.0  # approach at most this far from straight down (90 = side)
+    table_clearance: float = 0.004  # fingertips stay this far above the table
+    collision_candidates: int = 150  # best-ranked candidates checked against other objects
+    ik_candidates: int = 10  # best collision-free candidates checked for reach, in order
+    ik_iterations: int = 150
+    ik_tolerance: tuple[float, float] = (0.003, np.radians(2.0))  # metres, radians
+    joint_margin: float = 0.1  # radians kept from every joint limit, so the path can be tracked
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    grasp: np.ndarray  # 4x4 world pose of the TCP at the grasp
+    pregrasp: np.ndarray
+    lift: np.ndarray
+    width: float
+    score: float
+    index: int  # the candidate's index in its GraspSet
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """What the hand must not touch: an object's model points posed in the world."""
+
+    name: str
+    points_world: np.ndarray
+
+
+def candidates_in_world(grasps: GraspSet, object_pose: np.ndarray) -> np.ndarray:
+    """(K, 4, 4) world TCP poses, each turned by 180 degrees about its approach when that keeps
+    the hand closer to its home orientation (the grasp is the same; joint 7 turns less)."""
+    world = object_pose[None] @ grasps.poses
+    home_x = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
+    flip = world[:, :3, 0] @ home_x < 0
+    world[flip, :3, 0] *= -1
+    world[flip, :3, 1] *= -1
+    return world
+
+
+_CORNERS = np.array(
+    [[sx * 0.011, sy * 0.06, 0.011] for sx in (-1, 1) for sy in (-1, 1)]
+    + [[sx * 0.025, sy * 0.1, -0.045] for sx in (-1, 1) for sy in (-1, 1)]
+)
+
+
+def _lowest_corner(T: np.ndarray) -> np.ndarray:
+    """(K,) height of the lowest corner of the open hand's fingertips and palm at poses (K, 4, 4)."""
+    return (np.einsum("kij,nj->kni", T[:, :3, :3], _CORNERS) + T[:, None, :3, 3])[..., 2].min(1)
+
+
+class GraspPlanner:
+    def __init__(
+        self, model: mujoco.MjModel, table_z: float, config: PlannerConfig = PlannerConfig()
+    ):
+        self.model, self.table_z, self.cfg = model, table_z, config
+        self.configuration = mink.Configuration(model)
+        self.task = mink.FrameTask(
+            names.TCP_SITE, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1e-3
+        )
+        self.posture = mink.PostureTask(model, cost=1e-3)
+        self.limits = [mink.ConfigurationLimit(model)]
+        frozen = [
+            d
+            for j in range(model.njnt)
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+            for d in range(model.jnt_dofadr[j], model.jnt_dofadr[j] + 6)
+        ]
+        self.constraints = [mink.DofFreezingTask(model, dof_indices=frozen)] if frozen else []
+        self.arm_joints = np.array([model.joint(j).id for j in names.ARM_JOINTS])
+        self.arm_qpos = model.jnt_qposadr[self.arm_joints]
+
+    def reachable(self, q_start: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        """Arm configuration that puts the TCP at `target`, or None."""
+        cfgn = self.configuration
+        cfgn.update(q_start)
+        self.posture.set_target(q_start)
+        self.task.set_target(mink.SE3.from_matrix(target))
+        for _ in range(self.cfg.ik_iterations):
+            err = self.task.compute_error(cfgn)
+            if (
+                np.linalg.norm(err[:3]) < self.cfg.ik_tolerance[0]
+                and np.linalg.norm(err[3:]) < self.cfg.ik_tolerance[1]
+            ):
+                q = cfgn.q[self.arm_qpos]
+                lo, hi = self.model.jnt_range[self.arm_joints].T
+                margin = self.cfg.joint_margin
+                return cfgn.q.copy() if np.all((q > lo + margin) & (q < hi - margin)) else None
+            v = mink.solve_ik(
+                cfgn,
+                [self.task, self.posture],
+                0.05,
+                "daqp",
+                damping=1e-3,
+                limits=self.limits,
+                constraints=self.constraints,
+            )
+            cfgn.integrate_inplace(v, 0.05)
+        return None
+
+    def plan(
+        self,
+        grasps: GraspSet,
+        object_pose: np.ndarray,
+        obstacles: list[Obstacle],
+        q_start: np.ndarray,
+    ) -> tuple[GraspPlan | None, str]:
+        """The best feasible plan, or None and the reason none was found."""
+        if not grasps.feasible:
+            return None, "no feasible grasp for this object"
+        world = candidates_in_world(grasps, object_pose)
+        down = -world[:, 2, 2]  # cos of the approach's angle from straight down
+        ok = down >= np.cos(np.radians(self.cfg.max_tilt_deg))
+        reasons = {"approach from below": int((~ok).sum())}
+        pre = world.copy()
+        pre[:, :3, 3] -= self.cfg.approach_offset * world[:, :3, 2]
+        lowest = np.minimum(_lowest_corner(world), _lowest_corner(pre))
+        on_table = ok & (lowest < self.table_z + self.cfg.table_clearance)
+        reasons["table"] = int(on_table.sum())
+        ok &= ~on_table
+        rank = grasps.scores * (0.5 + 0.5 * np.clip(down, 0, 1))
+        checked = 0
+        obstacle_points = [
+            (o.name, o.points_world[:: max(1, len(o.points_world) // 1500)]) for o in obstacles
+        ]
+        for k in np.argsort(rank)[::-1]:
+            if not ok[k]:
+                continue
+            if checked >= self.cfg.collision_candidates:
+                ok[k] = False  # not examined: only the best-ranked are worth the checks
+                continue
+            checked += 1
+            for name, pts in obstacle_points:
+                local = (pts - world[k][:3, 3]) @ world[k][:3, :3]
+                if hand_collides(local[None], self.cfg.approach_offset)[0]:
+                    ok[k] = False
+                    reasons[f"hits {name}"] = reasons.get(f"hits {name}", 0) + 1
+                    break
+        if not ok.any():
+            return None, "no collision-free grasp (" + ", ".join(
+                f"{k}: {v}" for k, v in reasons.items() if v
+            ) + ")"
+        # Prefer robust grasps from above: they need the least of the arm.
+        order = [k for k in np.argsort(rank)[::-1] if ok[k]][: self.cfg.ik_candidates]
+        for k in order:
+            pre = world[k].copy()
+            pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]
+            q_pre = self.reachable(q_start, pre)
+            if q_pre is None or self.reachable(q_pre, world[k]) is None:
+                continue
+            lift = world[k].copy()
+            lift[2, 3] += self.cfg.lift_height
+            if self.reachable(q_pre, lift) is None:
+                continue
+            return GraspPlan(
+                world[k], pre, lift, float(grasps.widths[k]), float(grasps.scores[k]), int(k)
+            ), "ok"
+        return None, f"none of the {len(order)} best collision-free grasps is reachable"

@@ -1,0 +1,96 @@
+"""Where the planner's object poses come from: ground truth, ICP on the depth image, or W-PoseNet.
+
+Every source sees the same rendered frame and masks and returns model-to-world
+poses; the oracle reads them from the simulator, which no real robot can.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from perception.icp import PointToPlaneIcp
+from scenes.frame import Frame
+from scenes.scene import Scene
+
+POSE_SOURCES = ("oracle", "icp", "wposenet")
+MASK_SOURCES = ("oracle", "learned")
+MIN_POINTS = 50
+
+
+@dataclass(frozen=True)
+class PoseResult:
+    poses: dict[str, np.ndarray]  # name -> 4x4 model-to-world
+    skipped: dict[str, str]  # name -> why it has no pose
+
+
+def observed_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
+    """Camera-frame points of the mask's pixels with depth."""
+    pts = frame.intrinsics.backproject(frame.depth)
+    return pts[mask & (frame.depth > 0)]
+
+
+def masks_of(frame: Frame, source: str) -> dict[str, np.ndarray]:
+    if source == "oracle":
+        return {o.name: o.mask_visible for o in frame.objects}
+    raise ValueError(
+        "--masks learned needs the segmentation network, which this version does not "
+        "ship yet; use --masks oracle"
+    )
+
+
+class PoseSource:
+    def __init__(
+        self,
+        kind: str,
+        scene: Scene,
+        checkpoint: Path | None = None,
+        refiner: Path | None = None,
+        iterations: int = 2,
+    ):
+        if kind not in POSE_SOURCES:
+            raise ValueError(
+                f"unknown pose source {kind!r}; choose one of {', '.join(POSE_SOURCES)}"
+            )
+        self.kind, self.iterations = kind, iterations
+        self._icp: dict[str, PointToPlaneIcp] = {}
+        self._estimator = None
+        if kind == "wposenet":
+            from perception.estimator import PoseEstimator
+
+            self._estimator = PoseEstimator.from_checkpoint(checkpoint, refiner=refiner)
+        if kind == "icp":
+            for o in scene.objects:
+                mesh = trimesh.Trimesh(o.model.vertices, o.model.faces, process=False)
+                pts, face = trimesh.sample.sample_surface(mesh, 3000, seed=o.obj_id)
+                self._icp[o.name] = PointToPlaneIcp(
+                    np.asarray(pts), np.asarray(mesh.face_normals[face])
+                )
+
+    def estimate(self, frame: Frame, masks: dict[str, np.ndarray]) -> PoseResult:
+        c2w = frame.camera_to_world
+        poses, skipped = {}, {}
+        if self.kind == "oracle":
+            return PoseResult(
+                {o.name: o.model_to_world for o in frame.objects if o.name in masks}, {}
+            )
+        if self.kind == "icp":
+            for name, mask in masks.items():
+                pts = observed_points(frame, mask)
+                if len(pts) < MIN_POINTS:
+                    skipped[name] = f"only {len(pts)} depth points in its mask"
+                    continue
+                res = self._icp[name].from_coarse(pts.astype(np.float64))
+                m2c = np.eye(4)
+                m2c[:3, :3], m2c[:3, 3] = res.R, res.t
+                poses[name] = c2w @ m2c
+            return PoseResult(poses, skipped)
+        est = self._estimator.estimate(frame.rgb, frame.depth, frame.K, masks, self.iterations)
+        for name, (R, t, _score) in est.items():
+            m2c = np.eye(4)
+            m2c[:3, :3], m2c[:3, 3] = R, t
+            poses[name] = c2w @ m2c
+        return PoseResult(poses, dict(est.skipped))
