@@ -65,7 +65,7 @@ _CORNERS = np.array(
 
 
 def _lowest_corner(T: np.ndarray) -> np.ndarray:
-    """(K,) height of the lowest corner of the open hand's fingertips and palm at poses (K, 4, 4)."""
+    """(K,) height of the lowest corner of the open hand's fingertips and palm, poses (K, 4, 4)."""
     return (np.einsum("kij,nj->kni", T[:, :3, :3], _CORNERS) + T[:, None, :3, 3])[..., 2].min(1)
 
 
