@@ -186,7 +186,17 @@ class Episode:
         self.recorder.scalar(f"pose_error/{name}", record.pose_error)
 
         grasps = cached_grasps(obj.model)
-        obstacles = [Obstacle(k, p) for k, p in observed.items() if k != name and len(p)]
+        # Other objects as obstacles: whole models where their poses are known (the hidden side
+        # matters to fingers that reach around), else what the camera saw of them.
+        obstacles = []
+        for k, pts in observed.items():
+            if k == name:
+                continue
+            pose = result.poses.get(k)
+            if pose is not None:
+                pts = scene.object(k).model.points @ pose[:3, :3].T + pose[:3, 3]
+            if len(pts):
+                obstacles.append(Obstacle(k, pts))
         plan, why = self.planner.plan(grasps, est, obstacles, d.qpos.copy())
         self.recorder.grasps(
             name,

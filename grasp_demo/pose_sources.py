@@ -83,6 +83,8 @@ class PoseSource:
                 if len(pts) < MIN_POINTS:
                     skipped[name] = f"only {len(pts)} depth points in its mask"
                     continue
+                # 400 points fix a rigid pose as well as thousands do, at a tenth of the cost.
+                pts = pts[np.random.default_rng(0).permutation(len(pts))[:400]]
                 res = self._icp[name].from_coarse(pts.astype(np.float64))
                 m2c = np.eye(4)
                 m2c[:3, :3], m2c[:3, 3] = res.R, res.t

@@ -23,8 +23,8 @@ class GraspSettings:
     # Stiff pad contacts (2 timesteps) stop the creep soft contacts allow under load.
     pad_solref: tuple[float, float] = (0.004, 1.0)
     pad_solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
-    finger_kp: float = 1000.0  # N/m on the finger tendon (Menagerie: 100)
-    finger_kv: float = 100.0
+    finger_kp: float = 2000.0  # N/m on the finger tendon (Menagerie: 100)
+    finger_kv: float = 200.0
     finger_force: float = 140.0  # N on the tendon: 70 N on each finger
 
 

@@ -1,0 +1,102 @@
+"""Run one grasping episode: perceive, plan, pick, and record it.
+
+python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
+    [--pose-source wposenet|oracle|icp] [--masks learned|oracle]
+    [--robot embedded|menagerie] [--models DIR] [--record FILE.rrd]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from grasp_demo.pose_sources import MASK_SOURCES, POSE_SOURCES
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m grasp_demo.run", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--scene", default="ycb_table")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-objects", type=int, default=5)
+    p.add_argument("--target", default="all", help="an object's name, or all (each in turn)")
+    p.add_argument(
+        "--pose-source",
+        choices=POSE_SOURCES,
+        default="oracle",
+        help="oracle until trained W-PoseNet weights ship",
+    )
+    p.add_argument("--masks", choices=MASK_SOURCES, default="oracle")
+    p.add_argument("--checkpoint", type=Path, help="W-PoseNet checkpoint (--pose-source wposenet)")
+    p.add_argument("--refiner", type=Path, help="refiner checkpoint")
+    p.add_argument("--robot", default="embedded", help="embedded or menagerie")
+    p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
+    p.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        help="rerun recording (default: recordings/<scene>_seed<S>.rrd)",
+    )
+    p.add_argument("--no-record", action="store_true")
+    p.add_argument("--json", type=Path, help="also write the outcome as JSON")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    from grasp_demo.episode import Episode, EpisodeConfig
+    from perception.checkpoint import CheckpointError
+    from scenes import SceneError
+
+    record = (
+        None
+        if args.no_record
+        else (args.record or Path("recordings") / f"{args.scene}_seed{args.seed}.rrd")
+    )
+    if record is not None and record.exists():
+        print(
+            f"error: {record} exists; pass another --record (recordings are never overwritten)",
+            file=sys.stderr,
+        )
+        return 2
+    cfg = EpisodeConfig(
+        scene=args.scene,
+        seed=args.seed,
+        n_objects=args.n_objects,
+        target=args.target,
+        pose_source=args.pose_source,
+        masks=args.masks,
+        robot=args.robot,
+        models=args.models,
+        checkpoint=args.checkpoint,
+        refiner=args.refiner,
+        record=record,
+    )
+    try:
+        result = Episode(cfg).run()
+    except (SceneError, CheckpointError, ValueError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"{args.scene} seed {args.seed}: pose source {args.pose_source}, masks {args.masks}, "
+        f"robot {args.robot}"
+    )
+    print(f"{'object':24s} {'outcome':12s} {'pose err':>9s} {'time':>6s}  detail")
+    for p in result.picks:
+        err = f"{p.pose_error * 1000:6.1f} mm" if p.pose_error is not None else " " * 9
+        print(f"{p.object:24s} {p.outcome:12s} {err} {p.seconds:5.1f}s  {p.reason}")
+    ok = sum(p.outcome == "success" for p in result.picks)
+    print(
+        f"{ok} of {len(result.picks)} picked in {result.seconds:.1f} s"
+        + (f"; recording: {record}" if record else "")
+    )
+    if args.json:
+        args.json.write_text(json.dumps(result.summary(), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
