@@ -1,0 +1,101 @@
+import mujoco
+import numpy as np
+import pytest
+
+from grasp_demo.episode import Episode, EpisodeConfig
+from grasp_demo.inspect import read_recording
+from grasp_demo.pose_sources import PoseResult
+from scenes import build_scene
+
+BOX = ("004_sugar_box",)
+
+
+def _box_scene(robot="embedded", seed=1):
+    """The sugar box standing upright in the middle of the workspace, at rest."""
+    scene = build_scene("ycb_table", seed=seed, objects=BOX, robot=robot)
+    obj = scene.objects[0]
+    half_height = obj.model.extents[2] / 2
+    yaw = np.radians(30)
+    joint = scene.data.joint(obj.names.joint)
+    joint.qpos[:] = [0.5, 0.0, scene.table_top_z + half_height + 0.001,
+                     np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+    joint.qvel[:] = 0
+    mujoco.mj_step(scene.model, scene.data, nstep=250)
+    return scene
+
+
+def test_a_pick_of_a_box_succeeds_with_oracle_poses(robot):
+    ep = Episode(EpisodeConfig(target=BOX[0], robot=robot), scene=_box_scene(robot))
+    (pick,) = ep.run().picks
+    assert pick.outcome == "success", pick.reason
+    assert pick.lift >= 0.10 and pick.pose_error == 0.0
+
+
+class _Shifted:
+    """The oracle's poses moved 5 cm sideways: what a badly wrong estimator would report."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def estimate(self, frame, masks):
+        res = self.inner.estimate(frame, masks)
+        moved = {}
+        for k, T in res.poses.items():
+            T = T.copy()
+            T[:3, 3] += [0.0, 0.05, 0.0]
+            moved[k] = T
+        return PoseResult(moved, res.skipped)
+
+
+def test_a_wrong_pose_is_a_detected_failure_not_a_success():
+    ep = Episode(EpisodeConfig(target=BOX[0]), scene=_box_scene())
+    ep.pose_source = _Shifted(ep.pose_source)
+    (pick,) = ep.run().picks
+    assert pick.outcome == "failed", pick  # the hand closed where the box was not
+    assert pick.pose_error == pytest.approx(0.05, abs=1e-6)
+
+
+def test_an_unreachable_object_is_reported_not_attempted_forever():
+    scene = _box_scene()
+    joint = scene.data.joint(scene.objects[0].names.joint)
+    joint.qpos[:3] = [0.95, 0.5, scene.table_top_z + 0.05]  # the table's far corner
+    ep = Episode(EpisodeConfig(target=BOX[0]), scene=scene)
+    (pick,) = ep.run().picks
+    assert pick.outcome == "no grasp" and "reachable" in pick.reason
+    assert pick.sim_seconds < 1.0  # no motion was tried
+
+
+def test_a_recording_is_written_and_read_back(tmp_path):
+    path = tmp_path / "episode.rrd"
+    Episode(EpisodeConfig(target=BOX[0], record=path), scene=_box_scene()).run()
+    rec = read_recording(path)
+    for entity in ("/world/camera/image/rgb", "/world/camera/image/depth",
+                   "/world/camera/image/segmentation", f"/world/observed/{BOX[0]}",
+                   f"/world/poses/{BOX[0]}/true", f"/world/poses/{BOX[0]}/estimated",
+                   f"/world/grasps/{BOX[0]}/chosen", "/world/robot/links",
+                   "/plots/gripper_opening"):
+        assert entity in rec.entities, entity
+    assert rec.frames("/world/robot/links") > 100
+    assert rec.frames("/world/robot/links", "sim_time") == rec.frames("/world/robot/links")
+    assert rec.summary["picks"][0]["outcome"] == "success"
+
+
+def test_unknown_target_is_named():
+    with pytest.raises(KeyError, match="004_sugar_box"):
+        Episode(EpisodeConfig(target="025_mug"), scene=_box_scene())
+
+
+def test_evaluation_statistics():
+    from grasp_demo.evaluate import aggregate, wilson_interval
+
+    lo, hi = wilson_interval(19, 20)
+    assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)
+    episodes = [{"config": {"pose_source": "oracle"}, "wall_seconds": 2.0, "picks": [
+        {"object": "a", "outcome": "success", "reason": "", "pose_error": 0.0},
+        {"object": "a", "outcome": "failed", "reason": "slipped", "pose_error": 0.01},
+        {"object": "b", "outcome": "no grasp", "reason": "no feasible grasp", "pose_error": 0.0},
+    ]}]
+    r = aggregate(episodes)["oracle"]
+    assert r["overall"]["attempts"] == 2 and r["overall"]["no_grasp"] == 1
+    assert r["per_object"]["a"]["success_rate"] == 0.5
+    assert np.isclose(r["per_object"]["a"]["mean_pose_error_mm"], 5.0)

@@ -1,0 +1,40 @@
+import numpy as np
+
+from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, hand_collides
+from scenes.objects.procedural import build_object
+
+CFG = GraspConfig(surface_samples=500, max_pairs=150)
+
+
+def test_box_grasps_are_antipodal_and_fit_the_hand():
+    model = build_object("004_sugar_box")  # 38 x 89 x 175 mm
+    grasps = compute_grasps(model, CFG)
+    assert grasps.feasible and np.all(grasps.widths < 0.08)
+    best = grasps.poses[0]
+    R = best[:3, :3]
+    assert np.allclose(R.T @ R, np.eye(3), atol=1e-9)
+    # The only width under 8 cm is the 38 mm one: the closing axis is the box's x axis.
+    assert abs(abs(R[:, 1] @ [1, 0, 0]) - 1) < 0.1
+    assert abs(grasps.widths[0] - 0.038) < 0.004
+
+
+def test_objects_wider_than_the_hand_have_no_grasp():
+    assert not compute_grasps(build_object("002_master_chef_can"), CFG).feasible  # 102 mm
+    assert not compute_grasps(build_object("036_wood_block"), CFG).feasible  # 85 mm square
+
+
+def test_the_open_hand_collides_with_points_under_its_fingers_only():
+    between = np.array([[[0.0, 0.0, 0.0]]])
+    under_finger = np.array([[[0.0, 0.05, -0.02]]])
+    behind_palm = np.array([[[0.0, 0.0, -0.09]]])
+    assert not hand_collides(between, 0.1)[0]
+    assert hand_collides(under_finger, 0.1)[0]
+    assert hand_collides(behind_palm, 0.1)[0]
+
+
+def test_grasps_are_cached_by_content(tmp_path):
+    model = build_object("061_foam_brick")
+    a = cached_grasps(model, CFG, cache=tmp_path)
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    b = cached_grasps(model, CFG, cache=tmp_path)
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.scores, b.scores)

@@ -1,0 +1,21 @@
+from grasp_demo.inspect import main as inspect_main
+from grasp_demo.run import main as run_main
+
+
+def test_run_prints_outcomes_and_writes_a_recording(tmp_path, capsys):
+    rec = tmp_path / "r.rrd"
+    assert run_main(["--seed", "3", "--target", "061_foam_brick", "--record", str(rec)]) == 0
+    out = capsys.readouterr().out
+    assert "061_foam_brick" in out and "success" in out and rec.exists()
+    assert run_main(["--seed", "3", "--record", str(rec)]) == 2  # never overwritten
+    assert inspect_main([str(rec)]) == 0
+    assert "/world/robot/links" in capsys.readouterr().out
+
+
+def test_bad_input_is_named(tmp_path, capsys):
+    assert run_main(["--scene", "kitchen", "--no-record"]) == 2
+    assert "unknown scene" in capsys.readouterr().err
+    assert run_main(["--target", "999_teapot", "--no-record"]) == 2
+    assert "999_teapot" in capsys.readouterr().err
+    assert run_main(["--pose-source", "wposenet", "--no-record"]) == 2
+    assert "shipped weights" in capsys.readouterr().err
