@@ -1,6 +1,6 @@
 """Grasping benchmark: wall time of one pick and of one full episode, oracle poses.
 
-    python benchmarks/bench_grasp.py [--episodes 5] [--out benchmarks/results/grasp.json]
+python benchmarks/bench_grasp.py [--episodes 5] [--out benchmarks/results/grasp.json]
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from machine import cpu_name  # noqa: E402
 
 from grasp_demo.episode import Episode, EpisodeConfig  # noqa: E402
-from machine import cpu_name  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -38,13 +38,25 @@ def main(argv: list[str] | None = None) -> dict:
                 picks.append(pick.seconds)
                 sim.append(pick.sim_seconds)
     result = {
-        "benchmark": "grasp", "robot": args.robot, "pose_source": "oracle",
-        "machine": {"cpu": cpu_name(), "cores": os.cpu_count(),
-                    "python": platform.python_version()},
-        "pick_s": {"median": float(np.median(picks)), "max": float(np.max(picks)),
-                   "n": len(picks), "simulated_median": float(np.median(sim))},
-        "episode_s": {"median": float(np.median(episodes)), "max": float(np.max(episodes)),
-                      "n": len(episodes)},
+        "benchmark": "grasp",
+        "robot": args.robot,
+        "pose_source": "oracle",
+        "machine": {
+            "cpu": cpu_name(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+        },
+        "pick_s": {
+            "median": float(np.median(picks)),
+            "max": float(np.max(picks)),
+            "n": len(picks),
+            "simulated_median": float(np.median(sim)),
+        },
+        "episode_s": {
+            "median": float(np.median(episodes)),
+            "max": float(np.max(episodes)),
+            "n": len(episodes),
+        },
     }
     print(f"machine: {result['machine']}")
     print(f"{'':22s} {'median s':>9s} {'max s':>7s} {'n':>4s}")

@@ -126,6 +126,7 @@ def main(argv: list[str] | None = None) -> dict:
         ref_opt.step()
 
     training["refiner_fp32_batch16"] = 16 / (_median_ms(ref_step, 10, 2) / 1000)
+    seg_ms = _segmentation_ms(args.repeats)
 
     result = {
         "benchmark": "perception",
@@ -141,6 +142,7 @@ def main(argv: list[str] | None = None) -> dict:
         },
         "latency_batch1": rows,
         "training_samples_per_s": training,
+        "segmentation_ms_per_640x480_frame": seg_ms,
     }
     print(f"machine: {result['machine']}, {args.threads} threads")
     print(f"{'network':14s} {'params':>8s} {'ms/object':>10s} {'+2 refine':>10s}")
@@ -152,12 +154,26 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"{'training':28s} {'samples/s':>10s}")
     for k, v in training.items():
         print(f"{k:28s} {v:10.1f}")
+    print(
+        f"{'segmentation, 640x480 frame':28s} {seg_ms:10.1f} ms (network, softmax, "
+        "connected components)"
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(json.dumps(result, indent=1))
     os.replace(tmp, args.out)
     print(f"wrote {args.out}")
     return result
+
+
+def _segmentation_ms(repeats: int) -> float:
+    from perception.segmentation.mask_source import LearnedMasks
+    from perception.segmentation.net import SegNet, SegNetConfig
+
+    net = SegNet(SegNetConfig(n_classes=22))
+    seg = LearnedMasks(net, [{"id": i, "name": str(i)} for i in range(1, 22)], torch.device("cpu"))
+    rgb = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    return _median_ms(lambda: seg.detect(rgb), repeats)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import numpy as np
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
 from grasp_demo.grasps import cached_grasps
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
-from grasp_demo.pose_sources import PoseSource, masks_of, observed_points
+from grasp_demo.pose_sources import PoseSource, observed_points
 from grasp_demo.recording import Recorder
 from perception import metrics
 from scenes import build_scene
@@ -40,6 +40,7 @@ class EpisodeConfig:
     checkpoint: Path | None = None
     refiner: Path | None = None
     refine_iterations: int = 2
+    segmentation: Path | None = None  # segmentation checkpoint (default: the shipped weights)
     record: Path | None = None
     success_height: float = 0.10
     hold_time: float = 2.0
@@ -162,7 +163,7 @@ class Episode:
         self.recorder.set_time(d.time)
         frame = scene.render()
         self.recorder.camera(frame)
-        masks = masks_of(frame, self.cfg.masks)
+        masks, unseen = self.masks(frame)
         masks = {k: v for k, v in masks.items() if self._in_workspace(k)}
         c2w = frame.camera_to_world
         observed = {
@@ -174,7 +175,8 @@ class Episode:
         true = scene.object_pose(name)
         est = result.poses.get(name)
         self.recorder.poses(name, obj.model.points, true, est)
-        record = PickRecord(name, "not perceived", result.skipped.get(name, "not visible"))
+        why = result.skipped.get(name) or unseen.get(name) or "not found in the image"
+        record = PickRecord(name, "not perceived", why)
         if est is None:
             return self._finish(record, start, sim0)
         sym = obj.model.info.symmetric

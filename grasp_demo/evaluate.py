@@ -43,7 +43,7 @@ def _episode(job: tuple) -> dict:
     torch.set_num_threads(1)
     from grasp_demo.episode import Episode, EpisodeConfig
 
-    scene, seed, source, n_objects, robot, checkpoint, refiner = job
+    scene, seed, source, n_objects, robot, checkpoint, refiner, masks = job
     cfg = EpisodeConfig(
         scene=scene,
         seed=seed,
@@ -52,6 +52,7 @@ def _episode(job: tuple) -> dict:
         robot=robot,
         checkpoint=checkpoint,
         refiner=refiner,
+        masks=masks,
     )
     start = time.perf_counter()
     summary = Episode(cfg).run().summary()
@@ -198,6 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
     p.add_argument("--robot", default="embedded")
+    p.add_argument("--masks", default="oracle", choices=("learned", "oracle"))
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
     p.add_argument("--force", action="store_true")
@@ -212,7 +214,16 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     jobs = [
-        (args.scene, args.seed + k, s, args.n_objects, args.robot, args.checkpoint, args.refiner)
+        (
+            args.scene,
+            args.seed + k,
+            s,
+            args.n_objects,
+            args.robot,
+            args.checkpoint,
+            args.refiner,
+            args.masks,
+        )
         for s in args.pose_source
         for k in range(args.episodes)
     ]

@@ -17,7 +17,7 @@ from scenes.frame import Frame
 from scenes.scene import Scene
 
 POSE_SOURCES = ("oracle", "icp", "wposenet")
-MASK_SOURCES = ("oracle", "learned")
+MASK_SOURCES = ("learned", "oracle")
 MIN_POINTS = 50
 
 

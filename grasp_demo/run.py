@@ -32,6 +32,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--masks", choices=MASK_SOURCES, default="oracle")
     p.add_argument("--checkpoint", type=Path, help="W-PoseNet checkpoint (--pose-source wposenet)")
     p.add_argument("--refiner", type=Path, help="refiner checkpoint")
+    p.add_argument(
+        "--segmentation",
+        type=Path,
+        help="segmentation checkpoint for --masks learned (default: shipped weights)",
+    )
     p.add_argument("--robot", default="embedded", help="embedded or menagerie")
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     p.add_argument(
@@ -73,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         models=args.models,
         checkpoint=args.checkpoint,
         refiner=args.refiner,
+        segmentation=args.segmentation,
         record=record,
     )
     try:

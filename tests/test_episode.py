@@ -17,8 +17,15 @@ def _box_scene(robot="embedded", seed=1):
     half_height = obj.model.extents[2] / 2
     yaw = np.radians(30)
     joint = scene.data.joint(obj.names.joint)
-    joint.qpos[:] = [0.5, 0.0, scene.table_top_z + half_height + 0.001,
-                     np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+    joint.qpos[:] = [
+        0.5,
+        0.0,
+        scene.table_top_z + half_height + 0.001,
+        np.cos(yaw / 2),
+        0,
+        0,
+        np.sin(yaw / 2),
+    ]
     joint.qvel[:] = 0
     mujoco.mj_step(scene.model, scene.data, nstep=250)
     return scene
@@ -69,11 +76,17 @@ def test_a_recording_is_written_and_read_back(tmp_path):
     path = tmp_path / "episode.rrd"
     Episode(EpisodeConfig(target=BOX[0], record=path), scene=_box_scene()).run()
     rec = read_recording(path)
-    for entity in ("/world/camera/image/rgb", "/world/camera/image/depth",
-                   "/world/camera/image/segmentation", f"/world/observed/{BOX[0]}",
-                   f"/world/poses/{BOX[0]}/true", f"/world/poses/{BOX[0]}/estimated",
-                   f"/world/grasps/{BOX[0]}/chosen", "/world/robot/links",
-                   "/plots/gripper_opening"):
+    for entity in (
+        "/world/camera/image/rgb",
+        "/world/camera/image/depth",
+        "/world/camera/image/segmentation",
+        f"/world/observed/{BOX[0]}",
+        f"/world/poses/{BOX[0]}/true",
+        f"/world/poses/{BOX[0]}/estimated",
+        f"/world/grasps/{BOX[0]}/chosen",
+        "/world/robot/links",
+        "/plots/gripper_opening",
+    ):
         assert entity in rec.entities, entity
     assert rec.frames("/world/robot/links") > 100
     assert rec.frames("/world/robot/links", "sim_time") == rec.frames("/world/robot/links")
@@ -90,11 +103,22 @@ def test_evaluation_statistics():
 
     lo, hi = wilson_interval(19, 20)
     assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)
-    episodes = [{"config": {"pose_source": "oracle"}, "wall_seconds": 2.0, "picks": [
-        {"object": "a", "outcome": "success", "reason": "", "pose_error": 0.0},
-        {"object": "a", "outcome": "failed", "reason": "slipped", "pose_error": 0.01},
-        {"object": "b", "outcome": "no grasp", "reason": "no feasible grasp", "pose_error": 0.0},
-    ]}]
+    episodes = [
+        {
+            "config": {"pose_source": "oracle"},
+            "wall_seconds": 2.0,
+            "picks": [
+                {"object": "a", "outcome": "success", "reason": "", "pose_error": 0.0},
+                {"object": "a", "outcome": "failed", "reason": "slipped", "pose_error": 0.01},
+                {
+                    "object": "b",
+                    "outcome": "no grasp",
+                    "reason": "no feasible grasp",
+                    "pose_error": 0.0,
+                },
+            ],
+        }
+    ]
     r = aggregate(episodes)["oracle"]
     assert r["overall"]["attempts"] == 2 and r["overall"]["no_grasp"] == 1
     assert r["per_object"]["a"]["success_rate"] == 0.5

@@ -1,0 +1,1 @@
+"""Semantic segmentation: masks from the image, as in the paper, with the renderer as oracle."""

@@ -1,0 +1,107 @@
+"""Images and class maps of a BOP split at the network's scale, decoded once into memory-mapped
+arrays, with per-sample colour and flip augmentation seeded by (seed, epoch, index)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from perception.bop import BopSplit
+from perception.dataset import IMAGENET_MEAN, IMAGENET_STD
+
+
+def label_map(
+    split: BopSplit, scene_id: int, im_id: int, class_of: dict[int, int], shape: tuple[int, int]
+) -> np.ndarray:
+    """(H, W) uint8: 0 background, k for the object whose class index is k."""
+    labels = np.zeros(shape, np.uint8)
+    for inst in split.instances_of(scene_id, im_id):
+        if inst.obj_id in class_of:
+            labels[split.mask_visib(inst)] = class_of[inst.obj_id]
+    return labels
+
+
+def to_network(rgb: np.ndarray, scale: float) -> np.ndarray:
+    """Full-resolution uint8 RGB -> the network's input size, uint8."""
+    h, w = rgb.shape[:2]
+    size = (int(round(w * scale)), int(round(h * scale)))
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+
+
+def normalise(rgb_small: np.ndarray) -> torch.Tensor:
+    x = (rgb_small.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
+    return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
+
+
+class SegmentationData(Dataset):
+    def __init__(
+        self,
+        root: Path,
+        split: str,
+        class_ids: list[int],
+        scale: float = 0.5,
+        augment: bool = True,
+        seed: int = 0,
+        cache_root: Path | None = None,
+        progress: bool = True,
+    ):
+        self.bop = BopSplit(root, split)
+        self.class_ids = list(class_ids)
+        self.class_of = {o: k + 1 for k, o in enumerate(self.class_ids)}
+        self.scale, self.augment, self.seed, self.epoch = scale, augment, seed, 0
+        folder = (Path(cache_root) if cache_root else Path(root) / "cache") / (
+            f"seg_{split}_{len(self.bop.images)}_{scale}_{'-'.join(map(str, self.class_ids))}"
+        )
+        if not (folder / "meta.json").exists():
+            self._build(folder, progress)
+        self.rgb = np.load(folder / "rgb.npy", mmap_mode="r")
+        self.labels = np.load(folder / "labels.npy", mmap_mode="r")
+
+    def _build(self, folder: Path, progress: bool) -> None:
+        from tqdm import tqdm
+
+        images = self.bop.images
+        first = to_network(self.bop.rgb(*images[0]), self.scale)
+        h, w = first.shape[:2]
+        tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        rgb = np.lib.format.open_memmap(tmp / "rgb.npy", "w+", np.uint8, (len(images), h, w, 3))
+        lab = np.lib.format.open_memmap(tmp / "labels.npy", "w+", np.uint8, (len(images), h, w))
+        for k, (sid, iid) in enumerate(
+            tqdm(images, desc=f"decoding {self.bop.split}", unit="image", disable=not progress)
+        ):
+            full = self.bop.rgb(sid, iid)
+            rgb[k] = to_network(full, self.scale)
+            labels = label_map(self.bop, sid, iid, self.class_of, full.shape[:2])
+            lab[k] = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
+        rgb.flush()
+        lab.flush()
+        del rgb, lab
+        (tmp / "meta.json").write_text(json.dumps({"images": len(images), "scale": self.scale}))
+        shutil.rmtree(folder, ignore_errors=True)
+        os.replace(tmp, folder)
+
+    def __len__(self) -> int:
+        return len(self.rgb)
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
+        rgb = np.array(self.rgb[i])
+        lab = np.array(self.labels[i])
+        if self.augment:
+            rng = np.random.default_rng((self.seed, self.epoch, i))
+            gain = 1 + rng.uniform(-0.25, 0.25, 3)
+            rgb = np.clip(rgb * gain + rng.uniform(-20, 20), 0, 255).astype(np.uint8)
+            if rng.random() < 0.5:
+                rgb, lab = rgb[:, ::-1], lab[:, ::-1]
+        return normalise(rgb), torch.from_numpy(np.ascontiguousarray(lab).astype(np.int64))

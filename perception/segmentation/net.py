@@ -1,0 +1,68 @@
+"""A light semantic segmentation network: background plus one class per object, in plain torch.
+
+A small U-Net: four stride-2 stages of depthwise-separable residual blocks and a
+decoder with skip connections. It runs at half resolution (320x240 for a
+640x480 camera) and its logits are upsampled to the full image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass(frozen=True)
+class SegNetConfig:
+    n_classes: int  # background + objects
+    widths: tuple[int, ...] = (24, 48, 96, 160)
+    input_scale: float = 0.5  # the network sees the image at this scale
+
+
+def _conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
+    )
+
+
+class SeparableBlock(nn.Module):
+    def __init__(self, c: int):
+        super().__init__()
+        self.dw = nn.Conv2d(c, c, 3, 1, 1, groups=c, bias=False)
+        self.pw = nn.Conv2d(c, c, 1, bias=False)
+        self.bn = nn.BatchNorm2d(c)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.relu(x + self.bn(self.pw(self.dw(x))))
+
+
+class SegNet(nn.Module):
+    architecture = "segnet"
+
+    def __init__(self, cfg: SegNetConfig):
+        super().__init__()
+        self.cfg = cfg
+        w = cfg.widths
+        self.stem = _conv(3, w[0], 2)  # 1/2 of the network's input
+        self.down = nn.ModuleList()
+        for a, b in zip(w[:-1], w[1:], strict=True):
+            self.down.append(nn.Sequential(_conv(a, b, 2), SeparableBlock(b), SeparableBlock(b)))
+        self.up = nn.ModuleList()
+        for a, b in zip(w[::-1][:-1], w[::-1][1:], strict=True):
+            self.up.append(nn.Sequential(_conv(a + b, b), SeparableBlock(b)))
+        self.head = nn.Conv2d(w[0], cfg.n_classes, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 3, H, W) normalised image at the network's scale -> logits at the same size."""
+        size = x.shape[-2:]
+        skips = [self.stem(x)]
+        for stage in self.down:
+            skips.append(stage(skips[-1]))
+        y = skips.pop()
+        for stage in self.up:
+            skip = skips.pop()
+            y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            y = stage(torch.cat([y, skip], dim=1))
+        return F.interpolate(self.head(y), size=size, mode="bilinear", align_corners=False)

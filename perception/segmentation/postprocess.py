@@ -1,0 +1,54 @@
+"""From a class map to instance masks the pose estimator can use: one connected region per class
+(YCB-Video has at most one instance of each object), small regions removed, a confidence each.
+Objects found with too few pixels are reported as not found, never guessed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Detection:
+    obj_id: int
+    mask: np.ndarray  # (H, W) bool
+    confidence: float  # mean class probability over the mask
+    pixels: int
+
+
+@dataclass
+class Detections:
+    found: dict[int, Detection] = field(default_factory=dict)
+    too_small: dict[int, int] = field(default_factory=dict)  # obj_id -> pixels it had
+
+
+def instances(
+    probabilities: np.ndarray,
+    class_ids: list[int],
+    min_pixels: int = 150,
+    min_confidence: float = 0.5,
+) -> Detections:
+    """probabilities (C, H, W), softmax over classes with class 0 the background."""
+    labels = probabilities.argmax(axis=0)
+    out = Detections()
+    for c in np.unique(labels):
+        if c == 0:
+            continue
+        n, comp, stats, _ = cv2.connectedComponentsWithStats((labels == c).astype(np.uint8), 8)
+        if n <= 1:
+            continue
+        biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        area = int(stats[biggest, cv2.CC_STAT_AREA])
+        obj_id = class_ids[c - 1]
+        if area < min_pixels:
+            out.too_small[obj_id] = area
+            continue
+        mask = comp == biggest
+        conf = float(probabilities[c][mask].mean())
+        if conf < min_confidence:
+            out.too_small[obj_id] = area
+            continue
+        out.found[obj_id] = Detection(obj_id, mask, conf, area)
+    return out

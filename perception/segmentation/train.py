@@ -1,0 +1,226 @@
+"""Train the segmentation network on a rendered BOP dataset; resumable, with progress and curves.
+
+    python -m perception.segmentation.train --data DIR --out RUN [--steps 4000] [--time-budget S]
+
+RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
+command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch.utils.data import DataLoader, RandomSampler
+
+from perception import checkpoint
+from perception.bop import read_models
+from perception.segmentation.data import SegmentationData
+from perception.segmentation.net import SegNet, SegNetConfig
+
+
+def confusion(pred: torch.Tensor, target: torch.Tensor, n: int) -> np.ndarray:
+    idx = (target.reshape(-1) * n + pred.reshape(-1)).cpu().numpy()
+    return np.bincount(idx, minlength=n * n).reshape(n, n)
+
+
+def iou_from_confusion(conf: np.ndarray) -> np.ndarray:
+    """Per-class IoU = TP / (TP + FP + FN); NaN for classes that never occur."""
+    tp = np.diag(conf).astype(float)
+    denom = conf.sum(0) + conf.sum(1) - tp
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(denom > 0, tp / denom, np.nan)
+
+
+@torch.no_grad()
+def validate(net: SegNet, loader, n_classes: int, device) -> dict:
+    was = net.training
+    net.eval()
+    conf = np.zeros((n_classes, n_classes), np.int64)
+    for x, y in loader:
+        conf += confusion(net(x.to(device)).argmax(1), y.to(device), n_classes)
+    net.train(was)
+    iou = iou_from_confusion(conf)
+    return {"miou": float(np.nanmean(iou[1:])), "background_iou": float(iou[0])}
+
+
+def plot(history: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = [h for h in history if h["kind"] == "train"]
+    va = [h for h in history if h["kind"] == "val"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    a.plot([h["step"] for h in tr], [h["loss"] for h in tr])
+    a.set(xlabel="step", ylabel="cross-entropy", yscale="log", title="loss")
+    b.plot([h["step"] for h in va], [100 * h["miou"] for h in va], "o-")
+    b.set(xlabel="step", ylabel="mean IoU (%)", ylim=(0, 100), title="validation")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m perception.segmentation.train", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--data", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--split", default="train")
+    p.add_argument("--val-split", default="val")
+    p.add_argument("--steps", type=int, default=4000)
+    p.add_argument("--time-budget", type=float, default=None, help="seconds")
+    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--eval-every", type=int, default=250)
+    p.add_argument("--log-every", type=int, default=25)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+    args = p.parse_args(argv)
+    torch.set_flush_denormal(True)
+    torch.manual_seed(args.seed)
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    models = read_models(args.data, n_points=8)
+    class_ids = sorted(models)
+    objects = [
+        {"id": i, "name": models[i].name, "symmetric": models[i].symmetric} for i in class_ids
+    ]
+    cfg = SegNetConfig(n_classes=len(class_ids) + 1)
+    run = {
+        "architecture": SegNet.architecture,
+        "config": asdict(cfg),
+        "objects": objects,
+        "train": {
+            "data": str(args.data),
+            "split": args.split,
+            "steps": args.steps,
+            "batch": args.batch,
+            "lr": args.lr,
+            "seed": args.seed,
+        },
+    }
+    net = SegNet(cfg).to(device)
+    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, args.steps) / args.steps))
+    )
+    step, history, best = 0, [], -1.0
+    last = args.out / "last.pt"
+    if last.exists():
+        state = checkpoint.load(last, SegNet.architecture)
+        if (state["config"], state["objects"]) != (run["config"], objects):
+            print(f"error: {args.out} holds a run with another configuration", file=sys.stderr)
+            return 2
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        step, history, best = state["step"], state["history"], state["best"]
+    ds = SegmentationData(
+        args.data, args.split, class_ids, cfg.input_scale, True, args.seed, progress=not args.quiet
+    )
+    val = None
+    if (args.data / args.val_split).is_dir():
+        val = DataLoader(
+            SegmentationData(
+                args.data,
+                args.val_split,
+                class_ids,
+                cfg.input_scale,
+                False,
+                progress=not args.quiet,
+            ),
+            batch_size=8,
+        )
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "run.json").write_text(json.dumps(run, indent=1))
+
+    def save(name: str) -> None:
+        checkpoint.save(
+            args.out / name,
+            {
+                **run,
+                "model": net.state_dict(),
+                "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(),
+                "step": step,
+                "history": history,
+                "best": best,
+            },
+        )
+
+    start, seen, epoch, done = time.perf_counter(), 0, 0, step >= args.steps
+    net.train()
+    while not done:
+        ds.set_epoch(epoch)
+        sampler = RandomSampler(ds, generator=torch.Generator().manual_seed(args.seed + epoch))
+        for x, y in DataLoader(ds, batch_size=args.batch, sampler=sampler, drop_last=True):
+            x, y = x.to(device), y.to(device)
+            loss = F.cross_entropy(net(x), y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            step += 1
+            seen += len(x)
+            elapsed = time.perf_counter() - start
+            done = step >= args.steps or (
+                args.time_budget is not None and elapsed > args.time_budget
+            )
+            if step % args.log_every == 0:
+                rate = seen / elapsed
+                history.append(
+                    {
+                        "kind": "train",
+                        "step": step,
+                        "loss": float(loss.detach()),
+                        "images_per_s": rate,
+                    }
+                )
+                with open(args.out / "log.jsonl", "a") as f:
+                    f.write(json.dumps(history[-1]) + "\n")
+                if not args.quiet:
+                    eta = (args.steps - step) * args.batch / max(rate, 1e-9)
+                    print(
+                        f"step {step}/{args.steps} loss {float(loss.detach()):.4f} | "
+                        f"{rate:.1f} images/s, ETA {eta / 60:.1f} min",
+                        flush=True,
+                    )
+            if step % args.eval_every == 0 or done:
+                if val is not None:
+                    v = validate(net, val, cfg.n_classes, device)
+                    history.append({"kind": "val", "step": step, **v})
+                    with open(args.out / "log.jsonl", "a") as f:
+                        f.write(json.dumps(history[-1]) + "\n")
+                    if not args.quiet:
+                        print(
+                            f"validation at step {step}: mean IoU {100 * v['miou']:.1f}%",
+                            flush=True,
+                        )
+                    if v["miou"] > best:
+                        best = v["miou"]
+                        save("best.pt")
+                save("last.pt")
+                if val is None:
+                    save("best.pt")
+                plot(history, args.out / "curves.png")
+            if done:
+                break
+        epoch += 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+import numpy as np
+import pytest
+import torch
+
+from perception.segmentation.mask_source import LearnedMasks
+from perception.segmentation.net import SegNet, SegNetConfig
+from perception.segmentation.postprocess import instances
+from perception.segmentation.train import iou_from_confusion
+from perception.segmentation.train import main as train_main
+
+
+def _probs(labels: np.ndarray, n: int) -> np.ndarray:
+    p = np.full((n, *labels.shape), 0.01)
+    for c in range(n):
+        p[c][labels == c] = 0.9
+    return p / p.sum(0)
+
+
+def test_postprocessing_keeps_one_component_per_class_and_drops_specks():
+    labels = np.zeros((100, 100), int)
+    labels[10:40, 10:40] = 1  # 900 px
+    labels[60:64, 60:64] = 1  # a stray 16 px blob of the same class
+    labels[70:75, 10:15] = 2  # 25 px: too small to be an object
+    det = instances(_probs(labels, 3), class_ids=[5, 9], min_pixels=100)
+    assert list(det.found) == [5]
+    assert det.found[5].pixels == 900 and not det.found[5].mask[61, 61]
+    assert det.too_small == {9: 25}
+    assert 0.8 < det.found[5].confidence <= 1.0
+
+
+def test_an_empty_image_gives_no_detections():
+    det = instances(_probs(np.zeros((50, 50), int), 4), class_ids=[1, 2, 3])
+    assert det.found == {} and det.too_small == {}
+
+
+def test_iou_from_a_confusion_matrix():
+    conf = np.array([[8, 2], [1, 4]])  # rows: truth, columns: prediction
+    iou = iou_from_confusion(conf)
+    assert iou[1] == pytest.approx(4 / (4 + 2 + 1))
+    assert iou[0] == pytest.approx(8 / (8 + 1 + 2))
+
+
+def test_network_shapes():
+    net = SegNet(SegNetConfig(n_classes=22)).eval()
+    with torch.no_grad():
+        assert net(torch.randn(1, 3, 240, 320)).shape == (1, 22, 240, 320)
+
+
+def test_a_short_training_beats_chance(tiny_bop, tmp_path):
+    out = tmp_path / "seg"
+    assert (
+        train_main(
+            [
+                "--data",
+                str(tiny_bop),
+                "--out",
+                str(out),
+                "--steps",
+                "60",
+                "--batch",
+                "4",
+                "--eval-every",
+                "60",
+                "--quiet",
+                "--lr",
+                "5e-3",
+            ]
+        )
+        == 0
+    )
+    seg = LearnedMasks.from_checkpoint(out / "best.pt")
+    from perception.bop import BopSplit
+    from perception.segmentation.data import label_map
+
+    split = BopSplit(tiny_bop, "val")
+    class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
+    correct_object = total_object = 0
+    for sid, iid in split.images:
+        pred = seg.probabilities(split.rgb(sid, iid)).argmax(0)
+        truth = label_map(split, sid, iid, class_of, pred.shape)
+        fg = truth > 0
+        correct_object += ((pred > 0) & fg).sum()
+        total_object += fg.sum()
+    # Chance would find object pixels at the objects' share of the image (a few percent).
+    assert correct_object / total_object > 0.3
