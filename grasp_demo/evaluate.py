@@ -15,6 +15,7 @@ import argparse
 import json
 import multiprocessing as mp
 import os
+import re
 import sys
 import time
 from collections import Counter, defaultdict
@@ -75,7 +76,9 @@ def aggregate(episodes: list[dict]) -> dict:
                 if p["outcome"] in ("success", "failed") and p["pose_error"] is not None:
                     errors[p["object"]].append(p["pose_error"])
                 if p["outcome"] != "success":
-                    reasons[f"{p['outcome']}: {p['reason'].split(' (')[0]}"] += 1
+                    # Group by kind: drop the counts in brackets and the distances.
+                    why = re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", p["reason"].split(" (")[0])
+                    reasons[f"{p['outcome']}: {why}"] += 1
         rows = {}
         total_s = total_n = 0
         for obj, c in sorted(per_obj.items()):
@@ -174,8 +177,9 @@ def plot(results: dict, path: Path) -> None:
             row = r["per_object"].get(o)
             rate = row["success_rate"] if row and row["attempts"] else np.nan
             rates.append(100 * rate)
-            lo.append(100 * (rate - row["ci95"][0]) if row and row["attempts"] else 0)
-            hi.append(100 * (row["ci95"][1] - rate) if row and row["attempts"] else 0)
+            # Clipped at 0: at a rate of 1 the interval's top equals it up to rounding.
+            lo.append(max(0.0, 100 * (rate - row["ci95"][0])) if row and row["attempts"] else 0)
+            hi.append(max(0.0, 100 * (row["ci95"][1] - rate)) if row and row["attempts"] else 0)
         ax.bar(np.arange(len(objects)) + k * w, rates, w, yerr=[lo, hi], capsize=2, label=source)
     ax.set_xticks(
         np.arange(len(objects)) + 0.4 - w / 2, objects, rotation=60, ha="right", fontsize=8
@@ -203,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
     p.add_argument("--force", action="store_true")
+    p.add_argument(
+        "--from-json", type=Path, help="rebuild the report from an earlier run's grasp_results.json"
+    )
     args = p.parse_args(argv)
     existing = [f for f in OUTPUTS if (args.out / f).exists()]
     if existing and not args.force:
@@ -211,6 +218,13 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.from_json is not None:
+        saved = json.loads(args.from_json.read_text())
+        return _report(saved["episodes"], saved["command"], args)
+    return _report(_run(args), " ".join(sys.argv), args)
+
+
+def _run(args) -> list[dict]:
     from tqdm import tqdm
 
     jobs = [
@@ -239,18 +253,22 @@ def main(argv: list[str] | None = None) -> int:
                 episodes.append(ep)
                 bar.update(1)
     bar.close()
+    return episodes
+
+
+def _report(episodes: list[dict], command: str, args) -> int:
     results = aggregate(episodes)
-    args.out.mkdir(parents=True, exist_ok=True)
-    md = markdown(
-        results,
-        f"Grasping on {args.scene}, {args.episodes} episodes from seed "
-        f"{args.seed}, robot {args.robot}",
+    first = episodes[0]["config"]
+    seeds = sorted({e["config"]["seed"] for e in episodes})
+    title = (
+        f"Grasping on {first['scene']}, {len(seeds)} episodes from seed {seeds[0]}, "
+        f"robot {first['robot']}, masks {first['masks']}"
     )
+    args.out.mkdir(parents=True, exist_ok=True)
+    md = markdown(results, title)
     (args.out / "grasp_results.md").write_text(md)
     (args.out / "grasp_results.json").write_text(
-        json.dumps(
-            {"command": " ".join(sys.argv), "results": results, "episodes": episodes}, indent=1
-        )
+        json.dumps({"command": command, "results": results, "episodes": episodes}, indent=1)
     )
     plot(results, args.out / "grasp_success.png")
     print(md)
