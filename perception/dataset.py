@@ -14,6 +14,7 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -91,6 +92,13 @@ def crop_instance(
     return crop, pts.astype(np.float32), (cv * cfg.crop + cu).astype(np.int32), count
 
 
+def _bbox(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return None
+    return int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1)
+
+
 class CropCache:
     """Pre-decoded crops and points of every usable instance of a split, memory-mapped."""
 
@@ -105,13 +113,14 @@ class CropCache:
         return len(self.arrays["count"])
 
     @staticmethod
-    def key(split: BopSplit, cfg: CropConfig) -> str:
+    def key(split: BopSplit, cfg: CropConfig, masks: str = "oracle") -> str:
         ident = json.dumps(
             {
                 "root": str(split.root.resolve()),
                 "split": split.split,
                 "images": len(split.images),
                 "cfg": asdict(cfg),
+                "masks": masks,
             },
             sort_keys=True,
         )
@@ -119,10 +128,17 @@ class CropCache:
 
     @classmethod
     def build(
-        cls, split: BopSplit, cfg: CropConfig, cache_root: Path | None = None, progress: bool = True
+        cls,
+        split: BopSplit,
+        cfg: CropConfig,
+        cache_root: Path | None = None,
+        progress: bool = True,
+        predict: Callable[[np.ndarray], dict[int, np.ndarray]] | None = None,
+        masks: str = "oracle",
     ) -> CropCache:
+        """`predict` (RGB -> obj_id -> mask) replaces the true masks, named by `masks`."""
         cache_root = Path(cache_root) if cache_root else split.root / "cache"
-        folder = cache_root / f"{split.split}_{cls.key(split, cfg)}"
+        folder = cache_root / f"{split.split}_{cls.key(split, cfg, masks)}"
         if (folder / "meta.json").exists():
             return cls(folder)
         from tqdm import tqdm
@@ -157,10 +173,16 @@ class CropCache:
             disable=not progress,
         ):
             rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
+            predicted = predict(rgb) if predict is not None else None
             for inst in insts:
-                crop, pts, choose, total = crop_instance(
-                    rgb, depth, split.mask_visib(inst), K, inst.bbox_visib, cfg, rng
-                )
+                if predicted is None:
+                    mask, bbox = split.mask_visib(inst), inst.bbox_visib
+                else:
+                    mask = predicted.get(inst.obj_id, np.zeros(depth.shape, bool))
+                    bbox = _bbox(mask)
+                    if bbox is None:
+                        continue  # not found: the evaluation counts it as a failure
+                crop, pts, choose, total = crop_instance(rgb, depth, mask, K, bbox, cfg, rng)
                 if total < cfg.min_points:
                     continue
                 m = len(pts)
@@ -216,7 +238,11 @@ class PoseDataset(Dataset):
         seed: int = 0,
         cache_root: Path | None = None,
         progress: bool = True,
+        masks: str = "oracle",
+        segmentation: Path | None = None,
     ):
+        """`masks`: "oracle" (the dataset's masks) or "learned" (the segmentation network's,
+        from `segmentation` or the shipped weights)."""
         self.split = BopSplit(root, split)
         self.models: dict[int, BopModel] = read_models(root)
         missing = [o for o in objects if o not in self.models]
@@ -224,7 +250,18 @@ class PoseDataset(Dataset):
             raise ValueError(f"objects {missing} have no model in {root}/models")
         self.objects = list(objects)
         self.class_of = {o: k for k, o in enumerate(self.objects)}
-        self.cache = CropCache.build(self.split, cfg, cache_root, progress)
+        predict = None
+        if masks == "learned":
+            from perception.segmentation.mask_source import LearnedMasks
+
+            seg = LearnedMasks.from_checkpoint(segmentation)
+
+            def predict(rgb):
+                return {i: d.mask for i, d in seg.detect(rgb).found.items()}
+
+        elif masks != "oracle":
+            raise ValueError(f"masks must be 'oracle' or 'learned', got {masks!r}")
+        self.cache = CropCache.build(self.split, cfg, cache_root, progress, predict, masks)
         obj_ids = np.asarray(self.cache.arrays["obj_id"])
         self.indices = np.nonzero(np.isin(obj_ids, self.objects))[0]
         self.cfg, self.n_points, self.n_model_points = cfg, n_points, n_model_points

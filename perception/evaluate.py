@@ -47,6 +47,8 @@ def run_methods(
     device: torch.device,
     cache: Path | None = None,
     progress: bool = True,
+    masks: str = "oracle",
+    segmentation: Path | None = None,
 ) -> dict:
     """Per-instance errors of every method, with the object and visibility of each instance."""
     net = ref = None
@@ -77,6 +79,8 @@ def run_methods(
         Augmentation.none(),
         cache_root=cache,
         progress=progress,
+        masks=masks,
+        segmentation=segmentation,
     )
     loader = DataLoader(ds, batch_size=16, shuffle=False)
     name = ckpt["architecture"] if net is not None else None
@@ -181,6 +185,27 @@ def run_methods(
     }
 
 
+def merge_runs(runs: list[dict], kinds: tuple[str, ...]) -> dict:
+    """One run whose methods are each method under each mask source, side by side."""
+    merged = {
+        "methods": [],
+        "errors": {},
+        "times": {},
+        "objects": runs[0]["objects"],
+        "models": runs[0]["models"],
+        "missing": {},
+        "missing_by_method": {},
+    }
+    for run, kind in zip(runs, kinds, strict=True):
+        for m in run["methods"]:
+            name = f"{m} [{kind} masks]"
+            merged["methods"].append(name)
+            merged["errors"][name] = run["errors"][m]
+            merged["times"][name] = run["times"][m]
+            merged["missing_by_method"][name] = run["missing"]
+    return merged
+
+
 def summarize(run: dict) -> dict:
     out = {"methods": {}, "objects": run["objects"]}
     for m in run["methods"]:
@@ -190,7 +215,7 @@ def summarize(run: dict) -> dict:
         for o in run["objects"]:
             diam, sym = run["models"][o["id"]]
             mine = [r for r in rows if r["obj_id"] == o["id"]]
-            miss = run["missing"].get(o["id"], 0)
+            miss = run.get("missing_by_method", {}).get(m, run["missing"]).get(o["id"], 0)
             adds = np.array([r["adds"] for r in mine] + [np.inf] * miss)
             add_s = np.array([r["adds"] if sym else r["add"] for r in mine] + [np.inf] * miss)
             all_adds.extend(adds.tolist())
@@ -350,6 +375,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("eval"))
     p.add_argument("--force", action="store_true", help="overwrite an earlier evaluation")
     p.add_argument("--cache", type=Path)
+    p.add_argument(
+        "--masks",
+        choices=("oracle", "learned", "both"),
+        default="oracle",
+        help="the dataset's masks, the segmentation network's, or both side by side",
+    )
+    p.add_argument("--segmentation", type=Path, help="segmentation checkpoint (default: shipped)")
     args = p.parse_args(argv)
     if args.checkpoint is None and not args.icp:
         p.error("give --checkpoint, --icp, or both")
@@ -362,21 +394,29 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     torch.set_flush_denormal(True)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    kinds = ("oracle", "learned") if args.masks == "both" else (args.masks,)
+    runs = []
     try:
-        run = run_methods(
-            args.data,
-            args.split,
-            args.checkpoint,
-            args.refiner,
-            args.iterations,
-            args.icp,
-            args.max_instances,
-            device,
-            args.cache,
-        )
+        for kind in kinds:
+            runs.append(
+                run_methods(
+                    args.data,
+                    args.split,
+                    args.checkpoint,
+                    args.refiner,
+                    args.iterations,
+                    args.icp,
+                    args.max_instances,
+                    device,
+                    args.cache,
+                    masks=kind,
+                    segmentation=args.segmentation,
+                )
+            )
     except (checkpoint.CheckpointError, FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    run = runs[0] if len(runs) == 1 else merge_runs(runs, kinds)
     summary = summarize(run)
     summary["occlusion"] = {
         m: occlusion_curve(run["errors"][m], run["models"]) for m in run["methods"]
