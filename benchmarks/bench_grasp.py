@@ -6,7 +6,6 @@ python benchmarks/bench_grasp.py [--episodes 5] [--out benchmarks/results/grasp.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -16,7 +15,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-from machine import cpu_name  # noqa: E402
+from report import cpu_name, write_json  # noqa: E402
 
 from grasp_demo.episode import Episode, EpisodeConfig  # noqa: E402
 
@@ -64,11 +63,7 @@ def main(argv: list[str] | None = None) -> dict:
         r = result[key]
         print(f"{label:22s} {r['median']:9.2f} {r['max']:7.2f} {r['n']:4d}")
     print(f"simulated time per pick: {result['pick_s']['simulated_median']:.1f} s")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out}")
+    write_json(args.out, result)
     return result
 
 

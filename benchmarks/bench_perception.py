@@ -7,7 +7,6 @@ training throughput, on random inputs of the real sizes.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -17,7 +16,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from machine import cpu_name  # noqa: E402
+from report import cpu_name, write_json  # noqa: E402
 
 from perception import losses, models, predict  # noqa: E402
 from perception.nn.encoder import EncoderConfig  # noqa: E402
@@ -158,11 +157,7 @@ def main(argv: list[str] | None = None) -> dict:
         f"{'segmentation, 640x480 frame':28s} {seg_ms:10.1f} ms (network, softmax, "
         "connected components)"
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out}")
+    write_json(args.out, result)
     return result
 
 

@@ -8,7 +8,6 @@ Prints a table and writes the same numbers as JSON, with the machine they ran on
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -19,7 +18,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-from machine import cpu_name  # noqa: E402
+from report import cpu_name, write_json  # noqa: E402
 
 from scenes import build_scene  # noqa: E402
 from scenes.objects import object_set  # noqa: E402
@@ -145,11 +144,7 @@ def main(argv: list[str] | None = None) -> dict:
     b = result["build_and_settle_s"]
     print(f"{'build + settle (warm)':28s} {b['median'] * 1000:10.0f} {b['max'] * 1000:8.0f}  (max)")
     print(f"{'build + settle (cold)':28s} {b['first_cold_s'] * 1000:10.0f}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out}")
+    write_json(args.out, result)
     return result
 
 

@@ -46,8 +46,9 @@ def test_network_shapes():
         assert net(torch.randn(1, 3, 240, 320)).shape == (1, 22, 240, 320)
 
 
-def test_a_short_training_beats_chance(tiny_bop, tmp_path):
-    out = tmp_path / "seg"
+@pytest.fixture(scope="module")
+def tiny_seg(tiny_bop, tmp_path_factory):
+    out = tmp_path_factory.mktemp("seg")
     assert (
         train_main(
             [
@@ -68,10 +69,14 @@ def test_a_short_training_beats_chance(tiny_bop, tmp_path):
         )
         == 0
     )
-    seg = LearnedMasks.from_checkpoint(out / "best.pt")
+    return out / "best.pt"
+
+
+def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
     from perception.bop import BopSplit
     from perception.segmentation.data import label_map
 
+    seg = LearnedMasks.from_checkpoint(tiny_seg)
     split = BopSplit(tiny_bop, "val")
     class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
     correct_object = total_object = 0
@@ -83,3 +88,26 @@ def test_a_short_training_beats_chance(tiny_bop, tmp_path):
         total_object += fg.sum()
     # Chance would find object pixels at the objects' share of the image (a few percent).
     assert correct_object / total_object > 0.3
+
+
+def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
+    from perception.dataset import Augmentation, PoseDataset
+
+    ids = list(range(1, 22))
+    oracle = PoseDataset(
+        tiny_bop, "val", ids, augmentation=Augmentation.none(), progress=False, cache_root=tmp_path
+    )
+    learned = PoseDataset(
+        tiny_bop,
+        "val",
+        ids,
+        augmentation=Augmentation.none(),
+        progress=False,
+        cache_root=tmp_path,
+        masks="learned",
+        segmentation=tiny_seg,
+    )
+    assert len(learned) <= len(oracle)
+    assert len(list(tmp_path.iterdir())) == 2  # one cache per mask source
+    with pytest.raises(ValueError, match="oracle"):
+        PoseDataset(tiny_bop, "val", ids, progress=False, masks="sketched")
