@@ -17,7 +17,7 @@ import numpy as np
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
 from grasp_demo.grasps import cached_grasps
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
-from grasp_demo.pose_sources import PoseSource, observed_points
+from grasp_demo.pose_sources import Masks, PoseSource, observed_points
 from grasp_demo.recording import Recorder
 from perception import metrics
 from scenes import build_scene
@@ -120,16 +120,20 @@ class Episode:
             config.refiner,
             config.refine_iterations,
         )
+        self.masks = Masks(config.masks, config.segmentation)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
         table = m.geom("table_top")
         self.recorder.table(d.geom(table.id).xpos, table.size)
+        self.recorder.object_models({o.name: o.model.points for o in self.scene.objects})
 
     def _on_tick(self, data: mujoco.MjData) -> None:
         rec = self.recorder
         if not rec.enabled:
             return
         rec.robot(self.scene.model, data)
+        if rec.step % 5 == 0:  # 10 Hz is plenty to watch an object rise
+            rec.object_poses({o.name: self.scene.object_pose(o.name) for o in self.scene.objects})
         rec.scalar("gripper_opening", self.ctl.finger_opening())
         if self._current is not None:
             rec.scalar(

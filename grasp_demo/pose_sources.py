@@ -13,11 +13,11 @@ import numpy as np
 import trimesh
 
 from perception.icp import PointToPlaneIcp
+from perception.segmentation.mask_source import MASK_SOURCES, oracle_masks
 from scenes.frame import Frame
 from scenes.scene import Scene
 
 POSE_SOURCES = ("oracle", "icp", "wposenet")
-MASK_SOURCES = ("learned", "oracle")
 MIN_POINTS = 50
 
 
@@ -33,13 +33,26 @@ def observed_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
     return pts[mask & (frame.depth > 0)]
 
 
-def masks_of(frame: Frame, source: str) -> dict[str, np.ndarray]:
-    if source == "oracle":
-        return {o.name: o.mask_visible for o in frame.objects}
-    raise ValueError(
-        "--masks learned needs the segmentation network, which this version does not "
-        "ship yet; use --masks oracle"
-    )
+class Masks:
+    """Masks for each frame: the renderer's (`oracle`) or the segmentation network's (`learned`)."""
+
+    def __init__(self, kind: str, checkpoint: Path | None = None):
+        if kind not in MASK_SOURCES:
+            raise ValueError(
+                f"unknown mask source {kind!r}; choose one of {', '.join(MASK_SOURCES)}"
+            )
+        self.kind = kind
+        self._net = None
+        if kind == "learned":
+            from perception.segmentation.mask_source import LearnedMasks
+
+            self._net = LearnedMasks.from_checkpoint(checkpoint)
+
+    def __call__(self, frame: Frame) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+        """name -> mask, and name -> why an object has none."""
+        if self._net is None:
+            return oracle_masks(frame), {}
+        return self._net.masks(frame.rgb)
 
 
 class PoseSource:

@@ -7,6 +7,7 @@ the robot over time, scalar series and a summary, under rerun's entity-path conv
     world/poses/<object>/true|estimated   model points at the true (green) and estimated (red) pose
     world/grasps/<object>/candidates|chosen   grasp approach arrows
     world/robot/links, world/robot/hand      the arm over time
+    world/objects/<object>            each object's true pose over time, its model points below
     plots/<series>                    gripper opening, object height, pose error
     episode/summary, episode/summary_json    the outcome per object
 Timelines: `sim_time` (seconds of simulated time) and `step` (control ticks).
@@ -147,6 +148,25 @@ class Recorder:
                 colors=[(230, 230, 230)],
             ),
         )
+
+    def object_models(self, models: dict[str, np.ndarray]) -> None:
+        """Each object's model points, once, under its moving frame."""
+        if not self.enabled:
+            return
+        for name, pts in models.items():
+            self.rec.log(
+                f"world/objects/{name}/model",
+                rr.Points3D(pts[:: max(1, len(pts) // 400)], colors=[GOLD], radii=0.0015),
+                static=True,
+            )
+
+    def object_poses(self, poses: dict[str, np.ndarray]) -> None:
+        if not self.enabled:
+            return
+        for name, T in poses.items():
+            self.rec.log(
+                f"world/objects/{name}", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3])
+            )
 
     def scalar(self, series: str, value: float) -> None:
         if self.enabled:

@@ -17,8 +17,9 @@ KEEP = ("architecture", "config", "objects", "train", "step", "best")
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m perception.export_weights",
-                                description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m perception.export_weights", description=__doc__.splitlines()[0]
+    )
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--force", action="store_true", help="replace existing weights")

@@ -48,13 +48,14 @@ def _render_one(job: tuple) -> int:
     return index
 
 
-def _settings(args) -> dict:
+def _settings(scene: str, seed: int, split: str, randomize: bool, models: Path | None) -> dict:
+    """What a split was generated with: a resumed run must match it exactly."""
     return {
-        "scene": args.scene,
-        "seed": args.seed,
-        "split": args.split,
-        "randomize": not args.no_randomize,
-        "models": str(args.models) if args.models else None,
+        "scene": scene,
+        "seed": seed,
+        "split": split,
+        "randomize": randomize,
+        "models": str(models) if models else None,
         "frames_per_scene": FRAMES_PER_SCENE,
     }
 
@@ -94,10 +95,7 @@ def generate(
     from scenes import ObjectSet
 
     out = Path(out)
-    args = argparse.Namespace(
-        scene=scene, seed=seed, split=split, no_randomize=not randomize, models=models
-    )
-    settings = _settings(args)
+    settings = _settings(scene, seed, split, randomize, models)
     marker = out / f"generation_{split}.json"
     previous = json.loads(marker.read_text()) if marker.exists() else None
     if previous is not None and {k: previous.get(k) for k in settings} != settings:

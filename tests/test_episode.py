@@ -65,7 +65,7 @@ def test_a_wrong_pose_is_a_detected_failure_not_a_success():
 def test_an_unreachable_object_is_reported_not_attempted_forever():
     scene = _box_scene()
     joint = scene.data.joint(scene.objects[0].names.joint)
-    joint.qpos[:3] = [0.95, 0.5, scene.table_top_z + 0.05]  # the table's far corner
+    joint.qpos[:3] = [0.93, 0.0, scene.table_top_z + 0.1]  # in view, beyond the arm
     ep = Episode(EpisodeConfig(target=BOX[0]), scene=scene)
     (pick,) = ep.run().picks
     assert pick.outcome == "no grasp" and "reachable" in pick.reason
@@ -86,6 +86,7 @@ def test_a_recording_is_written_and_read_back(tmp_path):
         f"/world/grasps/{BOX[0]}/chosen",
         "/world/robot/links",
         "/plots/gripper_opening",
+        f"/world/objects/{BOX[0]}",
     ):
         assert entity in rec.entities, entity
     assert rec.frames("/world/robot/links") > 100
