@@ -111,3 +111,19 @@ def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
     assert len(list(tmp_path.iterdir())) == 2  # one cache per mask source
     with pytest.raises(ValueError, match="oracle"):
         PoseDataset(tiny_bop, "val", ids, progress=False, masks="sketched")
+
+
+def test_the_loss_rewards_finding_small_objects():
+    from perception.segmentation.train import segmentation_loss
+
+    target = torch.zeros(1, 40, 40, dtype=torch.long)
+    target[0, 10:14, 10:14] = 3  # 1% of the image
+    right = torch.full((1, 5, 40, 40), -5.0)
+    right[:, 0] = 5.0
+    right[0, :, 10:14, 10:14] = -5.0
+    right[0, 3, 10:14, 10:14] = 5.0
+    all_background = torch.full((1, 5, 40, 40), -5.0)
+    all_background[:, 0] = 5.0
+    assert segmentation_loss(right, target) < 0.1
+    # Calling everything background costs far more than its 1% of pixels would suggest.
+    assert segmentation_loss(all_background, target) > 1.0

@@ -28,6 +28,26 @@ from perception.segmentation.data import SegmentationData
 from perception.segmentation.net import SegNet, SegNetConfig
 
 
+def segmentation_loss(
+    logits: torch.Tensor, target: torch.Tensor, background_weight: float = 0.25
+) -> torch.Tensor:
+    """Cross-entropy with the background down-weighted, plus a soft Dice term over the object
+    classes present: objects cover a few percent of the image, and plain cross-entropy is then
+    content to call everything background."""
+    n = logits.shape[1]
+    weight = torch.ones(n, device=logits.device)
+    weight[0] = background_weight
+    ce = F.cross_entropy(logits, target, weight=weight)
+    prob = torch.softmax(logits, dim=1)
+    onehot = F.one_hot(target, n).permute(0, 3, 1, 2).to(prob.dtype)
+    inter = (prob * onehot).sum(dim=(0, 2, 3))
+    total = prob.sum(dim=(0, 2, 3)) + onehot.sum(dim=(0, 2, 3))
+    present = onehot.sum(dim=(0, 2, 3)) > 0
+    present[0] = False
+    dice = 1 - (2 * inter[present] + 1) / (total[present] + 1)
+    return ce + (dice.mean() if present.any() else 0.0)
+
+
 def confusion(pred: torch.Tensor, target: torch.Tensor, n: int) -> np.ndarray:
     idx = (target.reshape(-1) * n + pred.reshape(-1)).cpu().numpy()
     return np.bincount(idx, minlength=n * n).reshape(n, n)
@@ -63,7 +83,7 @@ def plot(history: list[dict], path: Path) -> None:
     va = [h for h in history if h["kind"] == "val"]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     a.plot([h["step"] for h in tr], [h["loss"] for h in tr])
-    a.set(xlabel="step", ylabel="cross-entropy", yscale="log", title="loss")
+    a.set(xlabel="step", ylabel="weighted cross-entropy + Dice", yscale="log", title="loss")
     b.plot([h["step"] for h in va], [100 * h["miou"] for h in va], "o-")
     b.set(xlabel="step", ylabel="mean IoU (%)", ylim=(0, 100), title="validation")
     fig.tight_layout()
@@ -168,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         sampler = RandomSampler(ds, generator=torch.Generator().manual_seed(args.seed + epoch))
         for x, y in DataLoader(ds, batch_size=args.batch, sampler=sampler, drop_last=True):
             x, y = x.to(device), y.to(device)
-            loss = F.cross_entropy(net(x), y)
+            loss = segmentation_loss(net(x), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
