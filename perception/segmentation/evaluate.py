@@ -24,6 +24,7 @@ from perception.bop import BopSplit, read_models
 from perception.icp import PointToPlaneIcp
 from perception.segmentation.data import label_map
 from perception.segmentation.mask_source import LearnedMasks
+from perception.segmentation.postprocess import instances
 from perception.segmentation.train import iou_from_confusion
 
 OUTPUTS = ("segmentation.md", "segmentation.json", "segmentation_iou.png")
@@ -58,7 +59,7 @@ def evaluate(
         rgb, depth, K = bop.rgb(sid, iid), bop.depth(sid, iid), bop.K(sid, iid)
         t0 = time.perf_counter()
         prob = seg.probabilities(rgb)
-        det = seg.detect(rgb) if pose_check else None
+        det = instances(prob, seg.class_ids, seg.min_pixels)
         times.append(time.perf_counter() - t0)
         pred = prob.argmax(0)
         truth = label_map(bop, sid, iid, class_of, rgb.shape[:2])
