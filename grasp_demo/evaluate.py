@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from scenes.outputs import refuse_overwrite
+
 OUTPUTS = ("grasp_results.md", "grasp_results.json", "grasp_success.png")
 
 
@@ -211,12 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         "--from-json", type=Path, help="rebuild the report from an earlier run's grasp_results.json"
     )
     args = p.parse_args(argv)
-    existing = [f for f in OUTPUTS if (args.out / f).exists()]
-    if existing and not args.force:
-        print(
-            f"error: {args.out} holds {', '.join(existing)}; pass --force or another --out",
-            file=sys.stderr,
-        )
+    if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     if args.from_json is not None:
         saved = json.loads(args.from_json.read_text())

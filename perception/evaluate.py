@@ -25,6 +25,7 @@ from torch.utils.data import DataLoader
 from perception import checkpoint, metrics, models, predict
 from perception.dataset import Augmentation, CropConfig, PoseDataset
 from perception.icp import PointToPlaneIcp
+from scenes.outputs import refuse_overwrite
 
 OUTPUTS = ("results.md", "results.json", "auc_curves.png", "per_object.png", "occlusion.png")
 
@@ -385,12 +386,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.checkpoint is None and not args.icp:
         p.error("give --checkpoint, --icp, or both")
-    existing = [f for f in OUTPUTS if (args.out / f).exists()]
-    if existing and not args.force:
-        print(
-            f"error: {args.out} holds {', '.join(existing)}; pass --force or another --out",
-            file=sys.stderr,
-        )
+    if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     torch.set_flush_denormal(True)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")

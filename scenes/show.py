@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from scenes.errors import SceneError
+from scenes.outputs import refuse_overwrite
 
 OUTPUTS = (
     "rgb.png",
@@ -52,12 +53,7 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    existing = [f for f in OUTPUTS if (args.out / f).exists()]
-    if existing and not args.force:
-        print(
-            f"error: {args.out} already holds {', '.join(existing)}; pass --force to overwrite",
-            file=sys.stderr,
-        )
+    if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     from scenes import DepthNoiseModel, Randomization, build_scene
     from scenes.images import colourize_depth, colourize_segmentation

@@ -26,6 +26,7 @@ from perception.segmentation.data import label_map
 from perception.segmentation.mask_source import LearnedMasks
 from perception.segmentation.postprocess import instances
 from perception.segmentation.train import iou_from_confusion
+from scenes.outputs import refuse_overwrite
 
 OUTPUTS = ("segmentation.md", "segmentation.json", "segmentation_iou.png")
 
@@ -190,9 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("eval_segmentation"))
     p.add_argument("--force", action="store_true")
     args = p.parse_args(argv)
-    existing = [f for f in OUTPUTS if (args.out / f).exists()]
-    if existing and not args.force:
-        print(f"error: {args.out} holds {', '.join(existing)}; pass --force", file=sys.stderr)
+    if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     torch.set_flush_denormal(True)
     torch.set_num_threads(2)
