@@ -167,11 +167,16 @@ class Episode:
         self.recorder.set_time(d.time)
         frame = scene.render()
         self.recorder.camera(frame)
-        masks, unseen = self.masks(frame)
-        masks = {k: v for k, v in masks.items() if self._in_workspace(k)}
+        found, unseen = self.masks(frame)
+        in_scene = {o.name for o in scene.objects}
+        # A learned mask may name an object that is not on the table (a false detection): it is
+        # no pick target, but what it covers is still something for the hand to avoid.
+        masks = {k: v for k, v in found.items() if k in in_scene and self._in_workspace(k)}
         c2w = frame.camera_to_world
         observed = {
-            k: observed_points(frame, v) @ c2w[:3, :3].T + c2w[:3, 3] for k, v in masks.items()
+            k: observed_points(frame, v) @ c2w[:3, :3].T + c2w[:3, 3]
+            for k, v in found.items()
+            if k in masks or k not in in_scene
         }
         for k, pts in observed.items():
             self.recorder.observed(k, pts)
@@ -199,7 +204,7 @@ class Episode:
             if k == name:
                 continue
             pose = result.poses.get(k)
-            if pose is not None:
+            if pose is not None and k in in_scene:
                 pts = scene.object(k).model.points @ pose[:3, :3].T + pose[:3, 3]
             if len(pts):
                 obstacles.append(Obstacle(k, pts))

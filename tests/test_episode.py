@@ -94,6 +94,14 @@ def test_a_recording_is_written_and_read_back(tmp_path):
     assert rec.summary["picks"][0]["outcome"] == "success"
 
 
+def test_learned_masks_drive_a_whole_episode():
+    # The shipped segmentation weights, on a full random scene: false detections of objects
+    # that are not on the table must neither crash the episode nor become pick targets.
+    result = Episode(EpisodeConfig(seed=1, masks="learned")).run()
+    names = {"success", "failed", "no grasp", "not perceived"}
+    assert result.picks and all(p.outcome in names for p in result.picks)
+
+
 def test_unknown_target_is_named():
     with pytest.raises(KeyError, match="004_sugar_box"):
         Episode(EpisodeConfig(target="025_mug"), scene=_box_scene())
