@@ -3,7 +3,8 @@
 Measured with the Menagerie model (panda.md): position servos sag ~8 mm
 without gravity compensation, and the stock gripper drops a 0.37 kg can under
 MuJoCo's default contacts. Elliptic cones with impratio 10, soft-rubber finger
-pads (condim 4, torsional friction) and a finger servo ten times stiffer fix both.
+pads (condim 4, torsional friction) and a stiffer finger servo fix both; here it is 20x
+the Menagerie's, so that the heaviest objects (a 0.9 kg drill) do not twist out of the hand.
 """
 
 from __future__ import annotations
