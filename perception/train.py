@@ -29,6 +29,7 @@ from perception import checkpoint, losses, metrics, models, predict
 from perception.dataset import Augmentation, CropConfig, PoseDataset
 from perception.nn.encoder import EncoderConfig
 from perception.nn.rotation import quaternion_to_matrix
+from perception.run_log import RunLog
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -269,12 +270,13 @@ def train(args) -> dict:
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, args.steps) / args.steps))
     )
-    step, history, best = 0, [], -1.0
+    step, log = 0, RunLog(out)
     if state is not None:
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
-        step, history, best = state["step"], state["history"], state.get("best", -1.0)
+        step = state["step"]
+        log = RunLog(out, state["history"], state.get("best", -1.0))
     ddp = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
 
     crop = CropConfig(crop=args.crop)
@@ -321,8 +323,8 @@ def train(args) -> dict:
                 "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(),
                 "step": step,
-                "history": history,
-                "best": best,
+                "history": log.history,
+                "best": log.best,
             },
         )
 
@@ -372,9 +374,7 @@ def train(args) -> dict:
                     "lr": sched.get_last_lr()[0],
                     "samples_per_s": rate,
                 }
-                history.append(entry)
-                with open(out / "log.jsonl", "a") as f:
-                    f.write(json.dumps(entry) + "\n")
+                log.add(entry)
                 if not args.quiet:
                     print(
                         f"step {step}/{args.steps} loss {float(loss.detach()):.4f} "
@@ -385,32 +385,27 @@ def train(args) -> dict:
             budget_out = args.time_budget is not None and elapsed > args.time_budget
             done = step >= args.steps or budget_out
             if rank == 0 and (step % args.eval_every == 0 or done):
+                score = None
                 if val_loader is not None:
                     v = validate(
                         arch, net, val_loader, device, train_cfg, estimator, args.val_samples
                     )
-                    history.append({"kind": "val", "step": step, **v})
-                    with open(out / "log.jsonl", "a") as f:
-                        f.write(json.dumps(history[-1]) + "\n")
+                    log.add({"kind": "val", "step": step, **v})
                     if not args.quiet:
                         print(
                             f"validation at step {step}: ADD(S) AUC {v['add_s_auc']:.1f}, "
                             f"< 2 cm {v['under_2cm']:.1f}% ({v['n']} instances)",
                             flush=True,
                         )
-                    if v["add_s_auc"] > best:
-                        best = v["add_s_auc"]
-                        save("best.pt")
-                save("last.pt")
-                if val_loader is None:
-                    save("best.pt")  # without a validation split the latest is the best we know
-                plot_curves(history, out / "curves.png")
+                    score = v["add_s_auc"]
+                log.checkpoint(save, score)
+                plot_curves(log.history, out / "curves.png")
             if done:
                 break
         epoch += 1
     if world > 1:
         dist.destroy_process_group()
-    return {"step": step, "best": best, "history": history}
+    return {"step": step, "best": log.best, "history": log.history}
 
 
 def main(argv: list[str] | None = None) -> int:

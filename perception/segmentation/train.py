@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, RandomSampler
 
 from perception import checkpoint
 from perception.bop import read_models
+from perception.run_log import RunLog
 from perception.segmentation.data import SegmentationData
 from perception.segmentation.net import SegNet, SegNetConfig
 
@@ -137,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, args.steps) / args.steps))
     )
-    step, history, best = 0, [], -1.0
+    step, log = 0, RunLog(args.out)
     last = args.out / "last.pt"
     if last.exists():
         state = checkpoint.load(last, SegNet.architecture)
@@ -147,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
-        step, history, best = state["step"], state["history"], state["best"]
+        step = state["step"]
+        log = RunLog(args.out, state["history"], state["best"])
     ds = SegmentationData(
         args.data, args.split, class_ids, cfg.input_scale, True, args.seed, progress=not args.quiet
     )
@@ -176,8 +178,8 @@ def main(argv: list[str] | None = None) -> int:
                 "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(),
                 "step": step,
-                "history": history,
-                "best": best,
+                "history": log.history,
+                "best": log.best,
             },
         )
 
@@ -201,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             if step % args.log_every == 0:
                 rate = seen / elapsed
-                history.append(
+                log.add(
                     {
                         "kind": "train",
                         "step": step,
@@ -209,8 +211,6 @@ def main(argv: list[str] | None = None) -> int:
                         "images_per_s": rate,
                     }
                 )
-                with open(args.out / "log.jsonl", "a") as f:
-                    f.write(json.dumps(history[-1]) + "\n")
                 if not args.quiet:
                     eta = (args.steps - step) * args.batch / max(rate, 1e-9)
                     print(
@@ -219,23 +219,18 @@ def main(argv: list[str] | None = None) -> int:
                         flush=True,
                     )
             if step % args.eval_every == 0 or done:
+                score = None
                 if val is not None:
                     v = validate(net, val, cfg.n_classes, device)
-                    history.append({"kind": "val", "step": step, **v})
-                    with open(args.out / "log.jsonl", "a") as f:
-                        f.write(json.dumps(history[-1]) + "\n")
+                    log.add({"kind": "val", "step": step, **v})
                     if not args.quiet:
                         print(
                             f"validation at step {step}: mean IoU {100 * v['miou']:.1f}%",
                             flush=True,
                         )
-                    if v["miou"] > best:
-                        best = v["miou"]
-                        save("best.pt")
-                save("last.pt")
-                if val is None:
-                    save("best.pt")
-                plot(history, args.out / "curves.png")
+                    score = v["miou"]
+                log.checkpoint(save, score)
+                plot(log.history, args.out / "curves.png")
             if done:
                 break
         epoch += 1

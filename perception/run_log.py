@@ -1,0 +1,28 @@
+"""A training run's bookkeeping, shared by every trainer: its history (also appended to
+RUN/log.jsonl as it grows) and which checkpoints to write after each evaluation."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+
+class RunLog:
+    def __init__(self, folder: Path, history: list[dict] | None = None, best: float = -1.0):
+        self.folder, self.history, self.best = Path(folder), list(history or []), best
+
+    def add(self, entry: dict) -> None:
+        self.history.append(entry)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        with open(self.folder / "log.jsonl", "a") as f:
+            f.write(json.dumps(entry) + "\n")
+
+    def checkpoint(self, save: Callable[[str], None], score: float | None) -> None:
+        """last.pt always; best.pt when `score` improved, or when there is no validation score
+        (then the latest is the best we know)."""
+        if score is None or score > self.best:
+            if score is not None:
+                self.best = score
+            save("best.pt")
+        save("last.pt")
