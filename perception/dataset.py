@@ -113,17 +113,19 @@ class CropCache:
         return len(self.arrays["count"])
 
     @staticmethod
-    def key(split: BopSplit, cfg: CropConfig, masks: str = "oracle") -> str:
-        ident = json.dumps(
-            {
-                "root": str(split.root.resolve()),
-                "split": split.split,
-                "images": len(split.images),
-                "cfg": asdict(cfg),
-                "masks": masks,
-            },
-            sort_keys=True,
-        )
+    def key(
+        split: BopSplit, cfg: CropConfig, masks: str = "oracle", depth_noise: bool = False
+    ) -> str:
+        ident = {
+            "root": str(split.root.resolve()),
+            "split": split.split,
+            "images": len(split.images),
+            "cfg": asdict(cfg),
+            "masks": masks,
+        }
+        if depth_noise:  # only when on, so that existing clean caches keep their names
+            ident["depth_noise"] = True
+        ident = json.dumps(ident, sort_keys=True)
         return hashlib.sha256(ident.encode()).hexdigest()[:16]
 
     @classmethod
@@ -135,10 +137,13 @@ class CropCache:
         progress: bool = True,
         predict: Callable[[np.ndarray], dict[int, np.ndarray]] | None = None,
         masks: str = "oracle",
+        depth_noise: bool = False,
     ) -> CropCache:
-        """`predict` (RGB -> obj_id -> mask) replaces the true masks, named by `masks`."""
+        """`predict` (RGB -> obj_id -> mask) replaces the true masks, named by `masks`;
+        `depth_noise` passes every depth image through the sensor noise model first,
+        seeded by its (scene, image) ids."""
         cache_root = Path(cache_root) if cache_root else split.root / "cache"
-        folder = cache_root / f"{split.split}_{cls.key(split, cfg, masks)}"
+        folder = cache_root / f"{split.split}_{cls.key(split, cfg, masks, depth_noise)}"
         if (folder / "meta.json").exists():
             return cls(folder)
         from tqdm import tqdm
@@ -173,6 +178,8 @@ class CropCache:
             disable=not progress,
         ):
             rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
+            if depth_noise:
+                depth = _noisy_depth(depth, K, sid, iid)
             predicted = predict(rgb) if predict is not None else None
             for inst in insts:
                 if predicted is None:
@@ -219,6 +226,15 @@ class CropCache:
         return cls(folder)
 
 
+def _noisy_depth(depth: np.ndarray, K: np.ndarray, scene_id: int, im_id: int) -> np.ndarray:
+    from scenes.camera import CameraIntrinsics
+    from scenes.depth_noise import DepthNoiseModel
+
+    h, w = depth.shape
+    intr = CameraIntrinsics(w, h, float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    return DepthNoiseModel().apply(depth, intr, np.random.default_rng((scene_id, im_id)))
+
+
 class PoseDataset(Dataset):
     """Samples for W-PoseNet, DenseFusion and the refiner.
 
@@ -240,9 +256,11 @@ class PoseDataset(Dataset):
         progress: bool = True,
         masks: str = "oracle",
         segmentation: Path | None = None,
+        depth_noise: bool = False,
     ):
         """`masks`: "oracle" (the dataset's masks) or "learned" (the segmentation network's,
-        from `segmentation` or the shipped weights)."""
+        from `segmentation` or the shipped weights); `depth_noise`: the sensor noise model
+        applied to the split's clean depth (for evaluation)."""
         self.split = BopSplit(root, split)
         self.models: dict[int, BopModel] = read_models(root)
         missing = [o for o in objects if o not in self.models]
@@ -261,7 +279,9 @@ class PoseDataset(Dataset):
 
         elif masks != "oracle":
             raise ValueError(f"masks must be 'oracle' or 'learned', got {masks!r}")
-        self.cache = CropCache.build(self.split, cfg, cache_root, progress, predict, masks)
+        self.cache = CropCache.build(
+            self.split, cfg, cache_root, progress, predict, masks, depth_noise
+        )
         obj_ids = np.asarray(self.cache.arrays["obj_id"])
         self.indices = np.nonzero(np.isin(obj_ids, self.objects))[0]
         self.cfg, self.n_points, self.n_model_points = cfg, n_points, n_model_points

@@ -50,6 +50,7 @@ def run_methods(
     progress: bool = True,
     masks: str = "oracle",
     segmentation: Path | None = None,
+    depth_noise: bool = False,
 ) -> dict:
     """Per-instance errors of every method, with the object and visibility of each instance."""
     net = ref = None
@@ -82,6 +83,7 @@ def run_methods(
         progress=progress,
         masks=masks,
         segmentation=segmentation,
+        depth_noise=depth_noise,
     )
     loader = DataLoader(ds, batch_size=16, shuffle=False)
     name = ckpt["architecture"] if net is not None else None
@@ -383,6 +385,11 @@ def main(argv: list[str] | None = None) -> int:
         help="the dataset's masks, the segmentation network's, or both side by side",
     )
     p.add_argument("--segmentation", type=Path, help="segmentation checkpoint (default: shipped)")
+    p.add_argument(
+        "--depth-noise",
+        action="store_true",
+        help="pass the split's clean depth through the sensor noise model (scenes.depth_noise)",
+    )
     args = p.parse_args(argv)
     if args.checkpoint is None and not args.icp:
         p.error("give --checkpoint, --icp, or both")
@@ -407,6 +414,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.cache,
                     masks=kind,
                     segmentation=args.segmentation,
+                    depth_noise=args.depth_noise,
                 )
             )
     except (checkpoint.CheckpointError, FileNotFoundError, ValueError) as exc:

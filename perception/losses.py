@@ -27,10 +27,12 @@ def point_matching(
     """
     pred = model_points @ R.transpose(1, 2) + t.unsqueeze(1)
     add = (pred - target).norm(dim=-1).mean(dim=1)
-    if not bool(symmetric.any()):
+    sym = symmetric.nonzero().squeeze(1)
+    if sym.numel() == 0:
         return add
-    d = _cdist(target, pred).min(dim=2).values.mean(dim=1)
-    return torch.where(symmetric, d.to(add.dtype), add)
+    # Distances only for the symmetric instances: the M x M matrix dominates the loss's cost.
+    d = _cdist(target[sym], pred[sym]).min(dim=2).values.mean(dim=1)
+    return add.index_put((sym,), d.to(add.dtype))
 
 
 def dcm(canonical_pred: torch.Tensor, canonical_gt: torch.Tensor) -> torch.Tensor:
@@ -63,10 +65,12 @@ def densefusion_confidence(
     pred = torch.einsum("bmj,bnij->bnmi", model_points, R) + t.unsqueeze(2)  # (B, n, M, 3)
     tgt = target.unsqueeze(1)
     add = (pred - tgt).norm(dim=-1).mean(dim=2)  # (B, n)
-    if bool(symmetric.any()):
-        flat_pred = pred.reshape(b * n, -1, 3).float()
-        flat_tgt = tgt.expand(-1, n, -1, -1).reshape(b * n, -1, 3).float()
-        adds = _cdist(flat_tgt, flat_pred).min(dim=2).values.mean(dim=1).view(b, n)
-        add = torch.where(symmetric.unsqueeze(1), adds.to(add.dtype), add)
+    sym = symmetric.nonzero().squeeze(1)
+    if sym.numel():
+        s = len(sym)
+        flat_pred = pred[sym].reshape(s * n, -1, 3)
+        flat_tgt = tgt[sym].expand(-1, n, -1, -1).reshape(s * n, -1, 3)
+        adds = _cdist(flat_tgt, flat_pred).min(dim=2).values.mean(dim=1).view(s, n)
+        add = add.index_put((sym,), adds.to(add.dtype))
     loss = (add * conf - w * torch.log(conf.clamp_min(1e-6))).mean(dim=1)
     return loss, add

@@ -61,6 +61,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--log-every", type=int, default=25)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
     p.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="CPU threads (default: the cores shared among the processes)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cache", type=Path, default=None, help="where decoded crops are kept")
     p.add_argument("--quiet", action="store_true")
@@ -234,7 +240,7 @@ def train(args) -> dict:
     device, rank, world = _setup_device()
     torch.manual_seed(args.seed + rank)
     if device.type == "cpu":
-        torch.set_num_threads(max(1, (os.cpu_count() or 1) // world))
+        torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 1) // world))
     out: Path = args.out
     objects = _objects(args.data, args.objects)
     run = _run_config(args, objects)

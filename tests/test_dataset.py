@@ -47,3 +47,18 @@ def test_cache_is_built_once_and_limits_objects(tiny_bop):
     ]
     folders = list((tiny_bop / "cache").glob("train_*"))
     assert len(folders) == 1 and CropCache(folders[0]).meta["instances"] >= len(ds)
+
+
+def test_depth_noise_moves_the_points_a_little_and_has_its_own_cache(tiny_bop):
+    kw = dict(augmentation=Augmentation.none(), progress=False)
+    clean = PoseDataset(tiny_bop, "val", list(range(1, 22)), **kw)
+    noisy = PoseDataset(tiny_bop, "val", list(range(1, 22)), depth_noise=True, **kw)
+    again = PoseDataset(tiny_bop, "val", list(range(1, 22)), depth_noise=True, **kw)
+    assert noisy.cache.folder != clean.cache.folder
+    assert len(noisy) > 0
+    assert torch.equal(noisy[0]["points"], again[0]["points"])  # seeded by the image
+    # Same instance, same pose; the noisy cloud differs but stays on the object (~mm-cm).
+    assert torch.equal(noisy[0]["t"], clean[0]["t"])
+    c, n = clean[0]["points"].numpy(), noisy[0]["points"].numpy()
+    assert not np.allclose(c, n)
+    assert abs(np.median(c[:, 2]) - np.median(n[:, 2])) < 0.01

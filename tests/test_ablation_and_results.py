@@ -1,0 +1,68 @@
+"""The ablation's runs and the results report, end to end on a tiny rendered set."""
+
+import json
+
+import pytest
+
+from perception import ablation, export_weights, results
+from perception.bop import BopSplit
+from perception.train import _parser, train
+
+TINY = ["--batch", "8", "--width", "0.25", "--quiet", "--eval-every", "100", "--steps", "3"]
+
+
+@pytest.fixture(scope="module")
+def weights(tiny_bop, tmp_path_factory):
+    runs = tmp_path_factory.mktemp("runs")
+    folder = tmp_path_factory.mktemp("weights")
+    base = ["--data", str(tiny_bop), *TINY]
+    for model in ("wposenet", "densefusion"):
+        train(_parser().parse_args([*base, "--model", model, "--out", str(runs / model)]))
+        est = runs / model / "best.pt"
+        ref = runs / f"{model}_ref"
+        train(
+            _parser().parse_args(
+                [*base, "--stage", "refiner", "--estimator", str(est), "--out", str(ref)]
+            )
+        )
+        ref_name = "refiner.pt" if model == "wposenet" else "densefusion_refiner.pt"
+        for src, name in ((est, f"{model}.pt"), (ref / "best.pt", ref_name)):
+            assert export_weights.main(["--checkpoint", str(src), "--out", str(folder / name)]) == 0
+    return folder
+
+
+def _objects_in(root, split):
+    return sorted({i.obj_id for i in BopSplit(root, split).instances})
+
+
+def test_report_has_every_table_and_reuses_finished_evaluations(tiny_bop, weights, tmp_path):
+    abl = tmp_path / "ablation"
+    objects = _objects_in(tiny_bop, "train")[:3]
+    code = ablation.main(
+        ["--data", str(tiny_bop), "--out", str(abl), "--steps", "2", "--parallel", "1"]
+        + ["--objects", *map(str, objects)]
+    )
+    assert code == 0
+    assert sorted(p.name for p in abl.iterdir()) == sorted(
+        ["els", "con", "lrbp", "els_dcm", "con_dcm", "lrbp_dcm"]
+    )
+    work, out = tmp_path / "work", tmp_path / "docs"
+    md = results.report(tiny_bop, "val", out, work, abl, workers=1, weights=weights)
+    for heading in ("oracle masks", "learned masks", "sensor noise model", "the ablation"):
+        assert heading in md
+    for method in ("W-PoseNet + refiner", "DenseFusion + refiner", "| ICP"):
+        assert method in md
+    assert "| LRBP |" in md and "ordering" in md
+    assert (out / "results" / "occlusion.png").stat().st_size > 0
+    data = json.loads((out / "results" / "results.json").read_text())
+    assert set(data["tables"]) == {"oracle", "learned", "noise"}
+    assert len(data["ablation"]) == 6
+    # A second report reuses every finished evaluation instead of redoing it.
+    stamps = {p: p.stat().st_mtime_ns for p in work.iterdir()}
+    results.report(tiny_bop, "val", tmp_path / "again", work, abl, workers=1, weights=weights)
+    assert {p: p.stat().st_mtime_ns for p in work.iterdir()} == stamps
+
+
+def test_report_without_weights_says_how_to_make_them(tiny_bop, tmp_path):
+    with pytest.raises(FileNotFoundError, match="perception.train"):
+        results.report(tiny_bop, "val", tmp_path, tmp_path / "w", weights=tmp_path / "none")
