@@ -63,15 +63,28 @@ class PointToPlaneIcp:
         rmse = float(np.sqrt((d[inl] ** 2).mean())) if inl.any() else float("inf")
         return IcpResult(R, t, float(inl.mean()), rmse)
 
-    def from_coarse(self, observed: np.ndarray) -> IcpResult:
+    def from_coarse(
+        self,
+        observed: np.ndarray,
+        screen_points: int = 150,
+        screen_iterations: int = 8,
+        keep: int = 3,
+    ) -> IcpResult:
         """No prior pose: start at the cloud's centroid, pushed back by the model's radius along
-        the viewing ray, in each of the 24 rotations of the cube; keep the best fit."""
+        the viewing ray, in each of the 24 rotations of the cube. Every start runs a few
+        iterations on a subsample of the cloud; the `keep` best fits are then refined on all of
+        it and the best is returned (a fifth of the cost of refining all 24 fully)."""
         centre = observed.mean(axis=0)
         radius = np.linalg.norm(self.points - self.points.mean(0), axis=1).mean()
         t0 = centre + centre / np.linalg.norm(centre) * radius * 0.5
+        step = max(1, len(observed) // screen_points)
+        screen = PointToPlaneIcp.__new__(PointToPlaneIcp)
+        screen.__dict__.update(self.__dict__, iterations=screen_iterations)
+        starts = [screen.refine(observed[::step], R0, t0) for R0 in cube_rotations()]
+        starts.sort(key=lambda r: (r.fitness, -r.rmse), reverse=True)
         best = None
-        for R0 in cube_rotations():
-            res = self.refine(observed, R0, t0)
+        for s in starts[:keep]:
+            res = self.refine(observed, s.R, s.t)
             if best is None or (res.fitness, -res.rmse) > (best.fitness, -best.rmse):
                 best = res
         return best

@@ -6,10 +6,16 @@ from __future__ import annotations
 import torch
 
 
-def _cdist(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Exact pairwise distances in fp32, even under autocast: bf16 cannot resolve millimetres at
-    a metre, and the matrix-product shortcut loses a tenth of a millimetre."""
-    return torch.cdist(a.float(), b.float(), compute_mode="donot_use_mm_for_euclid_dist")
+def _nearest_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(..., N) distance from each point of a (..., N, 3) to its nearest in b (..., M, 3).
+
+    The neighbour is found without gradient by the fast matrix-product distances, then its
+    distance is computed exactly: the same value and gradient as min over exact distances
+    (up to ties a tenth of a millimetre apart), at a fraction of the cost and memory."""
+    with torch.no_grad():
+        idx = torch.cdist(a.float(), b.float()).argmin(dim=-1)
+    nearest = torch.gather(b, -2, idx.unsqueeze(-1).expand(*idx.shape, 3))
+    return (a - nearest).norm(dim=-1)
 
 
 def point_matching(
@@ -31,7 +37,7 @@ def point_matching(
     if sym.numel() == 0:
         return add
     # Distances only for the symmetric instances: the M x M matrix dominates the loss's cost.
-    d = _cdist(target[sym], pred[sym]).min(dim=2).values.mean(dim=1)
+    d = _nearest_distance(target[sym].float(), pred[sym].float()).mean(dim=1)
     return add.index_put((sym,), d.to(add.dtype))
 
 
@@ -70,7 +76,7 @@ def densefusion_confidence(
         s = len(sym)
         flat_pred = pred[sym].reshape(s * n, -1, 3)
         flat_tgt = tgt[sym].expand(-1, n, -1, -1).reshape(s * n, -1, 3)
-        adds = _cdist(flat_tgt, flat_pred).min(dim=2).values.mean(dim=1).view(s, n)
+        adds = _nearest_distance(flat_tgt.float(), flat_pred.float()).mean(dim=1).view(s, n)
         add = add.index_put((sym,), adds.to(add.dtype))
     loss = (add * conf - w * torch.log(conf.clamp_min(1e-6))).mean(dim=1)
     return loss, add

@@ -31,15 +31,19 @@ def weights(tiny_bop, tmp_path_factory):
     return folder
 
 
-def _objects_in(root, split):
-    return sorted({i.obj_id for i in BopSplit(root, split).instances})
+def _most_common_objects(root, split, n):
+    from collections import Counter
+
+    counts = Counter(i.obj_id for i in BopSplit(root, split).instances)
+    return [o for o, _ in counts.most_common(n)]
 
 
 def test_report_has_every_table_and_reuses_finished_evaluations(tiny_bop, weights, tmp_path):
     abl = tmp_path / "ablation"
-    objects = _objects_in(tiny_bop, "train")[:3]
+    objects = _most_common_objects(tiny_bop, "train", 3)
     code = ablation.main(
-        ["--data", str(tiny_bop), "--out", str(abl), "--steps", "2", "--parallel", "1"]
+        ["--data", str(tiny_bop), "--out", str(abl), "--steps", "2", "--batch", "4"]
+        + ["--parallel", "1"]
         + ["--objects", *map(str, objects)]
     )
     assert code == 0

@@ -52,3 +52,18 @@ def test_densefusion_loss_prefers_confident_correct_pixels():
     lb, _ = losses.densefusion_confidence(Rn, Tn, bad, MP, TARGET, sym)
     assert (lg < lb).all()
     assert np.allclose(dists[:, : n // 2].numpy(), 0, atol=1e-6)
+
+
+def test_nearest_distance_matches_the_exact_minimum_and_its_gradient():
+    from perception.losses import _nearest_distance
+
+    g = torch.Generator().manual_seed(0)
+    a = (torch.rand(3, 200, 3, generator=g) * 0.2 + 1.0).requires_grad_()
+    b = (torch.rand(3, 300, 3, generator=g) * 0.2 + 1.0).requires_grad_()
+    fast = _nearest_distance(a, b)
+    exact = torch.cdist(a, b, compute_mode="donot_use_mm_for_euclid_dist").min(dim=-1).values
+    assert torch.allclose(fast, exact, atol=1e-6)
+    ga = torch.autograd.grad(fast.sum(), (a, b))
+    ge = torch.autograd.grad(exact.sum(), (a, b))
+    for x, y in zip(ga, ge, strict=True):
+        assert torch.allclose(x, y, atol=1e-5)
