@@ -4,18 +4,9 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 from pathlib import Path
 
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+from scenes.machine import cpu_name  # noqa: F401  (benchmarks import it from here)
 
 
 def write_json(path: Path, result: dict) -> None:

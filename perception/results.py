@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from perception import evaluate
+from scenes import machine
 from scenes.outputs import refuse_overwrite
 
 WEIGHTS = Path(__file__).resolve().parent / "weights"
@@ -406,7 +407,8 @@ def report(
         "**ADD-S AUC / ADD(S) AUC** (%, thresholds 0-10 cm, as in the paper's Table I); "
         "instances at least 10% visible; one too sparse to estimate counts as a failure. "
         "ICP is point-to-plane ICP from 24 coarse orientations at the cloud's centroid; "
-        "'+ refiner + ICP' runs ICP from the refined pose.",
+        "'+ refiner + ICP' runs ICP from the refined pose. Times are per object on one "
+        f"thread of {machine.describe()}.",
         "",
     ]
     titles = {
