@@ -18,6 +18,9 @@ class EncoderConfig:
     d_point: int = 64  # per-modality feature after the first shared layer
     crop: int = 96
     n_points: int = 500
+    # Metres per unit of the geometry input: the point layers learn orientation from
+    # unit-scale coordinates in a few hundred steps, and barely at all from raw metres.
+    point_scale: float = 0.1
 
 
 class PixelEncoder(nn.Module):
@@ -40,7 +43,7 @@ class PixelEncoder(nn.Module):
         """
         emb = self.cnn(rgb).flatten(2)  # (B, d_rgb, H*W)
         emb = torch.gather(emb, 2, choose.unsqueeze(1).expand(-1, emb.shape[1], -1))
-        x = points.transpose(1, 2)
+        x = (points / self.cfg.point_scale).transpose(1, 2)
         g1, c1 = torch.relu(self.geo1(x)), torch.relu(self.col1(emb))
         g2, c2 = torch.relu(self.geo2(g1)), torch.relu(self.col2(c1))
         return torch.cat([g1, c1, g2, c2], dim=1), emb

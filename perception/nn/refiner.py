@@ -16,6 +16,7 @@ class RefinerConfig:
     n_objects: int
     d_rgb: int = 32
     d_global: int = 512  # DenseFusion uses 1024
+    point_scale: float = 0.1  # metres per unit of the geometry input, as in the encoder
 
 
 class Refiner(nn.Module):
@@ -49,7 +50,7 @@ class Refiner(nn.Module):
 
     def step(self, points_local: torch.Tensor, emb: torch.Tensor, obj: torch.Tensor):
         """Points (B, N, 3) in the current estimate's frame -> residual R (B, 3, 3), t (B, 3)."""
-        x = points_local.transpose(1, 2)
+        x = (points_local / self.cfg.point_scale).transpose(1, 2)
         g1, c1 = torch.relu(self.geo1(x)), torch.relu(self.col1(emb))
         g2, c2 = torch.relu(self.geo2(g1)), torch.relu(self.col2(c1))
         f = self.glob(torch.cat([g1, c1, g2, c2], dim=1)).mean(dim=2)

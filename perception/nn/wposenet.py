@@ -70,10 +70,11 @@ class WPoseNet(nn.Module):
         local = points - centre  # centring makes the features translation invariant
         feat, emb = self.encoder(rgb, local, choose)
         x0 = self.fuse(feat)
-        xyz1, x1 = self.sa1(local, x0)
+        unit = local / self.cfg.encoder.point_scale  # PointNet++ groups in unit-scale space
+        xyz1, x1 = self.sa1(unit, x0)
         xyz2, x2 = self.sa2(xyz1, x1)
         x1 = self.fp2(xyz1, xyz2, x1, x2)
-        x = self.fp1(local, xyz1, x0, x1)  # (B, d, N) pixel-wise fused features
+        x = self.fp1(unit, xyz1, x0, x1)  # (B, d, N) pixel-wise fused features
         b, _, n = x.shape
         if generator is None and not self.training:
             generator = torch.Generator().manual_seed(0)  # same input, same pairs, same pose
