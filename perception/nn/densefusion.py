@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from perception.nn.encoder import EncoderConfig, PixelEncoder
+from perception.nn.init import he_init_
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,7 @@ class DenseFusion(nn.Module):
             )
 
         self.quat, self.trans, self.conf = head(4), head(3), head(1)
+        he_init_(self, skip=[self.encoder.cnn, self.quat[-1], self.trans[-1], self.conf[-1]])
 
     def forward(self, rgb, points, choose, obj, generator=None):
         """Per-pixel poses: quaternions (B, N, 4), translations (B, N, 3), confidences (B, N),

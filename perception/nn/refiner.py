@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from perception.nn.init import he_init_
 from perception.nn.rotation import quaternion_to_matrix
 
 
@@ -41,6 +42,7 @@ class Refiner(nn.Module):
         )
         self.quat = nn.Linear(128, 4 * cfg.n_objects)
         self.trans = nn.Linear(128, 3 * cfg.n_objects)
+        he_init_(self, skip=[self.quat, self.trans])
         nn.init.zeros_(self.trans.weight)  # start as the identity: no correction
         nn.init.zeros_(self.trans.bias)
         nn.init.zeros_(self.quat.weight)

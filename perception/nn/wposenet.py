@@ -10,6 +10,7 @@ import torch
 from torch import nn
 
 from perception.nn.encoder import EncoderConfig, PixelEncoder
+from perception.nn.init import he_init_
 from perception.nn.pair_encoding import PairEncoding, pair_partners
 from perception.nn.pointnet2 import FeaturePropagation, SetAbstraction
 
@@ -58,6 +59,8 @@ class WPoseNet(nn.Module):
         self.quat = nn.Linear(256, 4 * n)
         self.trans = nn.Linear(256, 3 * n)
         self.dcm = nn.Sequential(_mlp(d, d, 64), nn.Conv1d(64, 3 * n, 1)) if cfg.dcm else None
+        outputs = [self.quat, self.trans] + ([self.dcm[-1]] if self.dcm is not None else [])
+        he_init_(self, skip=[self.encoder.cnn, *outputs])
 
     def forward(self, rgb, points, choose, obj, generator: torch.Generator | None = None):
         """One pose per instance.
