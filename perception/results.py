@@ -240,19 +240,19 @@ def ablation_section(runs: dict[tuple[str, bool], dict]) -> tuple[list[str], dic
     lines = [
         f"Objects: {len(objects)} ({', '.join(objects)}).",
         "",
-        "| pair encoding | ADD-S AUC | ADD(S) AUC | ADD(S) AUC with DCM | ADD-S AUC with DCM "
-        "| paper ADD(S), without / with DCM |",
-        "|---|---:|---:|---:|---:|---:|",
+        "Cells are ADD-S AUC / ADD(S) AUC (%).",
+        "",
+        "| pair encoding | without DCM | with DCM | paper ADD(S), without / with DCM |",
+        "|---|---:|---:|---:|",
     ]
+
+    def cell(v: dict | None) -> str:
+        return f"{v['adds_auc']:.1f} / {v['add_s_auc']:.1f}" if v else "not trained"
+
     for enc in ENCODINGS:
-        a, b = scores.get((enc, False)), scores.get((enc, True))
-
-        def cell(s, k):
-            return f"{s[k]:.1f}" if s else "—"
-
         lines.append(
-            f"| {enc.upper()} | {cell(a, 'adds_auc')} | {cell(a, 'add_s_auc')} | "
-            f"{cell(b, 'add_s_auc')} | {cell(b, 'adds_auc')} | "
+            f"| {enc.upper()} | {cell(scores.get((enc, False)))} | "
+            f"{cell(scores.get((enc, True)))} | "
             f"{PAPER_ABLATION[(enc, False)]} / {PAPER_ABLATION[(enc, True)]} |"
         )
     findings = []
