@@ -338,18 +338,38 @@ def plots(run: dict, summary: dict, out: Path) -> None:
     fig.savefig(out / "auc_curves.png", dpi=100)
     plt.close(fig)
 
+    per_object_plot(summary, out / "per_object.png")
+    occlusion_plot(run, out / "occlusion.png")
+
+
+def per_object_plot(summary: dict, path: Path, title: str = "") -> None:
+    """ADD(S) AUC per object, a bar per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     names = [o["name"] for o in summary["objects"]]
+    methods = list(summary["methods"])
     fig, ax = plt.subplots(figsize=(12, 4.5))
-    w = 0.8 / max(1, len(run["methods"]))
-    for k, m in enumerate(run["methods"]):
+    w = 0.8 / max(1, len(methods))
+    for k, m in enumerate(methods):
         vals = [summary["methods"][m]["per_object"].get(n, {}).get("add_s_auc", 0) for n in names]
         ax.bar(np.arange(len(names)) + k * w, vals, w, label=m)
     ax.set_xticks(np.arange(len(names)) + 0.4 - w / 2, names, rotation=60, ha="right", fontsize=8)
-    ax.set(ylabel="ADD(S) AUC (%)", ylim=(0, 100))
+    ax.set(ylabel="ADD(S) AUC (%)", ylim=(0, 100), title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "per_object.png", dpi=100)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def occlusion_plot(run: dict, path: Path, title: str = "") -> None:
+    """ADD(S) < 2 cm against the invisible surface percentage, a line per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for m in run["methods"]:
@@ -357,10 +377,10 @@ def plots(run: dict, summary: dict, out: Path) -> None:
         xs = [int(c["bin"].split("-")[0]) + 5 for c in curve if c["accuracy"] is not None]
         ys = [c["accuracy"] for c in curve if c["accuracy"] is not None]
         ax.plot(xs, ys, "o-", label=m)
-    ax.set(xlabel="invisible surface (%)", ylabel="ADD(S) < 2 cm (%)", ylim=(0, 100))
+    ax.set(xlabel="invisible surface (%)", ylabel="ADD(S) < 2 cm (%)", ylim=(0, 100), title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "occlusion.png", dpi=100)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 

@@ -37,11 +37,14 @@ class PointToPlaneIcp:
         self.tree = cKDTree(model_points)
         self.iterations, self.max_distance, self.inlier = iterations, max_distance, inlier
 
-    def refine(self, observed: np.ndarray, R: np.ndarray, t: np.ndarray) -> IcpResult:
-        """Align `observed` (N, 3) camera-frame points starting from model-to-camera (R, t)."""
+    def refine(
+        self, observed: np.ndarray, R: np.ndarray, t: np.ndarray, iterations: int | None = None
+    ) -> IcpResult:
+        """Align `observed` (N, 3) camera-frame points starting from model-to-camera (R, t),
+        for `iterations` (default: the solver's) iterations at most."""
         R, t = np.array(R, dtype=np.float64), np.array(t, dtype=np.float64)
         max_d = self.max_distance
-        for _ in range(self.iterations):
+        for _ in range(self.iterations if iterations is None else iterations):
             src = (observed - t) @ R
             d, idx = self.tree.query(src)
             keep = d < max_d
@@ -78,9 +81,8 @@ class PointToPlaneIcp:
         radius = np.linalg.norm(self.points - self.points.mean(0), axis=1).mean()
         t0 = centre + centre / np.linalg.norm(centre) * radius * 0.5
         step = max(1, len(observed) // screen_points)
-        screen = PointToPlaneIcp.__new__(PointToPlaneIcp)
-        screen.__dict__.update(self.__dict__, iterations=screen_iterations)
-        starts = [screen.refine(observed[::step], R0, t0) for R0 in cube_rotations()]
+        sub = observed[::step]
+        starts = [self.refine(sub, R0, t0, screen_iterations) for R0 in cube_rotations()]
         starts.sort(key=lambda r: (r.fitness, -r.rmse), reverse=True)
         best = None
         for s in starts[:keep]:

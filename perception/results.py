@@ -21,8 +21,6 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-
 from perception import evaluate
 from scenes import machine
 from scenes.outputs import refuse_overwrite
@@ -279,55 +277,6 @@ def ablation_section(runs: dict[tuple[str, bool], dict]) -> tuple[list[str], dic
     return lines + [""] + findings, {f"{e}{'+dcm' if d else ''}": s for (e, d), s in scores.items()}
 
 
-def occlusion_plot(run: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for m in run["methods"]:
-        curve = evaluate.occlusion_curve(run["errors"][m], run["models"])
-        xs = [int(c["bin"].split("-")[0]) + 5 for c in curve if c["accuracy"] is not None]
-        ys = [c["accuracy"] for c in curve if c["accuracy"] is not None]
-        ax.plot(xs, ys, "o-", label=m)
-    ax.set(
-        xlabel="invisible surface (%)",
-        ylabel="ADD(S) < 2 cm (%)",
-        ylim=(0, 100),
-        title="Accuracy against occlusion (oracle masks)",
-    )
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-
-
-def per_object_plot(summary: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = [o["name"] for o in summary["objects"]]
-    methods = list(summary["methods"])
-    fig, ax = plt.subplots(figsize=(13, 4.5))
-    w = 0.8 / max(1, len(methods))
-    for k, m in enumerate(methods):
-        vals = [summary["methods"][m]["per_object"].get(n, {}).get("add_s_auc", 0) for n in names]
-        ax.bar(np.arange(len(names)) + k * w, vals, w, label=m)
-    ax.set_xticks(np.arange(len(names)) + 0.4 - w / 2, names, rotation=60, ha="right", fontsize=8)
-    ax.set(ylabel="ADD(S) AUC (%)", ylim=(0, 100), title="Per object, oracle masks")
-    ax.legend(fontsize=8, ncol=3)
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-
-
 def _weights(folder: Path, name: str) -> str | None:
     p = folder / name
     return str(p) if p.exists() else None
@@ -435,8 +384,8 @@ def report(
             for m in methods
         }
     if oracle_run is not None:
-        occlusion_plot(oracle_run[0], fig_dir / "occlusion.png")
-        per_object_plot(oracle_run[1], fig_dir / "per_object.png")
+        evaluate.occlusion_plot(oracle_run[0], fig_dir / "occlusion.png", "oracle masks")
+        evaluate.per_object_plot(oracle_run[1], fig_dir / "per_object.png", "oracle masks")
         payload["occlusion"] = {
             m: evaluate.occlusion_curve(oracle_run[0]["errors"][m], oracle_run[0]["models"])
             for m in oracle_run[0]["methods"]
