@@ -1,4 +1,5 @@
-"""Where the planner's object poses come from: ground truth, ICP on the depth image, or W-PoseNet.
+"""Where the planner's object poses come from: ground truth, ICP on the depth image, W-PoseNet,
+or W-PoseNet polished by ICP.
 
 Every source sees the same rendered frame and masks and returns model-to-world
 poses; the oracle reads them from the simulator, which no real robot can.
@@ -17,8 +18,14 @@ from perception.segmentation.mask_source import MASK_SOURCES, oracle_masks
 from scenes.frame import Frame
 from scenes.scene import Scene
 
-POSE_SOURCES = ("oracle", "icp", "wposenet")
+POSE_SOURCES = ("oracle", "icp", "wposenet", "wposenet+icp")
 MIN_POINTS = 50
+ICP_POINTS = 400  # fix a rigid pose as well as thousands do, at a tenth of the cost
+
+
+def _icp_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
+    pts = observed_points(frame, mask)
+    return pts[np.random.default_rng(0).permutation(len(pts))[:ICP_POINTS]].astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -71,11 +78,11 @@ class PoseSource:
         self.kind, self.iterations = kind, iterations
         self._icp: dict[str, PointToPlaneIcp] = {}
         self._estimator = None
-        if kind == "wposenet":
+        if kind.startswith("wposenet"):
             from perception.estimator import PoseEstimator
 
             self._estimator = PoseEstimator.from_checkpoint(checkpoint, refiner=refiner)
-        if kind == "icp":
+        if kind.endswith("icp"):
             for o in scene.objects:
                 mesh = trimesh.Trimesh(o.model.vertices, o.model.faces, process=False)
                 pts, face = trimesh.sample.sample_surface(mesh, 3000, seed=o.obj_id)
@@ -92,19 +99,21 @@ class PoseSource:
             )
         if self.kind == "icp":
             for name, mask in masks.items():
-                pts = observed_points(frame, mask)
+                pts = _icp_points(frame, mask)
                 if len(pts) < MIN_POINTS:
                     skipped[name] = f"only {len(pts)} depth points in its mask"
                     continue
-                # 400 points fix a rigid pose as well as thousands do, at a tenth of the cost.
-                pts = pts[np.random.default_rng(0).permutation(len(pts))[:400]]
-                res = self._icp[name].from_coarse(pts.astype(np.float64))
+                res = self._icp[name].from_coarse(pts)
                 m2c = np.eye(4)
                 m2c[:3, :3], m2c[:3, 3] = res.R, res.t
                 poses[name] = c2w @ m2c
             return PoseResult(poses, skipped)
         est = self._estimator.estimate(frame.rgb, frame.depth, frame.K, masks, self.iterations)
         for name, (R, t, _score) in est.items():
+            if self.kind == "wposenet+icp":
+                # The network's pose is the start ICP lacks; ICP aligns the last millimetres.
+                res = self._icp[name].refine(_icp_points(frame, masks[name]), R, t)
+                R, t = res.R, res.t
             m2c = np.eye(4)
             m2c[:3, :3], m2c[:3, 3] = R, t
             poses[name] = c2w @ m2c

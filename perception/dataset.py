@@ -220,8 +220,12 @@ class CropCache:
                 {"crop": asdict(cfg), "instances": k, "root": str(split.root), "split": split.split}
             )
         )
+        if (folder / "meta.json").exists():
+            # Another process (a parallel evaluation job) built the same cache meanwhile.
+            shutil.rmtree(tmp)
+            return cls(folder)
         if folder.exists():
-            shutil.rmtree(folder)
+            shutil.rmtree(folder)  # an incomplete leftover
         os.replace(tmp, folder)
         return cls(folder)
 

@@ -51,8 +51,14 @@ def run_methods(
     masks: str = "oracle",
     segmentation: Path | None = None,
     depth_noise: bool = False,
+    coarse_icp: bool | None = None,
 ) -> dict:
-    """Per-instance errors of every method, with the object and visibility of each instance."""
+    """Per-instance errors of every method, with the object and visibility of each instance.
+
+    `icp` adds ICP started from the network's pose and, unless `coarse_icp` is False, the
+    network-free ICP baseline from coarse starts.
+    """
+    coarse_icp = icp if coarse_icp is None else coarse_icp
     net = ref = None
     if checkpoint_path is not None:
         net, ckpt = _load(checkpoint_path, models.ESTIMATORS, device)
@@ -94,7 +100,7 @@ def run_methods(
             methods.append(f"{name} + refiner x{iterations}")
         if icp:
             methods.append(f"{name} + ICP")
-    if icp:
+    if coarse_icp:
         methods.append("ICP (coarse start)")
     records: dict[str, list] = {m: [] for m in methods}
     times: dict[str, list] = {m: [] for m in methods}
@@ -124,15 +130,16 @@ def run_methods(
             for j in range(n):
                 obj_id = int(batch["obj_id"][j])
                 model = ds.models[obj_id]
-                if icp:
+                if icp or coarse_icp:
                     solver = icps.setdefault(obj_id, PointToPlaneIcp(model.points, model.normals))
-                    if net is not None:
-                        t0 = time.perf_counter()
-                        base = poses[methods[1] if ref is not None else name]
-                        r = solver.refine(pts[j], base[0][j], base[1][j])
-                        records[f"{name} + ICP"].append((r.R, r.t))
-                        network_ms = times[methods[1] if ref is not None else name][-1]
-                        times[f"{name} + ICP"].append(network_ms + time.perf_counter() - t0)
+                if icp and net is not None:
+                    t0 = time.perf_counter()
+                    start = methods[1] if ref is not None else name
+                    r = solver.refine(pts[j], poses[start][0][j], poses[start][1][j])
+                    records[f"{name} + ICP"].append((r.R, r.t))
+                    network_s = times[start][-1]
+                    times[f"{name} + ICP"].append(network_s + time.perf_counter() - t0)
+                if coarse_icp:
                     t0 = time.perf_counter()
                     r = solver.from_coarse(pts[j])
                     records["ICP (coarse start)"].append((r.R, r.t))

@@ -92,6 +92,8 @@ def _run_job(args: tuple) -> tuple[str, str]:
         progress=False,
         masks=job.masks,
         depth_noise=job.depth_noise,
+        # The network-free ICP baseline is its own job, so that new weights do not redo it.
+        coarse_icp=job.icp and job.checkpoint is None,
     )
     tmp = Path(path).with_suffix(".tmp")
     tmp.write_text(json.dumps(run))
@@ -112,7 +114,11 @@ def run_jobs(
 ) -> dict[str, dict]:
     work.mkdir(parents=True, exist_ok=True)
     paths = {j.name: work / f"{j.name}_{_job_key(j, data, split, iterations)}.json" for j in jobs}
-    todo = [j for j in jobs if not paths[j.name].exists()]
+    # The coarse ICP baselines take longest: starting them first keeps every worker busy.
+    todo = sorted(
+        (j for j in jobs if not paths[j.name].exists()),
+        key=lambda j: not (j.icp and j.checkpoint is None),
+    )
     if todo:
         from tqdm import tqdm
 
@@ -159,7 +165,6 @@ def _method_names(arch: str, iterations: int) -> dict[str, str]:
         arch: n,
         f"{arch} + refiner x{iterations}": f"{n} + refiner",
         f"{arch} + ICP": f"{n} + refiner + ICP",
-        "ICP (coarse start)": "ICP",
     }
 
 
@@ -167,8 +172,9 @@ def table_one(runs: list[dict], iterations: int) -> dict:
     """W-PoseNet, DenseFusion and ICP side by side, under one condition."""
     renamed = []
     for run in runs:
-        arch = next(m for m in run["methods"] if m in NAMES)
-        renamed.append(_rename(run, _method_names(arch, iterations)))
+        arch = next((m for m in run["methods"] if m in NAMES), None)
+        names = _method_names(arch, iterations) if arch else {"ICP (coarse start)": "ICP"}
+        renamed.append(_rename(run, names))
     return _combine(renamed)
 
 
@@ -300,6 +306,8 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
         if dp is not None:
             table[cond].append(f"densefusion_{cond}")
             jobs.append(Job(f"densefusion_{cond}", dp, dr, False, masks, noise))
+        table[cond].append(f"icp_{cond}")
+        jobs.append(Job(f"icp_{cond}", None, None, True, masks, noise))
     abl = {}
     if ablation is not None:
         for enc in ENCODINGS:
