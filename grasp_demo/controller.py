@@ -137,15 +137,20 @@ class ArmController:
             q[self.finger_qpos] = self.data.qpos[self.finger_qpos]
             self.configuration.update(q)
             self.tcp_task.set_target(mink.SE3.from_matrix(target))
-            v = mink.solve_ik(
-                self.configuration,
-                [self.tcp_task, self.posture],
-                self.cfg.control_dt,
-                self.cfg.solver,
-                damping=1e-3,
-                limits=self.limits,
-                constraints=self.constraints,
-            )
+            try:
+                v = mink.solve_ik(
+                    self.configuration,
+                    [self.tcp_task, self.posture],
+                    self.cfg.control_dt,
+                    self.cfg.solver,
+                    damping=1e-3,
+                    limits=self.limits,
+                    constraints=self.constraints,
+                )
+            except mink.NoSolutionFound as exc:
+                # Infeasible limits (a collision pair already inside its margin, after a wrong
+                # pose pushed the hand into something) end this attempt, not the episode.
+                raise ControlFailure(f"the IK found no motion within its limits ({exc})") from exc
             q_new = self.configuration.integrate(v, self.cfg.control_dt)
             self.q_cmd[self.arm_qpos] = q_new[self.arm_qpos]
         self.data.ctrl[self.arm_act] = self.q_cmd[self.arm_qpos]

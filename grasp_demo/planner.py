@@ -106,15 +106,18 @@ class GraspPlanner:
                 lo, hi = self.model.jnt_range[self.arm_joints].T
                 margin = self.cfg.joint_margin
                 return cfgn.q.copy() if np.all((q > lo + margin) & (q < hi - margin)) else None
-            v = mink.solve_ik(
-                cfgn,
-                [self.task, self.posture],
-                0.05,
-                "daqp",
-                damping=1e-3,
-                limits=self.limits,
-                constraints=self.constraints,
-            )
+            try:
+                v = mink.solve_ik(
+                    cfgn,
+                    [self.task, self.posture],
+                    0.05,
+                    "daqp",
+                    damping=1e-3,
+                    limits=self.limits,
+                    constraints=self.constraints,
+                )
+            except mink.NoSolutionFound:
+                return None  # no motion satisfies the limits from here: not reachable
             cfgn.integrate_inplace(v, 0.05)
         return None
 

@@ -1,7 +1,9 @@
 """Evaluate pose estimators on a BOP split the way the paper measures: YCB-Video AUCs and more.
 
-    python -m perception.evaluate --data DIR --checkpoint C [--refiner R] [--iterations 2]
+    python -m perception.evaluate --data DIR [--checkpoint C] [--refiner R] [--iterations 2]
         [--split test] [--icp] [--out DIR]
+
+Without --checkpoint or --icp it evaluates the shipped W-PoseNet and refiner.
 
 Per object and overall: ADD-S AUC and ADD(S) AUC (thresholds 0 to 10 cm), the share
 under 2 cm, ADD(S) under 10% of the diameter (LineMOD), rotation and translation errors,
@@ -24,6 +26,7 @@ from torch.utils.data import DataLoader
 
 from perception import checkpoint, metrics, models, predict
 from perception.dataset import Augmentation, CropConfig, PoseDataset
+from perception.estimator import SHIPPED
 from perception.icp import PointToPlaneIcp
 from scenes.outputs import refuse_overwrite
 
@@ -397,8 +400,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--data", type=Path, required=True)
     p.add_argument("--split", default="test")
-    p.add_argument("--checkpoint", type=Path, help="W-PoseNet or DenseFusion checkpoint")
-    p.add_argument("--refiner", type=Path)
+    p.add_argument(
+        "--checkpoint",
+        type=Path,
+        help="W-PoseNet or DenseFusion checkpoint (default without --icp: the shipped weights)",
+    )
+    p.add_argument(
+        "--refiner",
+        type=Path,
+        help="refiner checkpoint (the shipped one with the shipped estimator)",
+    )
     p.add_argument("--iterations", type=int, default=2)
     p.add_argument("--icp", action="store_true", help="add the ICP baselines")
     p.add_argument("--max-instances", type=int)
@@ -419,7 +430,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     if args.checkpoint is None and not args.icp:
-        p.error("give --checkpoint, --icp, or both")
+        # Neither given: the shipped W-PoseNet and its refiner.
+        args.checkpoint = SHIPPED / "wposenet.pt"
+        if not args.checkpoint.exists():
+            p.error(f"no shipped weights at {args.checkpoint}: give --checkpoint, --icp, or both")
+        if args.refiner is None and (SHIPPED / "refiner.pt").exists():
+            args.refiner = SHIPPED / "refiner.pt"
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     torch.set_flush_denormal(True)

@@ -102,6 +102,14 @@ def test_learned_masks_drive_a_whole_episode():
     assert result.picks and all(p.outcome in names for p in result.picks)
 
 
+def test_shipped_pose_weights_drive_a_whole_episode():
+    # What a robot has: learned masks, W-PoseNet with its refiner, ICP from the network's pose.
+    result = Episode(EpisodeConfig(seed=2, masks="learned", pose_source="wposenet+icp")).run()
+    names = {"success", "failed", "no grasp", "not perceived"}
+    assert result.picks and all(p.outcome in names for p in result.picks)
+    assert any(p.outcome == "success" for p in result.picks)
+
+
 def test_unknown_target_is_named():
     with pytest.raises(KeyError, match="004_sugar_box"):
         Episode(EpisodeConfig(target="025_mug"), scene=_box_scene())

@@ -17,5 +17,6 @@ def test_bad_input_is_named(tmp_path, capsys):
     assert "unknown scene" in capsys.readouterr().err
     assert run_main(["--target", "999_teapot", "--no-record"]) == 2
     assert "999_teapot" in capsys.readouterr().err
-    assert run_main(["--pose-source", "wposenet", "--no-record"]) == 2
-    assert "shipped weights" in capsys.readouterr().err
+    missing = tmp_path / "nowhere.pt"
+    assert run_main(["--pose-source", "wposenet", "--checkpoint", str(missing), "--no-record"]) == 2
+    assert "nowhere.pt does not exist" in capsys.readouterr().err
