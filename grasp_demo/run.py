@@ -1,7 +1,7 @@
 """Run one grasping episode: perceive, plan, pick, and record it.
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
-    [--pose-source wposenet|oracle|icp] [--masks learned|oracle]
+    [--pose-source wposenet+icp|wposenet|icp|oracle] [--masks oracle|learned]
     [--robot embedded|menagerie] [--models DIR] [--record FILE.rrd]
 """
 
@@ -26,8 +26,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--pose-source",
         choices=POSE_SOURCES,
-        default="oracle",
-        help="oracle until trained W-PoseNet weights ship",
+        default="wposenet+icp",
+        help="the shipped W-PoseNet and refiner, then ICP (default); oracle reads the simulator",
     )
     p.add_argument("--masks", choices=MASK_SOURCES, default="oracle")
     p.add_argument("--checkpoint", type=Path, help="W-PoseNet checkpoint (--pose-source wposenet)")
