@@ -11,8 +11,9 @@ def test_evaluate_defaults_to_the_shipped_weights_and_keeps_earlier_results(tiny
     summary = json.loads((out / "results.json").read_text())
     assert set(summary["methods"]) == {"wposenet", "wposenet + refiner x2"}
     overall = summary["methods"]["wposenet"]["all_instances"]
-    # Chance on these scenes is an AUC near zero; the shipped network is far above it.
-    assert overall["n"] >= 5 and overall["adds_auc"] > 40
+    # The shipped network scores 92 here (91 on the test split); an untrained one, whose
+    # translations are centimetres off, stays far below 80.
+    assert overall["n"] >= 5 and overall["adds_auc"] > 80
     for name in evaluate.OUTPUTS:
         assert (out / name).stat().st_size > 0
     assert evaluate.main(["--data", str(tiny_bop), "--split", "val", "--out", str(out)]) == 2
