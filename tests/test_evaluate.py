@@ -11,8 +11,7 @@ def test_evaluate_defaults_to_the_shipped_weights_and_keeps_earlier_results(tiny
     summary = json.loads((out / "results.json").read_text())
     assert set(summary["methods"]) == {"wposenet", "wposenet + refiner x2"}
     overall = summary["methods"]["wposenet"]["all_instances"]
-    # The shipped network scores 92 here (91 on the test split); an untrained one, whose
-    # translations are centimetres off, stays far below 80.
+    # The shipped network scores 92 on these frames and 91 on the test split.
     assert overall["n"] >= 5 and overall["adds_auc"] > 80
     for name in evaluate.OUTPUTS:
         assert (out / name).stat().st_size > 0
