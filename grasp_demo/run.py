@@ -30,8 +30,10 @@ def parser() -> argparse.ArgumentParser:
         help="the shipped W-PoseNet and refiner, then ICP (default); oracle reads the simulator",
     )
     p.add_argument("--masks", choices=MASK_SOURCES, default="oracle")
-    p.add_argument("--checkpoint", type=Path, help="W-PoseNet checkpoint (--pose-source wposenet)")
-    p.add_argument("--refiner", type=Path, help="refiner checkpoint")
+    p.add_argument(
+        "--checkpoint", type=Path, help="W-PoseNet checkpoint (default: the shipped weights)"
+    )
+    p.add_argument("--refiner", type=Path, help="refiner checkpoint (the shipped one goes with the shipped estimator)")
     p.add_argument(
         "--segmentation",
         type=Path,
