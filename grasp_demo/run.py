@@ -33,7 +33,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--checkpoint", type=Path, help="W-PoseNet checkpoint (default: the shipped weights)"
     )
-    p.add_argument("--refiner", type=Path, help="refiner checkpoint (the shipped one goes with the shipped estimator)")
+    p.add_argument(
+        "--refiner",
+        type=Path,
+        help="refiner checkpoint (the shipped one goes with the shipped estimator)",
+    )
     p.add_argument(
         "--segmentation",
         type=Path,
