@@ -275,8 +275,14 @@ def ablation_section(runs: dict[tuple[str, bool], dict]) -> tuple[list[str], dic
                 )
         for enc in ENCODINGS:
             gain = scores[(enc, True)]["add_s_auc"] - scores[(enc, False)]["add_s_auc"]
+            if round(gain, 1) > 0:
+                verb = "raises"
+            elif round(gain, 1) == 0:
+                verb = "**leaves unchanged**"
+            else:
+                verb = "**lowers**"
             findings.append(
-                f"- DCM {'raises' if gain > 0 else '**does not raise**'} {enc.upper()}'s "
+                f"- DCM {verb} {enc.upper()}'s "
                 f"ADD(S) AUC ({gain:+.1f}; the paper: "
                 f"{PAPER_ABLATION[(enc, True)] - PAPER_ABLATION[(enc, False)]:+.1f})."
             )
@@ -308,7 +314,7 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
             jobs.append(Job(f"densefusion_{cond}", dp, dr, False, masks, noise))
         table[cond].append(f"icp_{cond}")
         jobs.append(Job(f"icp_{cond}", None, None, True, masks, noise))
-    abl = {}
+    abl, checkpoints = {}, []
     if ablation is not None:
         for enc in ENCODINGS:
             for dcm in (False, True):
@@ -317,7 +323,22 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
                     name = f"ablation_{enc}{'_dcm' if dcm else ''}"
                     jobs.append(Job(name, str(ck), None, False))
                     abl[(enc, dcm)] = name
-    return jobs, {"table": table, "ablation": abl}
+                    checkpoints.append(str(ck))
+    return jobs, {"table": table, "ablation": abl, "checkpoints": checkpoints}
+
+
+def _budget(checkpoints: list[str]) -> str:
+    """The ablation runs' training budget, read from their checkpoints."""
+    import torch
+
+    seen = set()
+    for path in checkpoints:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+        seen.add((ck["train"]["steps"], ck["train"]["batch"]))
+    budgets = ", ".join(f"{steps} steps of batch {batch}" for steps, batch in sorted(seen))
+    return f"Budget: {budgets} per variant" + (
+        " (**the runs' budgets differ**)." if len(seen) > 1 else "; checkpoint chosen on val."
+    )
 
 
 def _shown(path: Path) -> str:
@@ -408,6 +429,8 @@ def report(
         ]
     abl_runs = {k: runs[v] for k, v in plan["ablation"].items()}
     abl_lines, abl_scores = ablation_section(abl_runs)
+    if plan["ablation"]:
+        abl_lines = [_budget(plan["checkpoints"]), ""] + abl_lines
     lines += [
         "## Table III analogue: the ablation",
         "",
@@ -415,7 +438,8 @@ def report(
         "each without and with the DCM loss), each trained by `python -m perception.ablation` "
         "on the same reduced budget, the same data and seed; no refinement. The paper's "
         "numbers are its LineMOD ADD(S) accuracy, a different measure on other data: compare "
-        "orderings, not values.",
+        "orderings, not values. One seed per variant: differences of a point or two may be "
+        "noise.",
         "",
         *abl_lines,
         "",
