@@ -20,6 +20,17 @@ from perception.dataset import IMAGENET_MEAN, IMAGENET_STD, CropConfig, crop_ins
 SHIPPED = Path(__file__).resolve().parent / "weights"
 
 
+def shipped_weights() -> tuple[Path, Path | None]:
+    """The shipped W-PoseNet and its refiner (None where none ships)."""
+    estimator, refiner = SHIPPED / "wposenet.pt", SHIPPED / "refiner.pt"
+    if not estimator.exists():
+        raise checkpoint.CheckpointError(
+            f"no shipped weights at {estimator} yet: train them with python -m perception.train"
+            " and pass the checkpoint's path"
+        )
+    return estimator, refiner if refiner.exists() else None
+
+
 class PoseEstimate(NamedTuple):
     R: np.ndarray  # (3, 3) model to camera
     t: np.ndarray  # (3,) metres
@@ -60,15 +71,8 @@ class PoseEstimator:
     ) -> PoseEstimator:
         """Load an estimator (and optionally a refiner); with no path, the shipped weights."""
         if path is None:
-            path = SHIPPED / "wposenet.pt"
-            refiner = refiner or (
-                SHIPPED / "refiner.pt" if (SHIPPED / "refiner.pt").exists() else None
-            )
-            if not path.exists():
-                raise checkpoint.CheckpointError(
-                    f"no shipped weights at {path} yet: train them with python -m perception.train"
-                    " and pass the checkpoint's path"
-                )
+            path, shipped_refiner = shipped_weights()
+            refiner = refiner or shipped_refiner
         dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         ckpt = checkpoint.load(path, models.ESTIMATORS, map_location=dev)
         net = models.build(ckpt["architecture"], ckpt["config"]).to(dev)

@@ -26,7 +26,7 @@ from torch.utils.data import DataLoader
 
 from perception import checkpoint, metrics, models, predict
 from perception.dataset import Augmentation, CropConfig, PoseDataset
-from perception.estimator import SHIPPED
+from perception.estimator import shipped_weights
 from perception.icp import PointToPlaneIcp
 from scenes.outputs import refuse_overwrite
 
@@ -431,11 +431,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.checkpoint is None and not args.icp:
         # Neither given: the shipped W-PoseNet and its refiner.
-        args.checkpoint = SHIPPED / "wposenet.pt"
-        if not args.checkpoint.exists():
-            p.error(f"no shipped weights at {args.checkpoint}: give --checkpoint, --icp, or both")
-        if args.refiner is None and (SHIPPED / "refiner.pt").exists():
-            args.refiner = SHIPPED / "refiner.pt"
+        try:
+            args.checkpoint, shipped_refiner = shipped_weights()
+        except checkpoint.CheckpointError as exc:
+            p.error(f"{exc}; or give --checkpoint, --icp, or both")
+        args.refiner = args.refiner or shipped_refiner
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     torch.set_flush_denormal(True)

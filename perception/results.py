@@ -50,6 +50,11 @@ class Job:
     masks: str = "oracle"
     depth_noise: bool = False
 
+    @property
+    def icp_baseline(self) -> bool:
+        """ICP from coarse starts, no network: its own job, so new weights do not redo it."""
+        return self.icp and self.checkpoint is None
+
 
 def _digest(path: str | None) -> str | None:
     if path is None:
@@ -92,8 +97,7 @@ def _run_job(args: tuple) -> tuple[str, str]:
         progress=False,
         masks=job.masks,
         depth_noise=job.depth_noise,
-        # The network-free ICP baseline is its own job, so that new weights do not redo it.
-        coarse_icp=job.icp and job.checkpoint is None,
+        coarse_icp=job.icp_baseline,
     )
     tmp = Path(path).with_suffix(".tmp")
     tmp.write_text(json.dumps(run))
@@ -117,7 +121,7 @@ def run_jobs(
     # The coarse ICP baselines take longest: starting them first keeps every worker busy.
     todo = sorted(
         (j for j in jobs if not paths[j.name].exists()),
-        key=lambda j: not (j.icp and j.checkpoint is None),
+        key=lambda j: not j.icp_baseline,
     )
     if todo:
         from tqdm import tqdm
@@ -314,7 +318,7 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
             jobs.append(Job(f"densefusion_{cond}", dp, dr, False, masks, noise))
         table[cond].append(f"icp_{cond}")
         jobs.append(Job(f"icp_{cond}", None, None, True, masks, noise))
-    abl, checkpoints = {}, []
+    abl = {}
     if ablation is not None:
         for enc in ENCODINGS:
             for dcm in (False, True):
@@ -323,8 +327,7 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
                     name = f"ablation_{enc}{'_dcm' if dcm else ''}"
                     jobs.append(Job(name, str(ck), None, False))
                     abl[(enc, dcm)] = name
-                    checkpoints.append(str(ck))
-    return jobs, {"table": table, "ablation": abl, "checkpoints": checkpoints}
+    return jobs, {"table": table, "ablation": abl}
 
 
 def _budget(checkpoints: list[str]) -> str:
@@ -430,7 +433,8 @@ def report(
     abl_runs = {k: runs[v] for k, v in plan["ablation"].items()}
     abl_lines, abl_scores = ablation_section(abl_runs)
     if plan["ablation"]:
-        abl_lines = [_budget(plan["checkpoints"]), ""] + abl_lines
+        names = set(plan["ablation"].values())
+        abl_lines = [_budget([j.checkpoint for j in jobs if j.name in names]), ""] + abl_lines
     lines += [
         "## Table III analogue: the ablation",
         "",
