@@ -165,10 +165,13 @@ def _segmentation_ms(repeats: int) -> float:
     from perception.segmentation.mask_source import LearnedMasks
     from perception.segmentation.net import SegNet, SegNetConfig
 
-    net = SegNet(SegNetConfig(n_classes=22))
+    # The shipped network's architecture (colour and depth), with random weights.
+    net = SegNet(SegNetConfig(n_classes=22, depth=True))
     seg = LearnedMasks(net, [{"id": i, "name": str(i)} for i in range(1, 22)], torch.device("cpu"))
-    rgb = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    return _median_ms(lambda: seg.detect(rgb), repeats)
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 1.5, (480, 640)).astype(np.float32)
+    return _median_ms(lambda: seg.detect(rgb, depth), repeats)
 
 
 if __name__ == "__main__":

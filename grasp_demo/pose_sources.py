@@ -59,7 +59,7 @@ class Masks:
         """name -> mask, and name -> why an object has none."""
         if self._net is None:
             return oracle_masks(frame), {}
-        return self._net.masks(frame.rgb)
+        return self._net.masks(frame.rgb, frame.depth)
 
 
 class PoseSource:

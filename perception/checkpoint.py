@@ -3,6 +3,7 @@ written atomically, with the architecture, its configuration and the object set 
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -52,3 +53,13 @@ def load(
                 f"expected {' or '.join(allowed)}"
             )
     return ckpt
+
+
+def digest(path: str | Path) -> str:
+    """The first 16 hex digits of the file's SHA-256: names the weights a cached result came
+    from, so that new weights never meet an old cache."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from perception import checkpoint
 from perception.bop import BopInstance, BopModel, BopSplit, read_models
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
@@ -135,11 +136,12 @@ class CropCache:
         cfg: CropConfig,
         cache_root: Path | None = None,
         progress: bool = True,
-        predict: Callable[[np.ndarray], dict[int, np.ndarray]] | None = None,
+        predict: Callable[[np.ndarray, np.ndarray], dict[int, np.ndarray]] | None = None,
         masks: str = "oracle",
         depth_noise: bool = False,
     ) -> CropCache:
-        """`predict` (RGB -> obj_id -> mask) replaces the true masks, named by `masks`;
+        """`predict` ((RGB, depth) -> obj_id -> mask) replaces the true masks, named by `masks`
+        (which must then name the predictor's weights too);
         `depth_noise` passes every depth image through the sensor noise model first,
         seeded by its (scene, image) ids."""
         cache_root = Path(cache_root) if cache_root else split.root / "cache"
@@ -180,7 +182,7 @@ class CropCache:
             rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
             if depth_noise:
                 depth = _noisy_depth(depth, K, sid, iid)
-            predicted = predict(rgb) if predict is not None else None
+            predicted = predict(rgb, depth) if predict is not None else None
             for inst in insts:
                 if predicted is None:
                     mask, bbox = split.mask_visib(inst), inst.bbox_visib
@@ -277,9 +279,10 @@ class PoseDataset(Dataset):
             from perception.segmentation.mask_source import LearnedMasks
 
             seg = LearnedMasks.from_checkpoint(segmentation)
+            masks = f"learned-{checkpoint.digest(seg.path)}"  # new weights, new cache
 
-            def predict(rgb):
-                return {i: d.mask for i, d in seg.detect(rgb).found.items()}
+            def predict(rgb, depth):
+                return {i: d.mask for i, d in seg.detect(rgb, depth).found.items()}
 
         elif masks != "oracle":
             raise ValueError(f"masks must be 'oracle' or 'learned', got {masks!r}")

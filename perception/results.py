@@ -21,7 +21,8 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from perception import evaluate
+from perception import checkpoint, evaluate
+from perception.segmentation.mask_source import SHIPPED as SHIPPED_SEGMENTATION
 from scenes import machine
 from scenes.outputs import refuse_overwrite
 
@@ -57,13 +58,7 @@ class Job:
 
 
 def _digest(path: str | None) -> str | None:
-    if path is None:
-        return None
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
+    return None if path is None else checkpoint.digest(path)
 
 
 def _job_key(job: Job, data: Path, split: str, iterations: int) -> str:
@@ -76,6 +71,8 @@ def _job_key(job: Job, data: Path, split: str, iterations: int) -> str:
         "iterations": iterations,
         "frames": len(list((data / split).glob("*/rgb/*"))),
     }
+    if job.masks == "learned":  # only then, so that the other jobs keep their cached results
+        ident["segmentation"] = _digest(str(SHIPPED_SEGMENTATION))
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -44,6 +44,29 @@ def test_network_shapes():
     net = SegNet(SegNetConfig(n_classes=22)).eval()
     with torch.no_grad():
         assert net(torch.randn(1, 3, 240, 320)).shape == (1, 22, 240, 320)
+        rgbd = SegNet(SegNetConfig(n_classes=22, depth=True)).eval()
+        assert rgbd(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
+
+
+def test_a_checkpoint_config_from_before_depth_builds_a_colour_only_network():
+    cfg = SegNetConfig.from_dict({"n_classes": 22, "widths": [24, 48, 96, 160], "input_scale": 0.5})
+    assert cfg == SegNetConfig(n_classes=22) and not cfg.depth
+
+
+def test_the_depth_channel_is_the_scaled_depth_image(tiny_bop):
+    from perception.bop import BopSplit
+    from perception.segmentation.data import DEPTH_OFFSET_M, DEPTH_RANGE_M, SegmentationData
+
+    ds = SegmentationData(
+        tiny_bop, "val", list(range(1, 22)), 0.5, False, depth=True, progress=False
+    )
+    x, y = ds[0]
+    assert x.shape == (4, *y.shape)
+    split = BopSplit(tiny_bop, "val")
+    depth = split.depth(*split.images[0])[::2, ::2]  # nearest at half scale
+    valid = depth > 0
+    metres = x[3].numpy()[valid] * DEPTH_RANGE_M + DEPTH_OFFSET_M
+    np.testing.assert_allclose(metres, depth[valid], rtol=1e-3)  # cached as float16
 
 
 @pytest.fixture(scope="module")
@@ -79,15 +102,33 @@ def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
     seg = LearnedMasks.from_checkpoint(tiny_seg)
     split = BopSplit(tiny_bop, "val")
     class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
-    correct_object = total_object = 0
+    found = total_object = called_object = total = 0
+    assert seg.needs_depth  # the training default
     for sid, iid in split.images:
-        pred = seg.probabilities(split.rgb(sid, iid)).argmax(0)
+        pred = seg.probabilities(split.rgb(sid, iid), split.depth(sid, iid)).argmax(0)
         truth = label_map(split, sid, iid, class_of, pred.shape)
         fg = truth > 0
-        correct_object += ((pred > 0) & fg).sum()
+        found += ((pred > 0) & fg).sum()
         total_object += fg.sum()
-    # Chance would find object pixels at the objects' share of the image (a few percent).
-    assert correct_object / total_object > 0.3
+        called_object += (pred > 0).sum()
+        total += pred.size
+    recall = found / total_object
+    # Calling pixels "object" at random finds object pixels at the rate it calls them.
+    assert recall > 0.1 and recall > 3 * called_object / total, (recall, called_object / total)
+
+
+def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, tiny_seg):
+    from perception.bop import BopSplit
+
+    seg = LearnedMasks.from_checkpoint(tiny_seg)
+    split = BopSplit(tiny_bop, "val")
+    rgb, depth = split.rgb(*split.images[0]), split.depth(*split.images[0])
+    with pytest.raises(ValueError, match="depth"):
+        seg.detect(rgb)
+    with pytest.raises(ValueError, match="millimetres"):
+        seg.detect(rgb, depth * 1000.0)
+    with pytest.raises(ValueError, match="differ in size"):
+        seg.detect(rgb, depth[::2, ::2])
 
 
 def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
@@ -109,6 +150,34 @@ def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
     )
     assert len(learned) <= len(oracle)
     assert len(list(tmp_path.iterdir())) == 2  # one cache per mask source
+    # Other segmentation weights must not reuse the first weights' masks.
+    from perception import checkpoint
+
+    ckpt = checkpoint.load(tiny_seg)
+    ckpt["model"]["head.bias"] = ckpt["model"]["head.bias"] + 0.1
+    other = tmp_path / "other_weights" / "seg.pt"
+    checkpoint.save(other, {k: v for k, v in ckpt.items() if k != "format"})
+    PoseDataset(
+        tiny_bop,
+        "val",
+        ids,
+        augmentation=Augmentation.none(),
+        progress=False,
+        cache_root=tmp_path / "caches",
+        masks="learned",
+        segmentation=other,
+    )
+    PoseDataset(
+        tiny_bop,
+        "val",
+        ids,
+        augmentation=Augmentation.none(),
+        progress=False,
+        cache_root=tmp_path / "caches",
+        masks="learned",
+        segmentation=tiny_seg,
+    )
+    assert len(list((tmp_path / "caches").iterdir())) == 2
     with pytest.raises(ValueError, match="oracle"):
         PoseDataset(tiny_bop, "val", ids, progress=False, masks="sketched")
 

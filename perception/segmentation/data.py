@@ -1,5 +1,6 @@
-"""Images and class maps of a BOP split at the network's scale, decoded once into memory-mapped
-arrays, with per-sample colour and flip augmentation seeded by (seed, epoch, index)."""
+"""Images (and depth) and class maps of a BOP split at the network's scale, decoded once into
+memory-mapped arrays, with per-sample colour, depth and flip augmentation seeded by
+(seed, epoch, index)."""
 
 from __future__ import annotations
 
@@ -35,9 +36,28 @@ def to_network(rgb: np.ndarray, scale: float) -> np.ndarray:
     return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
 
 
-def normalise(rgb_small: np.ndarray) -> torch.Tensor:
+# Depth enters the network as (d - offset) / range: the tabletop lies 0.5 to 1.5 m away.
+DEPTH_OFFSET_M = 1.0
+DEPTH_RANGE_M = 0.5
+
+
+def depth_to_network(depth: np.ndarray, scale: float) -> np.ndarray:
+    """Full-resolution depth (metres) -> the network's input size; nearest, so that no depth
+    is invented between an object and what lies behind it."""
+    h, w = depth.shape[:2]
+    size = (int(round(w * scale)), int(round(h * scale)))
+    return cv2.resize(depth.astype(np.float32), size, interpolation=cv2.INTER_NEAREST)
+
+
+def normalise(rgb_small: np.ndarray, depth_small: np.ndarray | None = None) -> torch.Tensor:
+    """(3, h, w) normalised colour, or (4, h, w) with depth; missing depth (0) becomes 0."""
     x = (rgb_small.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
-    return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
+    x = x.transpose(2, 0, 1)
+    if depth_small is not None:
+        d = depth_small.astype(np.float32)
+        d = np.where(d > 0, (d - DEPTH_OFFSET_M) / DEPTH_RANGE_M, 0.0).astype(np.float32)
+        x = np.concatenate([x, d[None]], axis=0)
+    return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
 
 
 class SegmentationData(Dataset):
@@ -51,18 +71,22 @@ class SegmentationData(Dataset):
         seed: int = 0,
         cache_root: Path | None = None,
         progress: bool = True,
+        depth: bool = False,
     ):
         self.bop = BopSplit(root, split)
         self.class_ids = list(class_ids)
         self.class_of = {o: k + 1 for k, o in enumerate(self.class_ids)}
         self.scale, self.augment, self.seed, self.epoch = scale, augment, seed, 0
+        self.with_depth = depth
         folder = (Path(cache_root) if cache_root else Path(root) / "cache") / (
             f"seg_{split}_{len(self.bop.images)}_{scale}_{'-'.join(map(str, self.class_ids))}"
+            + ("_depth" if depth else "")
         )
         if not (folder / "meta.json").exists():
             self._build(folder, progress)
         self.rgb = np.load(folder / "rgb.npy", mmap_mode="r")
         self.labels = np.load(folder / "labels.npy", mmap_mode="r")
+        self.depth = np.load(folder / "depth.npy", mmap_mode="r") if depth else None
 
     def _build(self, folder: Path, progress: bool) -> None:
         from tqdm import tqdm
@@ -75,6 +99,10 @@ class SegmentationData(Dataset):
         tmp.mkdir(parents=True)
         rgb = np.lib.format.open_memmap(tmp / "rgb.npy", "w+", np.uint8, (len(images), h, w, 3))
         lab = np.lib.format.open_memmap(tmp / "labels.npy", "w+", np.uint8, (len(images), h, w))
+        dep = None
+        if self.with_depth:  # float16 metres: half a millimetre at 1 m, half the disk
+            shape = (len(images), h, w)
+            dep = np.lib.format.open_memmap(tmp / "depth.npy", "w+", np.float16, shape)
         for k, (sid, iid) in enumerate(
             tqdm(images, desc=f"decoding {self.bop.split}", unit="image", disable=not progress)
         ):
@@ -82,9 +110,12 @@ class SegmentationData(Dataset):
             rgb[k] = to_network(full, self.scale)
             labels = label_map(self.bop, sid, iid, self.class_of, full.shape[:2])
             lab[k] = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
-        rgb.flush()
-        lab.flush()
-        del rgb, lab
+            if dep is not None:
+                dep[k] = depth_to_network(self.bop.depth(sid, iid), self.scale)
+        for arr in (rgb, lab, dep):
+            if arr is not None:
+                arr.flush()
+        del rgb, lab, dep
         (tmp / "meta.json").write_text(json.dumps({"images": len(images), "scale": self.scale}))
         shutil.rmtree(folder, ignore_errors=True)
         os.replace(tmp, folder)
@@ -98,10 +129,16 @@ class SegmentationData(Dataset):
     def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
         rgb = np.array(self.rgb[i])
         lab = np.array(self.labels[i])
+        depth = np.array(self.depth[i], np.float32) if self.depth is not None else None
         if self.augment:
             rng = np.random.default_rng((self.seed, self.epoch, i))
             gain = 1 + rng.uniform(-0.25, 0.25, 3)
             rgb = np.clip(rgb * gain + rng.uniform(-20, 20), 0, 255).astype(np.uint8)
+            if depth is not None:  # a sensor's noise, and its holes
+                noisy = depth + rng.normal(0, 0.002, depth.shape).astype(np.float32)
+                depth = np.where(rng.random(depth.shape) < 0.01, 0.0, noisy)
             if rng.random() < 0.5:
                 rgb, lab = rgb[:, ::-1], lab[:, ::-1]
-        return normalise(rgb), torch.from_numpy(np.ascontiguousarray(lab).astype(np.int64))
+                depth = depth[:, ::-1] if depth is not None else None
+        x = normalise(rgb, depth)
+        return x, torch.from_numpy(np.ascontiguousarray(lab).astype(np.int64))

@@ -24,7 +24,7 @@ from perception.bop import BopSplit, read_models
 from perception.icp import PointToPlaneIcp
 from perception.segmentation.data import label_map
 from perception.segmentation.mask_source import LearnedMasks
-from perception.segmentation.postprocess import instances
+from perception.segmentation.postprocess import instances_from_labels
 from perception.segmentation.train import iou_from_confusion
 from scenes.outputs import refuse_overwrite
 
@@ -59,10 +59,9 @@ def evaluate(
     ):
         rgb, depth, K = bop.rgb(sid, iid), bop.depth(sid, iid), bop.K(sid, iid)
         t0 = time.perf_counter()
-        prob = seg.probabilities(rgb)
-        det = instances(prob, seg.class_ids, seg.min_pixels)
+        pred, confidence = seg.classify(rgb, depth)
+        det = instances_from_labels(pred, confidence, seg.class_ids, seg.min_pixels)
         times.append(time.perf_counter() - t0)
-        pred = prob.argmax(0)
         truth = label_map(bop, sid, iid, class_of, rgb.shape[:2])
         idx = truth.reshape(-1).astype(np.int64) * n + pred.reshape(-1)
         conf += np.bincount(idx, minlength=n * n).reshape(n, n)

@@ -10,21 +10,27 @@ import torch
 import torch.nn.functional as F
 
 from perception import checkpoint
-from perception.segmentation.data import normalise, to_network
+from perception.segmentation.data import depth_to_network, normalise, to_network
 from perception.segmentation.net import SegNet, SegNetConfig
-from perception.segmentation.postprocess import Detections, instances
+from perception.segmentation.postprocess import Detections, instances_from_labels
 
 SHIPPED = Path(__file__).resolve().parents[1] / "weights" / "segmentation.pt"
 MASK_SOURCES = ("learned", "oracle")
 
 
 class LearnedMasks:
-    """Instance masks predicted from RGB alone."""
+    """Instance masks predicted from the image: colour, and depth where the network reads it."""
 
     def __init__(
-        self, net: SegNet, objects: list[dict], device: torch.device, min_pixels: int = 150
+        self,
+        net: SegNet,
+        objects: list[dict],
+        device: torch.device,
+        min_pixels: int = 150,
+        path: Path | None = None,
     ):
         self.net, self.objects, self.device = net.eval(), objects, device
+        self.path = path  # the weights' file, where they came from one
         self.class_ids = [o["id"] for o in objects]
         self.name_of = {o["id"]: o["name"] for o in objects}
         self.min_pixels = min_pixels
@@ -36,34 +42,69 @@ class LearnedMasks:
         path = Path(path) if path else SHIPPED
         dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         ckpt = checkpoint.load(path, SegNet.architecture, map_location=dev)
-        cfg = ckpt["config"]
-        net = SegNet(
-            SegNetConfig(
-                n_classes=cfg["n_classes"],
-                widths=tuple(cfg["widths"]),
-                input_scale=cfg["input_scale"],
-            )
-        ).to(dev)
+        net = SegNet(SegNetConfig.from_dict(ckpt["config"])).to(dev)
         net.load_state_dict(ckpt["model"])
-        return cls(net, ckpt["objects"], dev)
+        return cls(net, ckpt["objects"], dev, path=path)
 
-    @torch.no_grad()
-    def probabilities(self, rgb: np.ndarray) -> np.ndarray:
-        """(C, H, W) class probabilities at the image's full resolution."""
+    @property
+    def needs_depth(self) -> bool:
+        return self.net.cfg.depth
+
+    def _input(self, rgb: np.ndarray, depth: np.ndarray | None) -> torch.Tensor:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
-        x = normalise(to_network(rgb, self.net.cfg.input_scale))[None].to(self.device)
-        logits = F.interpolate(
-            self.net(x), size=rgb.shape[:2], mode="bilinear", align_corners=False
-        )
-        return torch.softmax(logits[0], dim=0).cpu().numpy()
+        scale = self.net.cfg.input_scale
+        if not self.needs_depth:
+            return normalise(to_network(rgb, scale))
+        if depth is None:
+            raise ValueError(
+                "this segmentation network reads depth as well as colour: pass the depth "
+                "image (H, W) in metres"
+            )
+        if depth.shape != rgb.shape[:2]:
+            raise ValueError(f"depth {depth.shape} and rgb {rgb.shape[:2]} differ in size")
+        if np.nanmax(depth, initial=0.0) > 20.0:
+            raise ValueError(
+                f"depth reaches {np.nanmax(depth):.0f}: that is millimetres; pass metres "
+                "(divide by 1000)"
+            )
+        return normalise(to_network(rgb, scale), depth_to_network(np.nan_to_num(depth), scale))
 
-    def detect(self, rgb: np.ndarray) -> Detections:
-        return instances(self.probabilities(rgb), self.class_ids, self.min_pixels)
+    def _upsample(self, x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+        return F.interpolate(x[None], size=size, mode="bilinear", align_corners=False)[0]
 
-    def masks(self, rgb: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    @torch.no_grad()
+    def probabilities(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
+        """(C, H, W) class probabilities at the image's full resolution; `depth` (metres) is
+        required by networks trained with it (`needs_depth`)."""
+        logits = self.net(self._input(rgb, depth)[None].to(self.device))[0]
+        return torch.softmax(self._upsample(logits, rgb.shape[:2]), dim=0).cpu().numpy()
+
+    @torch.no_grad()
+    def classify(
+        self, rgb: np.ndarray, depth: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The class map (H, W) uint8 at full resolution, 0 the background, and each pixel's
+        probability of its class (H, W). The map is the argmax of the upsampled logits (as in
+        `probabilities`); the probability is taken at the network's resolution and upsampled:
+        a full-size softmax over all C maps would cost more than the network."""
+        logits = self.net(self._input(rgb, depth)[None].to(self.device))[0]
+        size = rgb.shape[:2]
+        # max().indices, not argmax(): torch's argmax over the leading dim is 10x slower on CPU
+        labels = self._upsample(logits, size).max(dim=0).indices.to(torch.uint8)
+        confidence = self._upsample(torch.softmax(logits, dim=0).amax(dim=0, keepdim=True), size)
+        return labels.cpu().numpy(), confidence[0].cpu().numpy()
+
+    def detect(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> Detections:
+        """Instance masks at full resolution: one region per object class (`postprocess`)."""
+        labels, confidence = self.classify(rgb, depth)
+        return instances_from_labels(labels, confidence, self.class_ids, self.min_pixels)
+
+    def masks(
+        self, rgb: np.ndarray, depth: np.ndarray | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         """name -> mask for each object found, and name -> why for those seen too little."""
-        det = self.detect(rgb)
+        det = self.detect(rgb, depth)
         found = {self.name_of[i]: d.mask for i, d in det.found.items()}
         missing = {self.name_of[i]: f"only {n} pixels segmented" for i, n in det.too_small.items()}
         return found, missing

@@ -2,7 +2,9 @@
 
 A small U-Net: four stride-2 stages of depthwise-separable residual blocks and a
 decoder with skip connections. It runs at half resolution (320x240 for a
-640x480 camera) and its logits are upsampled to the full image.
+640x480 camera) and its logits are upsampled to the full image. With `depth`, the
+depth image is a fourth input channel: it gives the objects' metric size, which
+tells apart objects that differ in nothing else (the two clamps).
 """
 
 from __future__ import annotations
@@ -19,6 +21,12 @@ class SegNetConfig:
     n_classes: int  # background + objects
     widths: tuple[int, ...] = (24, 48, 96, 160)
     input_scale: float = 0.5  # the network sees the image at this scale
+    depth: bool = False  # depth in metres as a fourth input channel
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SegNetConfig:
+        """From a checkpoint's config; fields it predates take their defaults."""
+        return cls(**{**d, "widths": tuple(d.get("widths", cls.widths))})
 
 
 def _conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -45,7 +53,7 @@ class SegNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         w = cfg.widths
-        self.stem = _conv(3, w[0], 2)  # 1/2 of the network's input
+        self.stem = _conv(4 if cfg.depth else 3, w[0], 2)  # 1/2 of the network's input
         self.down = nn.ModuleList()
         for a, b in zip(w[:-1], w[1:], strict=True):
             self.down.append(nn.Sequential(_conv(a, b, 2), SeparableBlock(b), SeparableBlock(b)))
@@ -55,7 +63,8 @@ class SegNet(nn.Module):
         self.head = nn.Conv2d(w[0], cfg.n_classes, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, 3, H, W) normalised image at the network's scale -> logits at the same size."""
+        """(B, 3 or 4, H, W) normalised image (and depth) at the network's scale -> logits at
+        the same size."""
         size = x.shape[-2:]
         skips = [self.stem(x)]
         for stage in self.down:

@@ -31,9 +31,27 @@ def instances(
     min_confidence: float = 0.5,
 ) -> Detections:
     """probabilities (C, H, W), softmax over classes with class 0 the background."""
-    labels = probabilities.argmax(axis=0)
+    return instances_from_labels(
+        probabilities.argmax(axis=0),
+        probabilities.max(axis=0),
+        class_ids,
+        min_pixels,
+        min_confidence,
+    )
+
+
+def instances_from_labels(
+    labels: np.ndarray,
+    confidence: np.ndarray,
+    class_ids: list[int],
+    min_pixels: int = 150,
+    min_confidence: float = 0.5,
+) -> Detections:
+    """The same from the class map (H, W) and each pixel's probability of its class (H, W): what
+    a caller that computed the argmax on its own device passes, instead of all C maps."""
     out = Detections()
-    for c in np.unique(labels):
+    present = np.nonzero(np.bincount(labels.ravel(), minlength=1))[0]  # np.unique sorts: slower
+    for c in present:
         if c == 0:
             continue
         n, comp, stats, _ = cv2.connectedComponentsWithStats((labels == c).astype(np.uint8), 8)
@@ -46,7 +64,7 @@ def instances(
             out.too_small[obj_id] = area
             continue
         mask = comp == biggest
-        conf = float(probabilities[c][mask].mean())
+        conf = float(confidence[mask].mean())
         if conf < min_confidence:
             out.too_small[obj_id] = area
             continue

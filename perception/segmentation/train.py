@@ -1,6 +1,7 @@
 """Train the segmentation network on a rendered BOP dataset; resumable, with progress and curves.
 
     python -m perception.segmentation.train --data DIR --out RUN [--steps 4000] [--time-budget S]
+        [--rgb-only] [--bf16]
 
 RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
 command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
@@ -109,6 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-every", type=int, default=250)
     p.add_argument("--log-every", type=int, default=25)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--rgb-only", action="store_true", help="colour alone, without the depth channel"
+    )
+    p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
     torch.set_flush_denormal(True)
@@ -119,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     objects = [
         {"id": i, "name": models[i].name, "symmetric": models[i].symmetric} for i in class_ids
     ]
-    cfg = SegNetConfig(n_classes=len(class_ids) + 1)
+    cfg = SegNetConfig(n_classes=len(class_ids) + 1, depth=not args.rgb_only)
     run = {
         "architecture": SegNet.architecture,
         "config": asdict(cfg),
@@ -131,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             "batch": args.batch,
             "lr": args.lr,
             "seed": args.seed,
+            "bf16": args.bf16,
         },
     }
     net = SegNet(cfg).to(device)
@@ -142,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     last = args.out / "last.pt"
     if last.exists():
         state = checkpoint.load(last, SegNet.architecture)
-        if (state["config"], state["objects"]) != (run["config"], objects):
+        if (SegNetConfig.from_dict(state["config"]), state["objects"]) != (cfg, objects):
             print(f"error: {args.out} holds a run with another configuration", file=sys.stderr)
             return 2
         net.load_state_dict(state["model"])
@@ -151,7 +157,14 @@ def main(argv: list[str] | None = None) -> int:
         step = state["step"]
         log = RunLog(args.out, state["history"], state["best"])
     ds = SegmentationData(
-        args.data, args.split, class_ids, cfg.input_scale, True, args.seed, progress=not args.quiet
+        args.data,
+        args.split,
+        class_ids,
+        cfg.input_scale,
+        True,
+        args.seed,
+        progress=not args.quiet,
+        depth=cfg.depth,
     )
     val = None
     if (args.data / args.val_split).is_dir():
@@ -163,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
                 cfg.input_scale,
                 False,
                 progress=not args.quiet,
+                depth=cfg.depth,
             ),
             batch_size=8,
         )
@@ -190,7 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         sampler = RandomSampler(ds, generator=torch.Generator().manual_seed(args.seed + epoch))
         for x, y in DataLoader(ds, batch_size=args.batch, sampler=sampler, drop_last=True):
             x, y = x.to(device), y.to(device)
-            loss = segmentation_loss(net(x), y)
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=args.bf16):
+                logits = net(x)
+            loss = segmentation_loss(logits.float(), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
