@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> dict:
     for k, v in training.items():
         print(f"{k:28s} {v:10.1f}")
     print(
-        f"{'segmentation, 640x480 frame':28s} {seg_ms:10.1f} ms (network, softmax, "
+        f"{'segmentation, 640x480 frame':28s} {seg_ms:10.1f} ms (network, class map, "
         "connected components)"
     )
     write_json(args.out, result)

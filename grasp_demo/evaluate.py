@@ -1,7 +1,7 @@
 """Grasp success over many seeded episodes, for several pose sources side by side.
 
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
-        --pose-source oracle [icp wposenet] [--workers 2] [--out DIR]
+        --pose-source oracle [icp wposenet] [--masks learned|oracle] [--workers 2] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source, so all sources face the same
 scenes. Success rates count attempts (objects for which a collision-free, reachable
@@ -205,7 +205,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
     p.add_argument("--robot", default="embedded")
-    p.add_argument("--masks", default="oracle", choices=("learned", "oracle"))
+    p.add_argument(
+        "--masks",
+        default="learned",
+        choices=("learned", "oracle"),
+        help="the shipped segmentation network (default) or the renderer's (oracle)",
+    )
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
     p.add_argument("--force", action="store_true")

@@ -1,7 +1,7 @@
 """Run one grasping episode: perceive, plan, pick, and record it.
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
-    [--pose-source wposenet+icp|wposenet|icp|oracle] [--masks oracle|learned]
+    [--pose-source wposenet+icp|wposenet|icp|oracle] [--masks learned|oracle]
     [--robot embedded|menagerie] [--models DIR] [--record FILE.rrd]
 """
 
@@ -29,7 +29,12 @@ def parser() -> argparse.ArgumentParser:
         default="wposenet+icp",
         help="the shipped W-PoseNet and refiner, then ICP (default); oracle reads the simulator",
     )
-    p.add_argument("--masks", choices=MASK_SOURCES, default="oracle")
+    p.add_argument(
+        "--masks",
+        choices=MASK_SOURCES,
+        default="learned",
+        help="the shipped segmentation network (default) or the renderer's (oracle)",
+    )
     p.add_argument(
         "--checkpoint", type=Path, help="W-PoseNet checkpoint (default: the shipped weights)"
     )
@@ -56,17 +61,25 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def default_recording(scene: str, seed: int, folder: Path = Path("recordings")) -> Path:
+    """folder/<scene>_seed<S>.rrd, or the first free <scene>_seed<S>_<k>.rrd: running the demo
+    again keeps the earlier recording and does not refuse (an explicit --record that exists
+    does)."""
+    path = folder / f"{scene}_seed{seed}.rrd"
+    k = 2
+    while path.exists():
+        path = folder / f"{scene}_seed{seed}_{k}.rrd"
+        k += 1
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from grasp_demo.episode import Episode, EpisodeConfig
     from perception.checkpoint import CheckpointError
     from scenes import SceneError
 
-    record = (
-        None
-        if args.no_record
-        else (args.record or Path("recordings") / f"{args.scene}_seed{args.seed}.rrd")
-    )
+    record = None if args.no_record else (args.record or default_recording(args.scene, args.seed))
     if record is not None and record.exists():
         print(
             f"error: {record} exists; pass another --record (recordings are never overwritten)",

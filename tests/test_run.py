@@ -20,3 +20,15 @@ def test_bad_input_is_named(tmp_path, capsys):
     missing = tmp_path / "nowhere.pt"
     assert run_main(["--pose-source", "wposenet", "--checkpoint", str(missing), "--no-record"]) == 2
     assert "nowhere.pt does not exist" in capsys.readouterr().err
+
+
+def test_the_default_recording_never_replaces_an_earlier_one(tmp_path):
+    from grasp_demo.run import default_recording
+
+    first = default_recording("ycb_table", 0, tmp_path)
+    assert first == tmp_path / "ycb_table_seed0.rrd"
+    first.write_bytes(b"earlier")
+    second = default_recording("ycb_table", 0, tmp_path)
+    assert second == tmp_path / "ycb_table_seed0_2.rrd"
+    second.write_bytes(b"earlier too")
+    assert default_recording("ycb_table", 0, tmp_path).name == "ycb_table_seed0_3.rrd"
