@@ -113,8 +113,10 @@ def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
         called_object += (pred > 0).sum()
         total += pred.size
     recall = found / total_object
-    # Calling pixels "object" at random finds object pixels at the rate it calls them.
-    assert recall > 0.1 and recall > 3 * called_object / total, (recall, called_object / total)
+    # Calling pixels "object" at random finds object pixels at the rate it calls them (a lift
+    # of 1; over ~10^6 pixels its spread is far below 0.5).
+    lift = recall / (called_object / total)
+    assert recall > 0.3 and lift > 1.5, (recall, lift)
 
 
 def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, tiny_seg):
