@@ -30,7 +30,7 @@ class LearnedMasks:
         path: Path | None = None,
     ):
         self.net, self.objects, self.device = net.eval(), objects, device
-        self.path = path  # the weights' file, where they came from one
+        self.path = path  # the weights file, when loaded from one
         self.class_ids = [o["id"] for o in objects]
         self.name_of = {o["id"]: o["name"] for o in objects}
         self.min_pixels = min_pixels
