@@ -198,3 +198,13 @@ def test_the_loss_rewards_finding_small_objects():
     assert segmentation_loss(right, target) < 0.1
     # Calling everything background costs far more than its 1% of pixels would suggest.
     assert segmentation_loss(all_background, target) > 1.0
+
+
+def test_evaluation_reports_the_class_map_and_the_estimators_masks(tiny_bop, tiny_seg):
+    from perception.segmentation.evaluate import evaluate, markdown
+
+    r = evaluate(tiny_bop, "val", tiny_seg, pose_check=1, progress=False)
+    assert 0.0 <= r["miou"] <= 1.0 and 0.0 <= r["masks"]["miou"] <= 1.0
+    assert r["masks"]["per_class_iou"].keys() == r["per_class_iou"].keys()
+    assert r["pose_under_2cm"]["instances"] > 0
+    assert "masks: IoU" in markdown(r, "tiny")

@@ -48,6 +48,7 @@ def evaluate(
     class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
     n = len(seg.class_ids) + 1
     conf = np.zeros((n, n), np.int64)
+    conf_masks = np.zeros((n, n), np.int64)  # of the post-processed masks the estimator gets
     per_instance = []
     poses = []
     times = []
@@ -63,20 +64,26 @@ def evaluate(
         det = instances_from_labels(pred, confidence, seg.class_ids, seg.min_pixels)
         times.append(time.perf_counter() - t0)
         truth = label_map(bop, sid, iid, class_of, rgb.shape[:2])
+        final = np.zeros_like(pred)
+        for obj_id, d in det.found.items():
+            final[d.mask] = class_of[obj_id]
         idx = truth.reshape(-1).astype(np.int64) * n + pred.reshape(-1)
         conf += np.bincount(idx, minlength=n * n).reshape(n, n)
+        idx = truth.reshape(-1).astype(np.int64) * n + final.reshape(-1)
+        conf_masks += np.bincount(idx, minlength=n * n).reshape(n, n)
         for inst in bop.instances_of(sid, iid):
             if inst.obj_id not in class_of:
                 continue
             c = class_of[inst.obj_id]
             gt = bop.mask_visib(inst)
-            pm = pred == c
-            union = (gt | pm).sum()
+            pm, fm = pred == c, final == c
+            union, union_f = (gt | pm).sum(), (gt | fm).sum()
             per_instance.append(
                 {
                     "obj_id": inst.obj_id,
                     "visib_fract": inst.visib_fract,
                     "iou": float((gt & pm).sum() / union) if union else 1.0,
+                    "iou_masks": float((gt & fm).sum() / union_f) if union_f else 1.0,
                 }
             )
             if k < pose_check and inst.visib_fract >= 0.1:
@@ -98,14 +105,20 @@ def evaluate(
                     pts_all[gt & (depth > 0)], icps[inst.obj_id], inst.R, inst.t, m.points
                 )
                 poses.append({"obj_id": inst.obj_id, "learned": e_pred, "oracle": e_true})
-    iou = iou_from_confusion(conf)
     names = {o["id"]: o["name"] for o in seg.objects}
-    per_class = {names[i]: float(iou[class_of[i]]) for i in seg.class_ids}
-    visible = {}
-    for i in seg.class_ids:
-        vals = [r["iou"] for r in per_instance if r["obj_id"] == i and r["visib_fract"] > 0.5]
-        if vals:
-            visible[names[i]] = float(np.mean(vals))
+
+    def summary(conf: np.ndarray, key: str) -> tuple[np.ndarray, dict, dict]:
+        iou = iou_from_confusion(conf)
+        per_class = {names[i]: float(iou[class_of[i]]) for i in seg.class_ids}
+        visible = {}
+        for i in seg.class_ids:
+            vals = [r[key] for r in per_instance if r["obj_id"] == i and r["visib_fract"] > 0.5]
+            if vals:
+                visible[names[i]] = float(np.mean(vals))
+        return iou, per_class, visible
+
+    iou, per_class, visible = summary(conf, "iou")
+    iou_m, per_class_m, visible_m = summary(conf_masks, "iou_masks")
     out = {
         "images": len(bop.images),
         "miou": float(np.nanmean(iou[1:])),
@@ -113,6 +126,14 @@ def evaluate(
         "per_class_iou": per_class,
         "mean_iou_of_objects_over_half_visible": visible,
         "min_iou_of_objects_over_half_visible": min(visible.values()) if visible else None,
+        # The same of the instance masks after post-processing (largest region per class,
+        # small or unsure regions dropped): what the pose estimator is given.
+        "masks": {
+            "miou": float(np.nanmean(iou_m[1:])),
+            "per_class_iou": per_class_m,
+            "mean_iou_of_objects_over_half_visible": visible_m,
+            "min_iou_of_objects_over_half_visible": min(visible_m.values()) if visible_m else None,
+        },
         "ms_per_frame": 1000 * float(np.median(times)),
     }
     if poses:
@@ -137,14 +158,24 @@ def markdown(r: dict, title: str) -> str:
         "",
         f"Mean IoU over the objects: **{100 * r['miou']:.1f}%** "
         f"(background {100 * r['background_iou']:.1f}%), {r['images']} images, "
-        f"{r['ms_per_frame']:.0f} ms per frame.",
+        f"{r['ms_per_frame']:.0f} ms per frame. Of the instance masks after post-processing "
+        f"(what the pose estimator is given): **{100 * r['masks']['miou']:.1f}%**.",
         "",
-        "| object | IoU (%) | IoU when > 50% visible (%) |",
-        "|---|---:|---:|",
+        "| object | IoU (%) | IoU when > 50% visible (%) | masks: IoU (%) | masks: when > 50% "
+        "visible (%) |",
+        "|---|---:|---:|---:|---:|",
     ]
+
+    def pct(v: float | None) -> str:
+        return "" if v is None else f"{100 * v:.1f}"
+
+    m = r["masks"]
     for name, v in r["per_class_iou"].items():
         vis = r["mean_iou_of_objects_over_half_visible"].get(name)
-        lines.append(f"| {name} | {100 * v:.1f} | {'' if vis is None else f'{100 * vis:.1f}'} |")
+        vis_m = m["mean_iou_of_objects_over_half_visible"].get(name)
+        lines.append(
+            f"| {name} | {pct(v)} | {pct(vis)} | {pct(m['per_class_iou'][name])} | {pct(vis_m)} |"
+        )
     if "pose_under_2cm" in r:
         p = r["pose_under_2cm"]
         lines += [
