@@ -329,11 +329,9 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
 
 def _budget(checkpoints: list[str]) -> str:
     """The ablation runs' training budget, read from their checkpoints."""
-    import torch
-
     seen = set()
     for path in checkpoints:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
+        ck = checkpoint.load(path)
         seen.add((ck["train"]["steps"], ck["train"]["batch"]))
     budgets = ", ".join(f"{steps} steps of batch {batch}" for steps, batch in sorted(seen))
     return f"Budget: {budgets} per variant" + (

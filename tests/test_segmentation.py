@@ -134,51 +134,33 @@ def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, t
 
 
 def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
+    from perception import checkpoint
     from perception.dataset import Augmentation, PoseDataset
 
     ids = list(range(1, 22))
-    oracle = PoseDataset(
-        tiny_bop, "val", ids, augmentation=Augmentation.none(), progress=False, cache_root=tmp_path
-    )
-    learned = PoseDataset(
-        tiny_bop,
-        "val",
-        ids,
-        augmentation=Augmentation.none(),
-        progress=False,
-        cache_root=tmp_path,
-        masks="learned",
-        segmentation=tiny_seg,
-    )
+
+    def samples(cache_root, **masks):
+        return PoseDataset(
+            tiny_bop,
+            "val",
+            ids,
+            augmentation=Augmentation.none(),
+            progress=False,
+            cache_root=cache_root,
+            **masks,
+        )
+
+    oracle = samples(tmp_path)
+    learned = samples(tmp_path, masks="learned", segmentation=tiny_seg)
     assert len(learned) <= len(oracle)
     assert len(list(tmp_path.iterdir())) == 2  # one cache per mask source
     # Other segmentation weights must not reuse the first weights' masks.
-    from perception import checkpoint
-
     ckpt = checkpoint.load(tiny_seg)
     ckpt["model"]["head.bias"] = ckpt["model"]["head.bias"] + 0.1
     other = tmp_path / "other_weights" / "seg.pt"
     checkpoint.save(other, {k: v for k, v in ckpt.items() if k != "format"})
-    PoseDataset(
-        tiny_bop,
-        "val",
-        ids,
-        augmentation=Augmentation.none(),
-        progress=False,
-        cache_root=tmp_path / "caches",
-        masks="learned",
-        segmentation=other,
-    )
-    PoseDataset(
-        tiny_bop,
-        "val",
-        ids,
-        augmentation=Augmentation.none(),
-        progress=False,
-        cache_root=tmp_path / "caches",
-        masks="learned",
-        segmentation=tiny_seg,
-    )
+    samples(tmp_path / "caches", masks="learned", segmentation=other)
+    samples(tmp_path / "caches", masks="learned", segmentation=tiny_seg)
     assert len(list((tmp_path / "caches").iterdir())) == 2
     with pytest.raises(ValueError, match="oracle"):
         PoseDataset(tiny_bop, "val", ids, progress=False, masks="sketched")

@@ -29,11 +29,15 @@ def label_map(
     return labels
 
 
+def _network_size(image: np.ndarray, scale: float) -> tuple[int, int]:
+    """(width, height) of the network's input, as cv2.resize takes it."""
+    h, w = image.shape[:2]
+    return int(round(w * scale)), int(round(h * scale))
+
+
 def to_network(rgb: np.ndarray, scale: float) -> np.ndarray:
     """Full-resolution uint8 RGB -> the network's input size, uint8."""
-    h, w = rgb.shape[:2]
-    size = (int(round(w * scale)), int(round(h * scale)))
-    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+    return cv2.resize(rgb, _network_size(rgb, scale), interpolation=cv2.INTER_AREA)
 
 
 # Depth enters the network as (d - offset) / range: the tabletop lies 0.5 to 1.5 m away.
@@ -44,8 +48,7 @@ DEPTH_RANGE_M = 0.5
 def depth_to_network(depth: np.ndarray, scale: float) -> np.ndarray:
     """Full-resolution depth (metres) -> the network's input size; nearest, so that no depth
     is invented between an object and what lies behind it."""
-    h, w = depth.shape[:2]
-    size = (int(round(w * scale)), int(round(h * scale)))
+    size = _network_size(depth, scale)
     return cv2.resize(depth.astype(np.float32), size, interpolation=cv2.INTER_NEAREST)
 
 

@@ -70,14 +70,19 @@ class LearnedMasks:
             )
         return normalise(to_network(rgb, scale), depth_to_network(np.nan_to_num(depth), scale))
 
-    def _upsample(self, x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    def _logits(self, rgb: np.ndarray, depth: np.ndarray | None) -> torch.Tensor:
+        """(C, h, w) at the network's resolution."""
+        return self.net(self._input(rgb, depth)[None].to(self.device))[0]
+
+    @staticmethod
+    def _upsample(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
         return F.interpolate(x[None], size=size, mode="bilinear", align_corners=False)[0]
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
         """(C, H, W) class probabilities at the image's full resolution; `depth` (metres) is
         required by networks trained with it (`needs_depth`)."""
-        logits = self.net(self._input(rgb, depth)[None].to(self.device))[0]
+        logits = self._logits(rgb, depth)
         return torch.softmax(self._upsample(logits, rgb.shape[:2]), dim=0).cpu().numpy()
 
     @torch.no_grad()
@@ -88,7 +93,7 @@ class LearnedMasks:
         probability of its class (H, W). The map is the argmax of the upsampled logits (as in
         `probabilities`); the probability is taken at the network's resolution and upsampled:
         a full-size softmax over all C maps would cost more than the network."""
-        logits = self.net(self._input(rgb, depth)[None].to(self.device))[0]
+        logits = self._logits(rgb, depth)
         size = rgb.shape[:2]
         # max().indices, not argmax(): torch's argmax over the leading dim is 10x slower on CPU
         labels = self._upsample(logits, size).max(dim=0).indices.to(torch.uint8)
