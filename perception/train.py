@@ -22,10 +22,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.distributed as dist
 from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
-from perception import checkpoint, losses, metrics, models, predict
+from perception import checkpoint, distributed, losses, metrics, models, predict
 from perception.dataset import Augmentation, CropConfig, PoseDataset
 from perception.nn.encoder import EncoderConfig
 from perception.nn.rotation import quaternion_to_matrix
@@ -71,23 +70,6 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--cache", type=Path, default=None, help="where decoded crops are kept")
     p.add_argument("--quiet", action="store_true")
     return p
-
-
-# --- distributed --------------------------------------------------------------------------
-
-
-def _setup_device() -> tuple[torch.device, int, int]:
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    rank = int(os.environ.get("RANK", "0"))
-    if world > 1:
-        backend = "nccl" if torch.cuda.is_available() else "gloo"
-        dist.init_process_group(backend)
-    if torch.cuda.is_available():
-        local = int(os.environ.get("LOCAL_RANK", "0"))
-        torch.cuda.set_device(local)
-        return torch.device("cuda", local), rank, world
-    torch.set_flush_denormal(True)  # denormals slow these networks 10-20x on a CPU
-    return torch.device("cpu"), rank, world
 
 
 def _to(batch: dict, device) -> dict:
@@ -237,7 +219,7 @@ def _objects(data: Path, ids: list[int] | None) -> list[dict]:
 
 
 def train(args) -> dict:
-    device, rank, world = _setup_device()
+    device, rank, world = distributed.setup()
     torch.manual_seed(args.seed + rank)
     if device.type == "cpu":
         torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 1) // world))
@@ -389,7 +371,7 @@ def train(args) -> dict:
                         flush=True,
                     )
             budget_out = args.time_budget is not None and elapsed > args.time_budget
-            done = step >= args.steps or budget_out
+            done = step >= args.steps or distributed.any_rank(budget_out, device)
             if rank == 0 and (step % args.eval_every == 0 or done):
                 score = None
                 if val_loader is not None:
@@ -409,8 +391,7 @@ def train(args) -> dict:
             if done:
                 break
         epoch += 1
-    if world > 1:
-        dist.destroy_process_group()
+    distributed.teardown()
     return {"step": step, "best": log.best, "history": log.history}
 
 

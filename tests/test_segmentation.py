@@ -190,3 +190,63 @@ def test_evaluation_reports_the_class_map_and_the_estimators_masks(tiny_bop, tin
     assert r["masks"]["per_class_iou"].keys() == r["per_class_iou"].keys()
     assert r["pose_under_2cm"]["instances"] > 0
     assert "masks: IoU" in markdown(r, "tiny")
+
+
+def test_the_loss_equals_its_one_hot_definition():
+    from perception.segmentation.train import segmentation_loss
+
+    torch.manual_seed(0)
+    logits = (3 * torch.randn(2, 6, 12, 16)).requires_grad_()
+    target = torch.randint(0, 6, (2, 12, 16))
+    target[:, :4] = 0
+    target[target == 4] = 5  # one class absent: it must not enter the Dice mean
+    weight = torch.tensor([0.25, 1, 1, 1, 1, 1])
+    ce = torch.nn.functional.cross_entropy(logits, target, weight=weight)
+    prob = torch.softmax(logits, 1)
+    onehot = torch.nn.functional.one_hot(target, 6).permute(0, 3, 1, 2).float()
+    inter, total = (prob * onehot).sum((0, 2, 3)), (prob + onehot).sum((0, 2, 3))
+    present = torch.tensor([False, True, True, True, False, True])
+    expected = ce + (1 - (2 * inter[present] + 1) / (total[present] + 1)).mean()
+    got = segmentation_loss(logits, target)
+    assert torch.allclose(got, expected, atol=1e-6)
+    (g_got,) = torch.autograd.grad(got, logits)
+    (g_exp,) = torch.autograd.grad(expected, logits)
+    assert torch.allclose(g_got, g_exp, atol=1e-7)
+
+
+def test_training_crops_are_windows_around_an_object(tiny_bop):
+    from perception.bop import read_models
+    from perception.segmentation.data import SegmentationData
+
+    ids = sorted(read_models(tiny_bop, n_points=8))
+    kw = dict(progress=False, depth=True, crop=(40, 56))
+    ds = SegmentationData(tiny_bop, "train", ids, 0.5, True, 3, **kw)
+    for i in range(len(ds)):
+        x, y = ds[i]
+        assert x.shape == (4, 40, 56) and y.shape == (40, 56)
+        assert (y > 0).any(), "a window around an object holds some of it"
+    again = SegmentationData(tiny_bop, "train", ids, 0.5, True, 3, **kw)
+    assert torch.equal(ds[0][0], again[0][0]), "same seed, same window"
+    full = SegmentationData(tiny_bop, "train", ids, 0.5, False, 3, **kw)
+    assert full[0][1].shape != (40, 56), "validation sees whole images"
+
+
+def test_two_process_training_stops_together_on_its_time_budget(tiny_bop, tmp_path):
+    """torchrun with two CPU processes (gloo): a time budget that runs out at different steps
+    on each rank must stop both, not leave one waiting for the other's gradients."""
+    import os
+    import subprocess
+    import sys
+
+    from perception import checkpoint
+
+    out = tmp_path / "ddp"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2"]
+    cmd += ["--standalone", "-m", "perception.segmentation.train", "--data"]
+    cmd += [str(tiny_bop), "--out", str(out), "--steps", "1000", "--time-budget", "3"]
+    cmd += ["--batch", "2", "--crop", "48", "64", "--eval-every", "1000", "--quiet"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    state = checkpoint.load(out / "last.pt", "segnet")
+    assert 0 < state["step"] < 1000 and state["train"]["processes"] == 2

@@ -1,6 +1,6 @@
 """Images (and depth) and class maps of a BOP split at the network's scale, decoded once into
-memory-mapped arrays, with per-sample colour, depth and flip augmentation seeded by
-(seed, epoch, index)."""
+memory-mapped arrays, with per-sample colour, depth and flip augmentation and optional
+object-centred crops, seeded by (seed, epoch, index)."""
 
 from __future__ import annotations
 
@@ -75,12 +75,16 @@ class SegmentationData(Dataset):
         cache_root: Path | None = None,
         progress: bool = True,
         depth: bool = False,
+        crop: tuple[int, int] | None = None,
     ):
+        """`crop` (height, width at the network's scale): when augmenting, each sample is a
+        window of that size around a pixel of one of its objects (chosen uniformly among the
+        objects present, so that small objects are seen as often as large ones)."""
         self.bop = BopSplit(root, split)
         self.class_ids = list(class_ids)
         self.class_of = {o: k + 1 for k, o in enumerate(self.class_ids)}
         self.scale, self.augment, self.seed, self.epoch = scale, augment, seed, 0
-        self.with_depth = depth
+        self.with_depth, self.crop = depth, crop
         folder = (Path(cache_root) if cache_root else Path(root) / "cache") / (
             f"seg_{split}_{len(self.bop.images)}_{scale}_{'-'.join(map(str, self.class_ids))}"
             + ("_depth" if depth else "")
@@ -140,8 +144,35 @@ class SegmentationData(Dataset):
             if depth is not None:  # a sensor's noise, and its holes
                 noisy = depth + rng.normal(0, 0.002, depth.shape).astype(np.float32)
                 depth = np.where(rng.random(depth.shape) < 0.01, 0.0, noisy)
+            if self.crop is not None:
+                rgb, lab, depth = _crop(rgb, lab, depth, self.crop, rng)
             if rng.random() < 0.5:
                 rgb, lab = rgb[:, ::-1], lab[:, ::-1]
                 depth = depth[:, ::-1] if depth is not None else None
         x = normalise(rgb, depth)
         return x, torch.from_numpy(np.ascontiguousarray(lab).astype(np.int64))
+
+
+def _crop(
+    rgb: np.ndarray,
+    lab: np.ndarray,
+    depth: np.ndarray | None,
+    size: tuple[int, int],
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A `size` window around a random pixel of a random object present (anywhere when the image
+    has none), shifted by up to a quarter of the window so that objects are not always central."""
+    h, w = lab.shape
+    ch, cw = min(size[0], h), min(size[1], w)
+    present = np.flatnonzero(np.bincount(lab.reshape(-1))[1:]) + 1
+    if len(present):
+        ys, xs = np.nonzero(lab == rng.choice(present))
+        k = rng.integers(len(ys))
+        cy = ys[k] + rng.integers(-ch // 4, ch // 4 + 1)
+        cx = xs[k] + rng.integers(-cw // 4, cw // 4 + 1)
+    else:
+        cy, cx = rng.integers(h), rng.integers(w)
+    y0 = int(np.clip(cy - ch // 2, 0, h - ch))
+    x0 = int(np.clip(cx - cw // 2, 0, w - cw))
+    window = (slice(y0, y0 + ch), slice(x0, x0 + cw))
+    return rgb[window], lab[window], depth[window] if depth is not None else None

@@ -1,10 +1,12 @@
 """Train the segmentation network on a rendered BOP dataset; resumable, with progress and curves.
 
     python -m perception.segmentation.train --data DIR --out RUN [--steps 4000] [--time-budget S]
-        [--rgb-only] [--bf16]
+        [--rgb-only] [--bf16] [--crop H W]
 
 RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
 command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
+Under `torchrun --nproc-per-node N` it trains data-parallel (DDP), each process on `--batch`
+images; on a 2-core CPU two one-thread processes train about 1.5x faster than one process.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch.utils.data import DataLoader, RandomSampler
+from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
-from perception import checkpoint
+from perception import checkpoint, distributed
 from perception.bop import read_models
 from perception.run_log import RunLog
 from perception.segmentation.data import SegmentationData
@@ -35,16 +37,25 @@ def segmentation_loss(
 ) -> torch.Tensor:
     """Cross-entropy with the background down-weighted, plus a soft Dice term over the object
     classes present: objects cover a few percent of the image, and plain cross-entropy is then
-    content to call everything background."""
+    content to call everything background.
+
+    Dice_k = 1 - (2 sum_i p_ik [y_i = k] + 1) / (sum_i p_ik + |{i : y_i = k}| + 1), averaged over
+    the object classes k present in the batch; the overlap is gathered at each pixel's target
+    class rather than through a one-hot tensor of the logits' size, which cost half a training
+    step on the CPU.
+    """
     n = logits.shape[1]
-    weight = torch.ones(n, device=logits.device)
+    weight = torch.ones(n, device=logits.device, dtype=logits.dtype)
     weight[0] = background_weight
-    ce = F.cross_entropy(logits, target, weight=weight)
-    prob = torch.softmax(logits, dim=1)
-    onehot = F.one_hot(target, n).permute(0, 3, 1, 2).to(prob.dtype)
-    inter = (prob * onehot).sum(dim=(0, 2, 3))
-    total = prob.sum(dim=(0, 2, 3)) + onehot.sum(dim=(0, 2, 3))
-    present = onehot.sum(dim=(0, 2, 3)) > 0
+    logp = torch.log_softmax(logits, dim=1)
+    ce = F.nll_loss(logp, target, weight=weight)
+    prob = logp.exp()
+    t = target.reshape(-1)
+    at_target = prob.gather(1, target[:, None]).reshape(-1)
+    inter = torch.zeros(n, device=prob.device, dtype=prob.dtype).index_add(0, t, at_target)
+    count = torch.bincount(t, minlength=n).to(prob.dtype)
+    total = prob.sum(dim=(0, 2, 3)) + count
+    present = count > 0
     present[0] = False
     dice = 1 - (2 * inter[present] + 1) / (total[present] + 1)
     return ce + (dice.mean() if present.any() else 0.0)
@@ -105,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--val-split", default="val")
     p.add_argument("--steps", type=int, default=4000)
     p.add_argument("--time-budget", type=float, default=None, help="seconds")
-    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--batch", type=int, default=8, help="images per step and process")
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--eval-every", type=int, default=250)
     p.add_argument("--log-every", type=int, default=25)
@@ -113,12 +124,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--rgb-only", action="store_true", help="colour alone, without the depth channel"
     )
+    p.add_argument(
+        "--crop",
+        type=int,
+        nargs=2,
+        metavar=("H", "W"),
+        default=None,
+        help="train on object-centred windows of this size (at the network's scale)",
+    )
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="CPU threads per process (default: the cores shared among the processes)",
+    )
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    torch.set_flush_denormal(True)
+    device, rank, world = distributed.setup()
+    if device.type == "cpu":
+        torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 1) // world))
     torch.manual_seed(args.seed)
-    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    quiet = args.quiet or rank != 0
     models = read_models(args.data, n_points=8)
     class_ids = sorted(models)
     objects = [
@@ -134,9 +161,11 @@ def main(argv: list[str] | None = None) -> int:
             "split": args.split,
             "steps": args.steps,
             "batch": args.batch,
+            "processes": world,
             "lr": args.lr,
             "seed": args.seed,
             "bf16": args.bf16,
+            "crop": args.crop,
         },
     }
     net = SegNet(cfg).to(device)
@@ -156,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         sched.load_state_dict(state["scheduler"])
         step = state["step"]
         log = RunLog(args.out, state["history"], state["best"])
+    model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
     ds = SegmentationData(
         args.data,
         args.split,
@@ -163,11 +193,12 @@ def main(argv: list[str] | None = None) -> int:
         cfg.input_scale,
         True,
         args.seed,
-        progress=not args.quiet,
+        progress=not quiet,
         depth=cfg.depth,
+        crop=tuple(args.crop) if args.crop else None,
     )
     val = None
-    if (args.data / args.val_split).is_dir():
+    if rank == 0 and (args.data / args.val_split).is_dir():
         val = DataLoader(
             SegmentationData(
                 args.data,
@@ -175,13 +206,14 @@ def main(argv: list[str] | None = None) -> int:
                 class_ids,
                 cfg.input_scale,
                 False,
-                progress=not args.quiet,
+                progress=not quiet,
                 depth=cfg.depth,
             ),
             batch_size=8,
         )
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "run.json").write_text(json.dumps(run, indent=1))
+    if rank == 0:
+        (args.out / "run.json").write_text(json.dumps(run, indent=1))
 
     def save(name: str) -> None:
         checkpoint.save(
@@ -197,27 +229,31 @@ def main(argv: list[str] | None = None) -> int:
             },
         )
 
-    start, seen, epoch, done = time.perf_counter(), 0, 0, step >= args.steps
+    start, seen, done = time.perf_counter(), 0, step >= args.steps
+    epoch = step // max(1, len(ds) // (args.batch * world))  # a resumed run goes on, not over
     net.train()
     while not done:
         ds.set_epoch(epoch)
-        sampler = RandomSampler(ds, generator=torch.Generator().manual_seed(args.seed + epoch))
+        if world > 1:
+            sampler = DistributedSampler(ds, seed=args.seed)
+            sampler.set_epoch(epoch)
+        else:
+            sampler = RandomSampler(ds, generator=torch.Generator().manual_seed(args.seed + epoch))
         for x, y in DataLoader(ds, batch_size=args.batch, sampler=sampler, drop_last=True):
             x, y = x.to(device), y.to(device)
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=args.bf16):
-                logits = net(x)
+                logits = model(x)
             loss = segmentation_loss(logits.float(), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             sched.step()
             step += 1
-            seen += len(x)
+            seen += len(x) * world
             elapsed = time.perf_counter() - start
-            done = step >= args.steps or (
-                args.time_budget is not None and elapsed > args.time_budget
-            )
-            if step % args.log_every == 0:
+            budget_out = args.time_budget is not None and elapsed > args.time_budget
+            done = step >= args.steps or distributed.any_rank(budget_out, device)
+            if rank == 0 and step % args.log_every == 0:
                 rate = seen / elapsed
                 log.add(
                     {
@@ -227,19 +263,19 @@ def main(argv: list[str] | None = None) -> int:
                         "images_per_s": rate,
                     }
                 )
-                if not args.quiet:
-                    eta = (args.steps - step) * args.batch / max(rate, 1e-9)
+                if not quiet:
+                    eta = (args.steps - step) * args.batch * world / max(rate, 1e-9)
                     print(
                         f"step {step}/{args.steps} loss {float(loss.detach()):.4f} | "
                         f"{rate:.1f} images/s, ETA {eta / 60:.1f} min",
                         flush=True,
                     )
-            if step % args.eval_every == 0 or done:
+            if rank == 0 and (step % args.eval_every == 0 or done):
                 score = None
                 if val is not None:
                     v = validate(net, val, cfg.n_classes, device)
                     log.add({"kind": "val", "step": step, **v})
-                    if not args.quiet:
+                    if not quiet:
                         print(
                             f"validation at step {step}: mean IoU {100 * v['miou']:.1f}%",
                             flush=True,
@@ -250,6 +286,7 @@ def main(argv: list[str] | None = None) -> int:
             if done:
                 break
         epoch += 1
+    distributed.teardown()
     return 0
 
 

@@ -1,0 +1,43 @@
+"""The process group of a `torchrun` training (DDP), or a single process without one.
+
+    torchrun --nproc-per-node 2 -m perception.train ...   # two processes, gloo on a CPU
+
+On a CPU, two one-thread processes outrun one two-thread process on these small networks.
+"""
+
+from __future__ import annotations
+
+import os
+
+import torch
+import torch.distributed as dist
+
+
+def setup() -> tuple[torch.device, int, int]:
+    """(device, rank, world size); joins the process group that `torchrun` describes."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    if torch.cuda.is_available():
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        torch.cuda.set_device(local)
+        return torch.device("cuda", local), rank, world
+    torch.set_flush_denormal(True)  # denormals slow these networks 10-20x on a CPU
+    return torch.device("cpu"), rank, world
+
+
+def any_rank(flag: bool, device: torch.device) -> bool:
+    """True on every rank when `flag` is true on one: a time budget runs out at slightly
+    different steps on each process, and a rank that stopped alone would leave the others
+    waiting for its gradients forever."""
+    if not (dist.is_available() and dist.is_initialized()):
+        return flag
+    t = torch.tensor([float(flag)], device=device)
+    dist.all_reduce(t, op=dist.ReduceOp.MAX)
+    return bool(t.item())
+
+
+def teardown() -> None:
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
