@@ -1,5 +1,6 @@
 """Perception benchmark: per-object latency of W-PoseNet alone and with refinement, batch 1, and
-training throughput, on random inputs of the real sizes.
+training throughput (pose networks; segmentation on whole frames and on 160x160 windows), on
+random inputs of the real sizes.
 
     python benchmarks/bench_perception.py [--threads 2] [--out benchmarks/results/perception.json]
 """
@@ -125,6 +126,8 @@ def main(argv: list[str] | None = None) -> dict:
         ref_opt.step()
 
     training["refiner_fp32_batch16"] = 16 / (_median_ms(ref_step, 10, 2) / 1000)
+    training["segmentation_bf16_8_frames_320x240"] = _segmentation_train_rate(8, (240, 320))
+    training["segmentation_bf16_16_windows_160x160"] = _segmentation_train_rate(16, (160, 160))
     seg_ms = _segmentation_ms(args.repeats)
 
     result = {
@@ -150,15 +153,37 @@ def main(argv: list[str] | None = None) -> dict:
             f"{k:14s} {v['params_M']:7.1f}M {v['ms_per_object']:10.1f} "
             f"{v['ms_per_object_with_2_refinements']:10.1f}"
         )
-    print(f"{'training':28s} {'samples/s':>10s}")
+    print(f"{'training':38s} {'samples/s':>10s}")
     for k, v in training.items():
-        print(f"{k:28s} {v:10.1f}")
+        print(f"{k:38s} {v:10.1f}")
     print(
-        f"{'segmentation, 640x480 frame':28s} {seg_ms:10.1f} ms (network, class map, "
+        f"{'segmentation, 640x480 frame':38s} {seg_ms:10.1f} ms (network, class map, "
         "connected components)"
     )
     write_json(args.out, result)
     return result
+
+
+def _segmentation_train_rate(batch: int, size: tuple[int, int]) -> float:
+    """Images per second of one training step of the shipped segmentation architecture."""
+    from perception.segmentation.net import SegNet, SegNetConfig
+    from perception.segmentation.train import segmentation_loss
+
+    net = SegNet(SegNetConfig(n_classes=22, depth=True)).train()
+    opt = torch.optim.AdamW(net.parameters(), 1e-3)
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(batch, 4, *size, generator=g)
+    y = torch.randint(0, 22, (batch, *size), generator=g)
+
+    def step():
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            logits = net(x)
+        loss = segmentation_loss(logits.float(), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    return batch / (_median_ms(step, 8, warmup=2) / 1000)
 
 
 def _segmentation_ms(repeats: int) -> float:

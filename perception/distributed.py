@@ -1,8 +1,6 @@
 """The process group of a `torchrun` training (DDP), or a single process without one.
 
     torchrun --nproc-per-node 2 -m perception.train ...   # two processes, gloo on a CPU
-
-On a CPU, two one-thread processes outrun one two-thread process on these small networks.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@
 RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
 command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
 Under `torchrun --nproc-per-node N` it trains data-parallel (DDP), each process on `--batch`
-images; on a 2-core CPU two one-thread processes train about 1.5x faster than one process.
+images.
 """
 
 from __future__ import annotations
