@@ -1,7 +1,5 @@
-"""The process group of a `torchrun` training (DDP), or a single process without one.
-
-    torchrun --nproc-per-node 2 -m perception.train ...   # two processes, gloo on a CPU
-"""
+"""The process group of a `torchrun` training (DDP), or a single process without one: e.g.
+`torchrun --nproc-per-node 2 -m perception.train ...` runs two processes (gloo on a CPU)."""
 
 from __future__ import annotations
 
