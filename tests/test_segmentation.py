@@ -46,6 +46,18 @@ def test_network_shapes():
         assert net(torch.randn(1, 3, 240, 320)).shape == (1, 22, 240, 320)
         rgbd = SegNet(SegNetConfig(n_classes=22, depth=True)).eval()
         assert rgbd(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
+        fine = SegNet(SegNetConfig(n_classes=22, depth=True, fine_head=True)).eval()
+        assert fine(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
+
+
+def test_a_fine_head_network_gives_masks_at_camera_size():
+    net = SegNet(SegNetConfig(n_classes=22, depth=True, fine_head=True)).eval()
+    seg = LearnedMasks(net, [{"id": i, "name": str(i)} for i in range(1, 22)], torch.device("cpu"))
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    labels, confidence = seg.classify(rgb, np.full((480, 640), 1.0, np.float32))
+    assert labels.shape == (480, 640) and labels.max() < 22
+    assert np.isfinite(confidence).all()
 
 
 def test_a_checkpoint_config_from_before_depth_builds_a_colour_only_network():

@@ -22,6 +22,9 @@ class SegNetConfig:
     widths: tuple[int, ...] = (24, 48, 96, 160)
     input_scale: float = 0.5  # the network sees the image at this scale
     depth: bool = False  # depth in metres as a fourth input channel
+    # One more decoder stage, at the network's input resolution, so that the logits are not
+    # upsampled from a quarter of the camera's: for objects a few pixels thin (scissors).
+    fine_head: bool = False
 
     @classmethod
     def from_dict(cls, d: dict) -> SegNetConfig:
@@ -60,7 +63,16 @@ class SegNet(nn.Module):
         self.up = nn.ModuleList()
         for a, b in zip(w[::-1][:-1], w[::-1][1:], strict=True):
             self.up.append(nn.Sequential(_conv(a + b, b), SeparableBlock(b)))
-        self.head = nn.Conv2d(w[0], cfg.n_classes, 1)
+        self.fine = None
+        if cfg.fine_head:
+            c = w[0] // 2
+            self.fine = nn.ModuleDict(
+                {
+                    "input": _conv(4 if cfg.depth else 3, c),
+                    "fuse": nn.Sequential(_conv(w[0] + c, c), SeparableBlock(c)),
+                }
+            )
+        self.head = nn.Conv2d(w[0] // 2 if cfg.fine_head else w[0], cfg.n_classes, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3 or 4, H, W) normalised image (and depth) at the network's scale -> logits at
@@ -74,4 +86,8 @@ class SegNet(nn.Module):
             skip = skips.pop()
             y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             y = stage(torch.cat([y, skip], dim=1))
+        if self.fine is not None:
+            y = F.interpolate(y, size=size, mode="bilinear", align_corners=False)
+            y = self.fine["fuse"](torch.cat([y, self.fine["input"](x)], dim=1))
+            return self.head(y)
         return F.interpolate(self.head(y), size=size, mode="bilinear", align_corners=False)

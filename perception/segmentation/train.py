@@ -1,7 +1,7 @@
 """Train the segmentation network on a rendered BOP dataset; resumable, with progress and curves.
 
     python -m perception.segmentation.train --data DIR --out RUN [--steps 4000] [--time-budget S]
-        [--rgb-only] [--bf16] [--crop H W]
+        [--rgb-only] [--bf16] [--crop H W] [--fine-head]
 
 RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
 command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
@@ -132,6 +132,11 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="train on object-centred windows of this size (at the network's scale)",
     )
+    p.add_argument(
+        "--fine-head",
+        action="store_true",
+        help="logits at the network's input resolution, not a quarter of it (thin objects)",
+    )
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
     p.add_argument(
         "--threads",
@@ -151,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     objects = [
         {"id": i, "name": models[i].name, "symmetric": models[i].symmetric} for i in class_ids
     ]
-    cfg = SegNetConfig(n_classes=len(class_ids) + 1, depth=not args.rgb_only)
+    cfg = SegNetConfig(
+        n_classes=len(class_ids) + 1, depth=not args.rgb_only, fine_head=args.fine_head
+    )
     run = {
         "architecture": SegNet.architecture,
         "config": asdict(cfg),
