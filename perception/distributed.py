@@ -9,8 +9,9 @@ import torch
 import torch.distributed as dist
 
 
-def setup() -> tuple[torch.device, int, int]:
-    """(device, rank, world size); joins the process group that `torchrun` describes."""
+def setup(threads: int | None = None) -> tuple[torch.device, int, int]:
+    """(device, rank, world size); joins the process group that `torchrun` describes. On a CPU
+    each process takes `threads` threads, by default an equal share of the cores."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     if world > 1 and not dist.is_initialized():
@@ -20,6 +21,7 @@ def setup() -> tuple[torch.device, int, int]:
         torch.cuda.set_device(local)
         return torch.device("cuda", local), rank, world
     torch.set_flush_denormal(True)  # denormals slow these networks 10-20x on a CPU
+    torch.set_num_threads(threads or max(1, (os.cpu_count() or 1) // world))
     return torch.device("cpu"), rank, world
 
 

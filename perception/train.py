@@ -219,10 +219,8 @@ def _objects(data: Path, ids: list[int] | None) -> list[dict]:
 
 
 def train(args) -> dict:
-    device, rank, world = distributed.setup()
+    device, rank, world = distributed.setup(args.threads)
     torch.manual_seed(args.seed + rank)
-    if device.type == "cpu":
-        torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 1) // world))
     out: Path = args.out
     objects = _objects(args.data, args.objects)
     run = _run_config(args, objects)

@@ -146,9 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    device, rank, world = distributed.setup()
-    if device.type == "cpu":
-        torch.set_num_threads(args.threads or max(1, (os.cpu_count() or 1) // world))
+    device, rank, world = distributed.setup(args.threads)
     torch.manual_seed(args.seed)
     quiet = args.quiet or rank != 0
     models = read_models(args.data, n_points=8)
