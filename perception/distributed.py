@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
 import torch
 import torch.distributed as dist
 
@@ -34,6 +35,16 @@ def any_rank(flag: bool, device: torch.device) -> bool:
     t = torch.tensor([float(flag)], device=device)
     dist.all_reduce(t, op=dist.ReduceOp.MAX)
     return bool(t.item())
+
+
+def from_rank0(values: np.ndarray, device: torch.device) -> np.ndarray:
+    """Rank 0's `values` on every rank (float64, same shape on all), for what only rank 0
+    computes, such as a validation's outcome."""
+    if not (dist.is_available() and dist.is_initialized()):
+        return values
+    t = torch.as_tensor(np.asarray(values, np.float64), device=device).clone()
+    dist.broadcast(t, src=0)
+    return t.cpu().numpy()
 
 
 def teardown() -> None:

@@ -62,7 +62,7 @@ def test_a_fine_head_network_gives_masks_at_camera_size():
 
 def test_a_checkpoint_config_from_before_depth_builds_a_colour_only_network():
     cfg = SegNetConfig.from_dict({"n_classes": 22, "widths": [24, 48, 96, 160], "input_scale": 0.5})
-    assert cfg == SegNetConfig(n_classes=22) and not cfg.depth
+    assert cfg == SegNetConfig(n_classes=22, centred=False) and not cfg.depth
 
 
 def test_the_depth_channel_is_the_scaled_depth_image(tiny_bop):
@@ -75,10 +75,12 @@ def test_the_depth_channel_is_the_scaled_depth_image(tiny_bop):
     x, y = ds[0]
     assert x.shape == (4, *y.shape)
     split = BopSplit(tiny_bop, "val")
-    depth = split.depth(*split.images[0])[::2, ::2]  # nearest at half scale
-    valid = depth > 0
-    metres = x[3].numpy()[valid] * DEPTH_RANGE_M + DEPTH_OFFSET_M
-    np.testing.assert_allclose(metres, depth[valid], rtol=1e-3)  # cached as float16
+    full = split.depth(*split.images[0])
+    blocks = full.reshape(full.shape[0] // 2, 2, full.shape[1] // 2, 2)
+    whole = (blocks > 0).all(axis=(1, 3))  # footprints with all four depths valid
+    metres = x[3].numpy()[whole] * DEPTH_RANGE_M + DEPTH_OFFSET_M
+    mean = blocks.mean(axis=(1, 3))[whole]  # the footprint's mean, centred like the colour
+    np.testing.assert_allclose(metres, mean, rtol=1e-3)  # cached as float16
 
 
 @pytest.fixture(scope="module")
@@ -92,11 +94,14 @@ def tiny_seg(tiny_bop, tmp_path_factory):
                 "--out",
                 str(out),
                 "--steps",
-                "60",
+                "150",
                 "--batch",
                 "4",
                 "--eval-every",
-                "60",
+                "150",
+                "--crop",  # object-centred windows: 60 steps on whole frames learn nothing
+                "120",
+                "160",
                 "--quiet",
                 "--lr",
                 "5e-3",
@@ -257,8 +262,73 @@ def test_two_process_training_stops_together_on_its_time_budget(tiny_bop, tmp_pa
     cmd += ["--standalone", "-m", "perception.segmentation.train", "--data"]
     cmd += [str(tiny_bop), "--out", str(out), "--steps", "1000", "--time-budget", "3"]
     cmd += ["--batch", "2", "--crop", "48", "64", "--eval-every", "1000", "--quiet"]
+    cmd += ["--hard-classes"]  # rank 0's validation reaches the other rank at the last step
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     state = checkpoint.load(out / "last.pt", "segnet")
     assert 0 < state["step"] < 1000 and state["train"]["processes"] == 2
+    assert state["class_weights"] is not None and state["train"]["hard_classes"]
+
+
+def test_labels_at_the_networks_size_are_centred_on_each_pixels_footprint():
+    from perception.segmentation.data import labels_to_network
+
+    labels = np.zeros((8, 8), np.uint8)
+    labels[:, 3:6] = 7  # three columns wide: covers half of footprint 1, all of footprint 2
+    labels[0:2, 6] = 4  # a quarter of a footprint: a minority
+    small = labels_to_network(labels, 0.5)
+    assert small.shape == (4, 4)
+    np.testing.assert_array_equal(small[1], [0, 0, 7, 0])  # a tie goes to the lower class
+    assert small[0, 3] == 0
+    labels[:, 2] = 7  # now footprint 1 is all object
+    np.testing.assert_array_equal(labels_to_network(labels, 0.5)[1], [0, 7, 7, 0])
+
+
+def test_depth_at_the_networks_size_averages_the_valid_depths():
+    from perception.segmentation.data import depth_to_network
+
+    depth = np.array([[1.0, 3.0, 0.0, 0.0], [1.0, 3.0, 0.0, 2.0]], np.float32)
+    np.testing.assert_allclose(depth_to_network(depth, 0.5), [[2.0, 2.0]])  # holes skipped
+    np.testing.assert_allclose(depth_to_network(depth, 0.5, centred=False), [[1.0, 0.0]])
+    assert depth_to_network(np.zeros((2, 2), np.float32), 0.5)[0, 0] == 0.0
+
+
+def test_hard_class_weights_favour_the_worst_classes_without_starving_any():
+    from perception.segmentation.data import hard_class_weights
+
+    w = hard_class_weights(np.array([0.99, 0.95, 0.75, np.nan, 0.95]), share=0.5)
+    assert w[0] == 0 and w[1:].sum() == pytest.approx(1.0)
+    assert w[2] > w[3] > w[1] == pytest.approx(w[4])  # the unseen class takes the mean error
+    assert w[1] >= 0.5 / 4  # the uniform half
+
+
+def test_windows_follow_the_class_weights():
+    from perception.segmentation.data import _crop
+
+    lab = np.zeros((60, 200), np.uint8)
+    lab[20:40, 10:30], lab[20:40, 170:190] = 1, 2
+    rgb = np.zeros((60, 200, 3), np.uint8)
+    rng = np.random.default_rng(0)
+    weights = np.array([0.0, 0.0, 1.0])  # class 1 never chosen
+    for _ in range(20):
+        _, window, _ = _crop(rgb, lab, None, (40, 60), rng, weights)
+        assert (window == 2).any() and not (window == 1).any()
+
+
+def test_a_checkpoint_from_before_centred_labels_is_read_as_top_left():
+    old = SegNetConfig.from_dict({"n_classes": 22, "depth": True})
+    assert not old.centred and SegNetConfig(n_classes=22).centred
+
+
+@pytest.mark.parametrize("centred, offset", [(True, -0.25), (False, 0.0)])
+def test_learned_maps_are_placed_where_their_labels_were_sampled(centred, offset):
+    """A ramp over the network's columns, upsampled to the camera's: a network trained on
+    footprint-centred labels reads map column j at camera column 2j + 0.5, one trained on
+    top-left labels at camera column 2j."""
+    cfg = SegNetConfig(n_classes=2, centred=centred)
+    seg = LearnedMasks(SegNet(cfg), [{"id": 1, "name": "a"}], torch.device("cpu"))
+    ramp = torch.arange(8.0).repeat(2, 6, 1)  # (C, h, w), value = map column
+    up = seg._upsample(ramp, (12, 16))
+    cols = torch.arange(16.0)
+    np.testing.assert_allclose(up[0, 5, 2:-2].numpy(), (cols / 2 + offset)[2:-2], atol=1e-5)

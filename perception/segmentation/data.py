@@ -45,11 +45,39 @@ DEPTH_OFFSET_M = 1.0
 DEPTH_RANGE_M = 0.5
 
 
-def depth_to_network(depth: np.ndarray, scale: float) -> np.ndarray:
-    """Full-resolution depth (metres) -> the network's input size; nearest, so that no depth
-    is invented between an object and what lies behind it."""
+def labels_to_network(labels: np.ndarray, scale: float) -> np.ndarray:
+    """Full-resolution class map -> the network's size: each pixel takes the class that covers
+    most of its footprint (ties to the lower class index, the background first).
+
+    Nearest-neighbour resampling would take each footprint's top-left pixel, half a camera
+    pixel off the image's area-averaged colour: masks learned from such labels come out shifted
+    by that much, which costs thin objects (the scissors) two points of IoU.
+    """
+    size = _network_size(labels, scale)
+    best = np.full(size[::-1], -1.0, np.float32)
+    out = np.zeros(size[::-1], np.uint8)
+    for k in np.unique(labels):
+        area = cv2.resize((labels == k).astype(np.float32), size, interpolation=cv2.INTER_AREA)
+        better = area > best
+        out[better], best[better] = k, area[better]
+    return out
+
+
+def depth_to_network(depth: np.ndarray, scale: float, centred: bool = True) -> np.ndarray:
+    """Full-resolution depth (metres, 0 where missing) -> the network's input size.
+
+    `centred`: the mean of the valid depths over each pixel's footprint (0 where none is
+    valid), aligned with the area-averaged colour as `labels_to_network` is; otherwise the
+    footprint's top-left pixel (nearest), which networks trained before that read.
+    """
     size = _network_size(depth, scale)
-    return cv2.resize(depth.astype(np.float32), size, interpolation=cv2.INTER_NEAREST)
+    d = depth.astype(np.float32)
+    if not centred:
+        return cv2.resize(d, size, interpolation=cv2.INTER_NEAREST)
+    valid = (d > 0).astype(np.float32)
+    total = cv2.resize(d * valid, size, interpolation=cv2.INTER_AREA)
+    share = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
+    return np.where(share > 0, total / np.maximum(share, 1e-6), 0.0).astype(np.float32)
 
 
 def normalise(rgb_small: np.ndarray, depth_small: np.ndarray | None = None) -> torch.Tensor:
@@ -85,9 +113,13 @@ class SegmentationData(Dataset):
         self.class_of = {o: k + 1 for k, o in enumerate(self.class_ids)}
         self.scale, self.augment, self.seed, self.epoch = scale, augment, seed, 0
         self.with_depth, self.crop = depth, crop
+        # Per class, how often a window centres on that class when present (`hard_class_weights`);
+        # None: uniformly among the objects present.
+        self.class_weights: np.ndarray | None = None
         folder = (Path(cache_root) if cache_root else Path(root) / "cache") / (
             f"seg_{split}_{len(self.bop.images)}_{scale}_{'-'.join(map(str, self.class_ids))}"
             + ("_depth" if depth else "")
+            + "_centred"  # labels_to_network; caches without it hold top-left labels
         )
         if not (folder / "meta.json").exists():
             self._build(folder, progress)
@@ -116,7 +148,7 @@ class SegmentationData(Dataset):
             full = self.bop.rgb(sid, iid)
             rgb[k] = to_network(full, self.scale)
             labels = label_map(self.bop, sid, iid, self.class_of, full.shape[:2])
-            lab[k] = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
+            lab[k] = labels_to_network(labels, self.scale)
             if dep is not None:
                 dep[k] = depth_to_network(self.bop.depth(sid, iid), self.scale)
         for arr in (rgb, lab, dep):
@@ -145,7 +177,7 @@ class SegmentationData(Dataset):
                 noisy = depth + rng.normal(0, 0.002, depth.shape).astype(np.float32)
                 depth = np.where(rng.random(depth.shape) < 0.01, 0.0, noisy)
             if self.crop is not None:
-                rgb, lab, depth = _crop(rgb, lab, depth, self.crop, rng)
+                rgb, lab, depth = _crop(rgb, lab, depth, self.crop, rng, self.class_weights)
             if rng.random() < 0.5:
                 rgb, lab = rgb[:, ::-1], lab[:, ::-1]
                 depth = depth[:, ::-1] if depth is not None else None
@@ -159,14 +191,19 @@ def _crop(
     depth: np.ndarray | None,
     size: tuple[int, int],
     rng: np.random.Generator,
+    class_weights: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """A `size` window around a random pixel of a random object present (anywhere when the image
-    has none), shifted by up to a quarter of the window so that objects are not always central."""
+    has none), shifted by up to a quarter of the window so that objects are not always central.
+    The object is drawn uniformly among those present, or in proportion to `class_weights`."""
     h, w = lab.shape
     ch, cw = min(size[0], h), min(size[1], w)
     present = np.flatnonzero(np.bincount(lab.reshape(-1))[1:]) + 1
     if len(present):
-        ys, xs = np.nonzero(lab == rng.choice(present))
+        p = None
+        if class_weights is not None:
+            p = class_weights[present] / class_weights[present].sum()
+        ys, xs = np.nonzero(lab == rng.choice(present, p=p))
         k = rng.integers(len(ys))
         cy = ys[k] + rng.integers(-ch // 4, ch // 4 + 1)
         cx = xs[k] + rng.integers(-cw // 4, cw // 4 + 1)
@@ -176,3 +213,17 @@ def _crop(
     x0 = int(np.clip(cx - cw // 2, 0, w - cw))
     window = (slice(y0, y0 + ch), slice(x0, x0 + cw))
     return rgb[window], lab[window], depth[window] if depth is not None else None
+
+
+def hard_class_weights(iou: np.ndarray, share: float = 0.5) -> np.ndarray:
+    """Window weights per class (index 0, the background, unused) from per-class IoU: a
+    `share` of the windows goes to the objects in proportion to their error 1 - IoU, the rest
+    uniformly, so that no object is starved. Classes without an IoU (never seen in
+    validation) take the mean error.
+
+        w_k = (1 - share) / K + share * e_k / sum_j e_j,   e_k = 1 - IoU_k
+    """
+    err = 1 - np.asarray(iou, np.float64)[1:]
+    err = np.where(np.isfinite(err), err, np.nanmean(err) if np.isfinite(err).any() else 1.0)
+    err = np.clip(err, 1e-6, None)
+    return np.concatenate([[0.0], (1 - share) / len(err) + share * err / err.sum()])

@@ -68,15 +68,30 @@ class LearnedMasks:
                 f"depth reaches {np.nanmax(depth):.0f}: that is millimetres; pass metres "
                 "(divide by 1000)"
             )
-        return normalise(to_network(rgb, scale), depth_to_network(np.nan_to_num(depth), scale))
+        small = depth_to_network(np.nan_to_num(depth), scale, self.net.cfg.centred)
+        return normalise(to_network(rgb, scale), small)
 
     def _logits(self, rgb: np.ndarray, depth: np.ndarray | None) -> torch.Tensor:
         """(C, h, w) at the network's resolution."""
         return self.net(self._input(rgb, depth)[None].to(self.device))[0]
 
-    @staticmethod
-    def _upsample(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-        return F.interpolate(x[None], size=size, mode="bilinear", align_corners=False)[0]
+    def _upsample(self, x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+        """(C, h, w) at the network's resolution -> (C, H, W), bilinear."""
+        if self.net.cfg.centred:
+            return F.interpolate(x[None], size=size, mode="bilinear", align_corners=False)[0]
+        # A network trained on top-left labels (see SegNetConfig.centred) places each map
+        # pixel at its footprint's top-left camera pixel: sample (1 - scale) / 2 of a map pixel
+        # further down and right than the centred convention does.
+        shift = 0.5 * (1 - self.net.cfg.input_scale)
+        grid = [
+            (2 * ((torch.arange(n, device=x.device) + 0.5) * m / n - 0.5 + shift) + 1) / m - 1
+            for n, m in zip(size, x.shape[-2:], strict=True)
+        ]
+        gy, gx = torch.meshgrid(*grid, indexing="ij")
+        xy = torch.stack([gx, gy], dim=-1)[None].to(x.dtype)
+        return F.grid_sample(
+            x[None], xy, mode="bilinear", padding_mode="border", align_corners=False
+        )[0]
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:

@@ -25,11 +25,22 @@ class SegNetConfig:
     # One more decoder stage, at the network's input resolution, so that the logits are not
     # upsampled from a quarter of the camera's: for objects a few pixels thin (scissors).
     fine_head: bool = False
+    # Labels and depth resampled to the network's size centred on each pixel's footprint
+    # (`data.labels_to_network`); False: at its top-left camera pixel, as networks trained
+    # before this field were, whose maps `LearnedMasks` then shifts back by half a pixel.
+    centred: bool = True
 
     @classmethod
     def from_dict(cls, d: dict) -> SegNetConfig:
-        """From a checkpoint's config; fields it predates take their defaults."""
-        return cls(**{**d, "widths": tuple(d.get("widths", cls.widths))})
+        """From a checkpoint's config; fields it predates take their defaults, except
+        `centred`, which such checkpoints were not."""
+        return cls(
+            **{
+                **d,
+                "widths": tuple(d.get("widths", cls.widths)),
+                "centred": d.get("centred", False),
+            }
+        )
 
 
 def _conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:

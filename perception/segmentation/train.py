@@ -1,7 +1,7 @@
 """Train the segmentation network on a rendered BOP dataset; resumable, with progress and curves.
 
     python -m perception.segmentation.train --data DIR --out RUN [--steps 4000] [--time-budget S]
-        [--rgb-only] [--bf16] [--crop H W] [--fine-head]
+        [--rgb-only] [--bf16] [--crop H W] [--hard-classes] [--fine-head]
 
 RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
 command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 from perception import checkpoint, distributed
 from perception.bop import read_models
 from perception.run_log import RunLog
-from perception.segmentation.data import SegmentationData
+from perception.segmentation.data import SegmentationData, hard_class_weights
 from perception.segmentation.net import SegNet, SegNetConfig
 
 
@@ -83,7 +83,11 @@ def validate(net: SegNet, loader, n_classes: int, device) -> dict:
         conf += confusion(net(x.to(device)).argmax(1), y.to(device), n_classes)
     net.train(was)
     iou = iou_from_confusion(conf)
-    return {"miou": float(np.nanmean(iou[1:])), "background_iou": float(iou[0])}
+    return {
+        "miou": float(np.nanmean(iou[1:])),
+        "background_iou": float(iou[0]),
+        "per_class_iou": [None if np.isnan(v) else float(v) for v in iou],
+    }
 
 
 def plot(history: list[dict], path: Path) -> None:
@@ -133,6 +137,12 @@ def main(argv: list[str] | None = None) -> int:
         help="train on object-centred windows of this size (at the network's scale)",
     )
     p.add_argument(
+        "--hard-classes",
+        action="store_true",
+        help="with --crop: centre windows more often on the objects with the lowest "
+        "validation IoU (half the windows; updated at every validation)",
+    )
+    p.add_argument(
         "--fine-head",
         action="store_true",
         help="logits at the network's input resolution, not a quarter of it (thin objects)",
@@ -171,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "bf16": args.bf16,
             "crop": args.crop,
+            "hard_classes": args.hard_classes,
         },
     }
     net = SegNet(cfg).to(device)
@@ -178,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, args.steps) / args.steps))
     )
-    step, log = 0, RunLog(args.out)
+    step, log, class_weights = 0, RunLog(args.out), None
     last = args.out / "last.pt"
     if last.exists():
         state = checkpoint.load(last, SegNet.architecture)
@@ -189,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
         step = state["step"]
+        class_weights = state.get("class_weights")
         log = RunLog(args.out, state["history"], state["best"])
     model = torch.nn.parallel.DistributedDataParallel(net) if world > 1 else net
     ds = SegmentationData(
@@ -202,6 +214,10 @@ def main(argv: list[str] | None = None) -> int:
         depth=cfg.depth,
         crop=tuple(args.crop) if args.crop else None,
     )
+    if args.hard_classes and not args.crop:
+        print("error: --hard-classes chooses windows: give --crop H W too", file=sys.stderr)
+        return 2
+    ds.class_weights = None if class_weights is None else np.asarray(class_weights)
     val = None
     if rank == 0 and (args.data / args.val_split).is_dir():
         val = DataLoader(
@@ -231,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
                 "step": step,
                 "history": log.history,
                 "best": log.best,
+                "class_weights": None if ds.class_weights is None else ds.class_weights.tolist(),
             },
         )
 
@@ -286,8 +303,16 @@ def main(argv: list[str] | None = None) -> int:
                             flush=True,
                         )
                     score = v["miou"]
+                    if args.hard_classes:
+                        iou = np.array([np.nan if x is None else x for x in v["per_class_iou"]])
+                        ds.class_weights = hard_class_weights(iou)
                 log.checkpoint(save, score)
                 plot(log.history, args.out / "curves.png")
+            if args.hard_classes and world > 1 and (step % args.eval_every == 0 or done):
+                n = cfg.n_classes
+                mine = ds.class_weights if ds.class_weights is not None else np.full(n, np.nan)
+                theirs = distributed.from_rank0(mine, device)
+                ds.class_weights = None if np.isnan(theirs).all() else theirs
             if done:
                 break
         epoch += 1
