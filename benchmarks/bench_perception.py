@@ -188,11 +188,9 @@ def _segmentation_train_rate(batch: int, size: tuple[int, int]) -> float:
 
 def _segmentation_ms(repeats: int) -> float:
     from perception.segmentation.mask_source import LearnedMasks
-    from perception.segmentation.net import SegNet, SegNetConfig
 
-    # The shipped network's architecture (colour and depth), with random weights.
-    net = SegNet(SegNetConfig(n_classes=22, depth=True))
-    seg = LearnedMasks(net, [{"id": i, "name": str(i)} for i in range(1, 22)], torch.device("cpu"))
+    # The shipped network, as the estimator runs it (on a random image).
+    seg = LearnedMasks.from_checkpoint(device="cpu")
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
     depth = rng.uniform(0.5, 1.5, (480, 640)).astype(np.float32)

@@ -332,3 +332,33 @@ def test_learned_maps_are_placed_where_their_labels_were_sampled(centred, offset
     up = seg._upsample(ramp, (12, 16))
     cols = torch.arange(16.0)
     np.testing.assert_allclose(up[0, 5, 2:-2].numpy(), (cols / 2 + offset)[2:-2], atol=1e-5)
+
+
+def test_error_bands_measure_how_far_wrong_pixels_lie_from_the_outline():
+    import cv2
+
+    from perception.segmentation.errors import error_bands
+
+    truth = np.zeros((40, 40), bool)
+    truth[10:30, 10:30] = True
+    fat = cv2.dilate(truth.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    fp, fn = error_bands(fat, truth)
+    assert fp[0] == fat.sum() - truth.sum() and fp[1:].sum() == 0 and fn.sum() == 0
+    shifted = np.roll(truth, 2, axis=1)  # two columns gained on the right, two lost on the left
+    fp, fn = error_bands(shifted, truth)
+    np.testing.assert_array_equal(fp, [20, 20, 0, 0])
+    assert fn.sum() == 40 and fn[2:].sum() == 0  # the lost columns' corners touch the top too
+
+
+def test_a_coarse_map_cannot_hold_a_thin_object():
+    from perception.segmentation.errors import resolution_bound
+
+    block = np.zeros((48, 64), bool)
+    block[8:40, 16:48] = True  # aligned with 4x4 footprints
+    inter, union = resolution_bound(block, 4)
+    assert inter / union > 0.95
+    line = np.zeros((48, 64), bool)
+    line[10:40, 30:32] = True  # two pixels wide
+    inter, union = resolution_bound(line, 4)
+    assert inter / union < 0.6
+    assert resolution_bound(line, 2)[0] / resolution_bound(line, 2)[1] > inter / union

@@ -16,6 +16,9 @@ from perception.segmentation.postprocess import Detections, instances_from_label
 
 SHIPPED = Path(__file__).resolve().parents[1] / "weights" / "segmentation.pt"
 MASK_SOURCES = ("learned", "oracle")
+# Bumped when the same weights give other masks (2: maps of top-left-trained networks shifted
+# back half a camera pixel), so that evaluations cached by the weights' digest are redone.
+MASK_PIPELINE = 2
 
 
 class LearnedMasks:
