@@ -48,6 +48,11 @@ def test_network_shapes():
         assert rgbd(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
         fine = SegNet(SegNetConfig(n_classes=22, depth=True, fine_head=True)).eval()
         assert fine(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
+        sub = SegNet(SegNetConfig(n_classes=22, depth=True, subpixel_head=True)).eval()
+        assert sub(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
+        assert sub(torch.randn(1, 4, 50, 70)).shape == (1, 22, 50, 70)  # not a multiple of 4
+    with pytest.raises(ValueError, match="not both"):
+        SegNet(SegNetConfig(n_classes=22, fine_head=True, subpixel_head=True))
 
 
 def test_a_fine_head_network_gives_masks_at_camera_size():
@@ -150,7 +155,7 @@ def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, t
         seg.detect(rgb, depth[::2, ::2])
 
 
-def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
+def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path, monkeypatch):
     from perception import checkpoint
     from perception.dataset import Augmentation, PoseDataset
 
@@ -179,6 +184,12 @@ def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path):
     samples(tmp_path / "caches", masks="learned", segmentation=other)
     samples(tmp_path / "caches", masks="learned", segmentation=tiny_seg)
     assert len(list((tmp_path / "caches").iterdir())) == 2
+    # Nor the same weights read another way (a new mask pipeline).
+    import perception.segmentation.mask_source as mask_source
+
+    monkeypatch.setattr(mask_source, "MASK_PIPELINE", mask_source.MASK_PIPELINE + 1)
+    samples(tmp_path / "caches", masks="learned", segmentation=tiny_seg)
+    assert len(list((tmp_path / "caches").iterdir())) == 3
     with pytest.raises(ValueError, match="oracle"):
         PoseDataset(tiny_bop, "val", ids, progress=False, masks="sketched")
 

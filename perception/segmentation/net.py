@@ -25,6 +25,9 @@ class SegNetConfig:
     # One more decoder stage, at the network's input resolution, so that the logits are not
     # upsampled from a quarter of the camera's: for objects a few pixels thin (scissors).
     fine_head: bool = False
+    # The head predicts each stem pixel's 2x2 sub-pixels (pixel shuffle, as in DUC, Wang et
+    # al. 2018): logits at the network's input resolution for the cost of a wider 1x1 conv.
+    subpixel_head: bool = False
     # Labels and depth resampled to the network's size centred on each pixel's footprint
     # (`data.labels_to_network`); False: at its top-left camera pixel, as networks trained
     # before this field were, whose maps `LearnedMasks` then shifts back by half a pixel.
@@ -83,7 +86,13 @@ class SegNet(nn.Module):
                     "fuse": nn.Sequential(_conv(w[0] + c, c), SeparableBlock(c)),
                 }
             )
-        self.head = nn.Conv2d(w[0] // 2 if cfg.fine_head else w[0], cfg.n_classes, 1)
+        if cfg.fine_head and cfg.subpixel_head:
+            raise ValueError("SegNetConfig: choose fine_head or subpixel_head, not both")
+        self.head = nn.Conv2d(
+            w[0] // 2 if cfg.fine_head else w[0],
+            cfg.n_classes * (4 if cfg.subpixel_head else 1),
+            1,
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3 or 4, H, W) normalised image (and depth) at the network's scale -> logits at
@@ -101,4 +110,9 @@ class SegNet(nn.Module):
             y = F.interpolate(y, size=size, mode="bilinear", align_corners=False)
             y = self.fine["fuse"](torch.cat([y, self.fine["input"](x)], dim=1))
             return self.head(y)
-        return F.interpolate(self.head(y), size=size, mode="bilinear", align_corners=False)
+        y = self.head(y)
+        if self.cfg.subpixel_head:
+            y = F.pixel_shuffle(y, 2)
+            if y.shape[-2:] == size:
+                return y
+        return F.interpolate(y, size=size, mode="bilinear", align_corners=False)

@@ -1,7 +1,8 @@
 """Train the segmentation network on a rendered BOP dataset; resumable, with progress and curves.
 
     python -m perception.segmentation.train --data DIR --out RUN [--steps 4000] [--time-budget S]
-        [--rgb-only] [--bf16] [--crop H W] [--hard-classes] [--fine-head]
+        [--rgb-only] [--bf16] [--crop H W] [--hard-classes]
+        [--subpixel-head | --fine-head]
 
 RUN/last.pt and RUN/best.pt (by validation mean IoU) are written atomically; the same
 command resumes from RUN/last.pt. RUN/log.jsonl holds the log, RUN/curves.png the curves.
@@ -143,6 +144,12 @@ def main(argv: list[str] | None = None) -> int:
         "validation IoU (half the windows; updated at every validation)",
     )
     p.add_argument(
+        "--subpixel-head",
+        action="store_true",
+        help="logits for 2x2 sub-pixels of each stem pixel (pixel shuffle): the network's "
+        "input resolution at almost no cost (thin objects)",
+    )
+    p.add_argument(
         "--fine-head",
         action="store_true",
         help="logits at the network's input resolution, not a quarter of it (thin objects)",
@@ -165,7 +172,10 @@ def main(argv: list[str] | None = None) -> int:
         {"id": i, "name": models[i].name, "symmetric": models[i].symmetric} for i in class_ids
     ]
     cfg = SegNetConfig(
-        n_classes=len(class_ids) + 1, depth=not args.rgb_only, fine_head=args.fine_head
+        n_classes=len(class_ids) + 1,
+        depth=not args.rgb_only,
+        fine_head=args.fine_head,
+        subpixel_head=args.subpixel_head,
     )
     run = {
         "architecture": SegNet.architecture,
