@@ -8,12 +8,13 @@ its pixels, and what a perfect map at the network's resolution would score.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from scenes.outputs import refuse_overwrite
 
 BANDS = 4  # distances 1, 2, 3 and 4 or more pixels
 
@@ -57,13 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="also write the numbers as JSON")
     p.add_argument("--force", action="store_true", help="replace an earlier --out file")
     args = p.parse_args(argv)
-    if args.out and args.out.exists() and not args.force:
-        print(f"error: {args.out} exists; pass --force to replace it", file=sys.stderr)
+    if args.out and refuse_overwrite(args.out.parent, (args.out.name,), args.force):
         return 2
 
     from tqdm import tqdm
 
-    from perception.bop import BopSplit
+    from perception.bop import BopSplit, atomic_write_json
     from perception.segmentation.data import label_map
     from perception.segmentation.mask_source import LearnedMasks
 
@@ -106,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     tp = int(took[k])
     union = tp + int(fp.sum()) + int(fn.sum())
     others = [(names[c - 1], int(took[c] + gave[c])) for c in range(1, len(took)) if c != k]
+    from_bg, to_bg = int(gave[0]) / union, int(took[0]) / union
     result = {
         "object": args.object,
         "split": args.split,
@@ -114,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         "iou": tp / union,
         "false_positive_share_by_distance_px": (fp / union).tolist(),
         "false_negative_share_by_distance_px": (fn / union).tolist(),
-        "false_positive_share_from_background": int(gave[0]) / union,
-        "false_negative_share_to_background": int(took[0]) / union,
+        "false_positive_share_from_background": from_bg,
+        "false_negative_share_to_background": to_bg,
         "most_confused_with": sorted(others, key=lambda x: -x[1])[:3],
         "resolution_bound_iou": {f"1/{f}": int(v[0]) / int(v[1]) for f, v in bound.items()},
     }
@@ -123,7 +124,6 @@ def main(argv: list[str] | None = None) -> int:
     print("share of the union        1 px    2 px    3 px  >=4 px")
     for label, v in (("false positives", fp), ("false negatives", fn)):
         print(f"{label:<22}" + "".join(f"{100 * x / union:8.1f}" for x in v))
-    from_bg, to_bg = int(gave[0]) / union, int(took[0]) / union
     confused = ", ".join(n for n, _ in result["most_confused_with"])
     print(
         f"false positives from the background {100 * from_bg:.1f}%, false negatives to it "
@@ -135,9 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(json.dumps(result, indent=1))
-        tmp.replace(args.out)
+        atomic_write_json(args.out, result)
     return 0
 
 

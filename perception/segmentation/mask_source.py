@@ -3,6 +3,7 @@ robot can use) or `oracle` (the renderer's segmentation, for comparison)."""
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,20 @@ MASK_SOURCES = ("learned", "oracle")
 # Bumped when the same weights give other masks (2: maps of top-left-trained networks shifted
 # back half a camera pixel), so that evaluations cached by the weights' digest are redone.
 MASK_PIPELINE = 2
+
+
+@functools.lru_cache(maxsize=4)  # one camera size per run: built once, not every frame
+def _shifted_grid(
+    size: tuple[int, int], shape: tuple[int, int], shift: float, device: torch.device
+) -> torch.Tensor:
+    """grid_sample's (1, H, W, 2) grid that reads an (h, w) map `shift` map pixels down and
+    right of the centred (align_corners=False) placement."""
+    axes = [
+        (2 * ((torch.arange(n, device=device) + 0.5) * m / n - 0.5 + shift) + 1) / m - 1
+        for n, m in zip(size, shape, strict=True)
+    ]
+    gy, gx = torch.meshgrid(*axes, indexing="ij")
+    return torch.stack([gx, gy], dim=-1)[None]
 
 
 class LearnedMasks:
@@ -86,12 +101,7 @@ class LearnedMasks:
         # pixel at its footprint's top-left camera pixel: sample (1 - scale) / 2 of a map pixel
         # further down and right than the centred convention does.
         shift = 0.5 * (1 - self.net.cfg.input_scale)
-        grid = [
-            (2 * ((torch.arange(n, device=x.device) + 0.5) * m / n - 0.5 + shift) + 1) / m - 1
-            for n, m in zip(size, x.shape[-2:], strict=True)
-        ]
-        gy, gx = torch.meshgrid(*grid, indexing="ij")
-        xy = torch.stack([gx, gy], dim=-1)[None].to(x.dtype)
+        xy = _shifted_grid(tuple(size), tuple(x.shape[-2:]), shift, x.device).to(x.dtype)
         return F.grid_sample(
             x[None], xy, mode="bilinear", padding_mode="border", align_corners=False
         )[0]
