@@ -276,11 +276,11 @@ class PoseDataset(Dataset):
         self.class_of = {o: k for k, o in enumerate(self.objects)}
         predict = None
         if masks == "learned":
-            from perception.segmentation.mask_source import MASK_PIPELINE, LearnedMasks
+            from perception.segmentation.mask_source import LearnedMasks
 
             seg = LearnedMasks.from_checkpoint(segmentation)
             # new weights, or the same read another way: a new cache
-            masks = f"learned-{checkpoint.digest(seg.path)}-{MASK_PIPELINE}"
+            masks = f"learned-{checkpoint.digest(seg.path)}-{seg.pipeline}"
 
             def predict(rgb, depth):
                 return {i: d.mask for i, d in seg.detect(rgb, depth).found.items()}

@@ -22,8 +22,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from perception import checkpoint, evaluate
-from perception.segmentation.mask_source import MASK_PIPELINE
+from perception.segmentation.guided_filter import DEFAULT as DEFAULT_GUIDED
 from perception.segmentation.mask_source import SHIPPED as SHIPPED_SEGMENTATION
+from perception.segmentation.mask_source import pipeline_key
 from scenes import machine
 from scenes.outputs import refuse_overwrite
 
@@ -74,7 +75,7 @@ def _job_key(job: Job, data: Path, split: str, iterations: int) -> str:
     }
     if job.masks == "learned":  # only then, so that the other jobs keep their cached results
         ident["segmentation"] = _digest(str(SHIPPED_SEGMENTATION))
-        ident["mask_pipeline"] = MASK_PIPELINE
+        ident["mask_pipeline"] = pipeline_key(DEFAULT_GUIDED)  # the jobs' LearnedMasks
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from perception.segmentation import guided_filter
 from scenes.outputs import refuse_overwrite
 
 BANDS = 4  # distances 1, 2, 3 and 4 or more pixels
@@ -57,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped weights")
     p.add_argument("--out", type=Path, default=None, help="also write the numbers as JSON")
     p.add_argument("--force", action="store_true", help="replace an earlier --out file")
+    guided_filter.add_arguments(p)
     args = p.parse_args(argv)
     if args.out and refuse_overwrite(args.out.parent, (args.out.name,), args.force):
         return 2
@@ -67,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     from perception.segmentation.data import label_map
     from perception.segmentation.mask_source import LearnedMasks
 
-    seg = LearnedMasks.from_checkpoint(args.checkpoint)
+    seg = LearnedMasks.from_checkpoint(args.checkpoint, guided=guided_filter.from_arguments(args))
     names = [o["name"] for o in seg.objects]
     if args.object not in names:
         print(f"error: {args.object} is not one of the network's objects: {names}", file=sys.stderr)

@@ -22,7 +22,9 @@ import torch
 from perception import metrics
 from perception.bop import BopSplit, read_models
 from perception.icp import PointToPlaneIcp
+from perception.segmentation import guided_filter
 from perception.segmentation.data import label_map
+from perception.segmentation.guided_filter import DEFAULT, GuidedRefinement
 from perception.segmentation.mask_source import LearnedMasks
 from perception.segmentation.postprocess import instances_from_labels
 from perception.segmentation.train import iou_from_confusion
@@ -40,9 +42,14 @@ def _pose_error(points: np.ndarray, icp: PointToPlaneIcp, R, t, model_pts) -> fl
 
 
 def evaluate(
-    data: Path, split: str, checkpoint: Path | None, pose_check: int, progress: bool = True
+    data: Path,
+    split: str,
+    checkpoint: Path | None,
+    pose_check: int,
+    progress: bool = True,
+    guided: GuidedRefinement | None = DEFAULT,
 ) -> dict:
-    seg = LearnedMasks.from_checkpoint(checkpoint)
+    seg = LearnedMasks.from_checkpoint(checkpoint, guided=guided)
     bop = BopSplit(data, split)
     models = read_models(data)
     class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
@@ -121,6 +128,7 @@ def evaluate(
     iou_m, per_class_m, visible_m = summary(conf_masks, "iou_masks")
     out = {
         "images": len(bop.images),
+        "mask_pipeline": seg.pipeline,
         "miou": float(np.nanmean(iou[1:])),
         "background_iou": float(iou[0]),
         "per_class_iou": per_class,
@@ -158,7 +166,8 @@ def markdown(r: dict, title: str) -> str:
         "",
         f"Mean IoU over the objects: **{100 * r['miou']:.1f}%** "
         f"(background {100 * r['background_iou']:.1f}%), {r['images']} images, "
-        f"{r['ms_per_frame']:.0f} ms per frame. Of the instance masks after post-processing "
+        f"{r['ms_per_frame']:.0f} ms per frame, mask pipeline `{r['mask_pipeline']}` ('raw': "
+        "outlines not refined by the guided filter). Of the instance masks after post-processing "
         f"(what the pose estimator is given): **{100 * r['masks']['miou']:.1f}%**.",
         "",
         "| object | IoU (%) | IoU when > 50% visible (%) | masks: IoU (%) | masks: when > 50% "
@@ -220,12 +229,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--out", type=Path, default=Path("eval_segmentation"))
     p.add_argument("--force", action="store_true")
+    guided_filter.add_arguments(p)
     args = p.parse_args(argv)
+    guided = guided_filter.from_arguments(args)
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     torch.set_flush_denormal(True)
     torch.set_num_threads(2)
-    r = evaluate(args.data, args.split, args.checkpoint, args.pose_check)
+    r = evaluate(args.data, args.split, args.checkpoint, args.pose_check, guided=guided)
     r["command"] = " ".join(sys.argv)
     args.out.mkdir(parents=True, exist_ok=True)
     md = markdown(r, f"Segmentation on {args.data}/{args.split}")

@@ -12,14 +12,21 @@ import torch.nn.functional as F
 
 from perception import checkpoint
 from perception.segmentation.data import depth_to_network, normalise, to_network
+from perception.segmentation.guided_filter import DEFAULT, GuidedRefinement, refine_labels
 from perception.segmentation.net import SegNet, SegNetConfig
 from perception.segmentation.postprocess import Detections, instances_from_labels
 
 SHIPPED = Path(__file__).resolve().parents[1] / "weights" / "segmentation.pt"
 MASK_SOURCES = ("learned", "oracle")
 # Bumped when the same weights give other masks (2: maps of top-left-trained networks shifted
-# back half a camera pixel), so that evaluations cached by the weights' digest are redone.
-MASK_PIPELINE = 2
+# back half a camera pixel; 3: outlines refined by the guided filter), so that evaluations
+# cached by the weights' digest are redone.
+MASK_PIPELINE = 3
+
+
+def pipeline_key(guided: GuidedRefinement | None) -> str:
+    """What, besides the weights, decides the masks: for cache keys."""
+    return f"{MASK_PIPELINE}-{guided.key if guided else 'raw'}"
 
 
 @functools.lru_cache(maxsize=4)  # one camera size per run: built once, not every frame
@@ -46,23 +53,32 @@ class LearnedMasks:
         device: torch.device,
         min_pixels: int = 150,
         path: Path | None = None,
+        guided: GuidedRefinement | None = DEFAULT,
     ):
         self.net, self.objects, self.device = net.eval(), objects, device
         self.path = path  # the weights file, when loaded from one
+        self.guided = guided  # None: the network's upsampled argmax, outlines unrefined
         self.class_ids = [o["id"] for o in objects]
         self.name_of = {o["id"]: o["name"] for o in objects}
         self.min_pixels = min_pixels
 
     @classmethod
     def from_checkpoint(
-        cls, path: str | Path | None = None, device: str | None = None
+        cls,
+        path: str | Path | None = None,
+        device: str | None = None,
+        guided: GuidedRefinement | None = DEFAULT,
     ) -> LearnedMasks:
         path = Path(path) if path else SHIPPED
         dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         ckpt = checkpoint.load(path, SegNet.architecture, map_location=dev)
         net = SegNet(SegNetConfig.from_dict(ckpt["config"])).to(dev)
         net.load_state_dict(ckpt["model"])
-        return cls(net, ckpt["objects"], dev, path=path)
+        return cls(net, ckpt["objects"], dev, path=path, guided=guided)
+
+    @property
+    def pipeline(self) -> str:
+        return pipeline_key(self.guided)
 
     @property
     def needs_depth(self) -> bool:
@@ -108,8 +124,9 @@ class LearnedMasks:
 
     @torch.no_grad()
     def probabilities(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> np.ndarray:
-        """(C, H, W) class probabilities at the image's full resolution; `depth` (metres) is
-        required by networks trained with it (`needs_depth`)."""
+        """(C, H, W) the network's class probabilities upsampled to the image's resolution,
+        without the guided filter's refinement; `depth` (metres) is required by networks
+        trained with it (`needs_depth`)."""
         logits = self._logits(rgb, depth)
         return torch.softmax(self._upsample(logits, rgb.shape[:2]), dim=0).cpu().numpy()
 
@@ -119,14 +136,28 @@ class LearnedMasks:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The class map (H, W) uint8 at full resolution, 0 the background, and each pixel's
         probability of its class (H, W). The map is the argmax of the upsampled logits (as in
-        `probabilities`); the probability is taken at the network's resolution and upsampled:
-        a full-size softmax over all C maps would cost more than the network."""
+        `probabilities`), its outlines refined by the guided filter unless `guided` is None;
+        the probability is taken at the network's resolution and upsampled: a full-size
+        softmax over all C maps would cost more than the network."""
         logits = self._logits(rgb, depth)
         size = rgb.shape[:2]
-        # max().indices, not argmax(): torch's argmax over the leading dim is 10x slower on CPU
-        labels = self._upsample(logits, size).max(dim=0).indices.to(torch.uint8)
+        if self.guided is None:
+            # max().indices, not argmax(): torch's argmax over the leading dim is 10x slower
+            labels = self._upsample(logits, size).max(dim=0).indices.to(torch.uint8)
+        else:
+            labels = self._refined_labels(logits, rgb)
         confidence = self._upsample(torch.softmax(logits, dim=0).amax(dim=0, keepdim=True), size)
         return labels.cpu().numpy(), confidence[0].cpu().numpy()
+
+    def _refined_labels(self, logits: torch.Tensor, rgb: np.ndarray) -> torch.Tensor:
+        s = self.guided.subsample
+        coarse = self._upsample(logits, (max(1, rgb.shape[0] // s), max(1, rgb.shape[1] // s)))
+        probabilities = torch.softmax(coarse, dim=0)
+        # Only the classes the coarse map shows: the filter's cost grows with their number.
+        seen = torch.bincount(probabilities.max(dim=0).indices.flatten(), minlength=1)
+        present = torch.nonzero(seen).flatten()
+        image = torch.from_numpy(rgb).to(self.device).permute(2, 0, 1).float() / 255.0
+        return present[refine_labels(probabilities[present], image, self.guided)].to(torch.uint8)
 
     def detect(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> Detections:
         """Instance masks at full resolution: one region per object class (`postprocess`)."""

@@ -1,0 +1,81 @@
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from perception.segmentation.guided_filter import (
+    GuidedRefinement,
+    box_mean,
+    coefficients,
+    near_change,
+    refine_labels,
+)
+from perception.segmentation.mask_source import LearnedMasks, pipeline_key
+from perception.segmentation.net import SegNet, SegNetConfig
+
+
+@pytest.mark.parametrize("r", [1, 2, 5])
+def test_box_mean_is_the_mean_over_the_window_inside_the_image(r):
+    x = torch.rand(1, 3, 17, 23, dtype=torch.float64)
+    brute = F.avg_pool2d(x, 2 * r + 1, 1, r, count_include_pad=False)
+    assert torch.allclose(box_mean(x, r), brute, atol=1e-12)
+
+
+def test_the_filter_of_a_map_that_is_a_linear_function_of_the_guide_returns_it():
+    # The guided filter's model is q = a . I + b per window: such a p passes through unchanged.
+    guide = torch.rand(3, 20, 20, dtype=torch.float64)
+    p = (0.3 * guide[0] - 0.2 * guide[1] + 0.1 * guide[2] + 0.4)[None]
+    a, b = coefficients(guide, p, 2, 1e-12)
+    q = (a[:, 0] * guide).sum(0) + b[0]
+    assert torch.allclose(q, p[0], atol=1e-6)
+
+
+def test_near_change_marks_the_pixels_within_r_of_another_label():
+    labels = torch.zeros(9, 9, dtype=torch.long)
+    labels[:, 5:] = 1
+    band = near_change(labels, 2)
+    assert band[:, 3:7].all() and not band[:, :3].any() and not band[:, 7:].any()
+
+
+def test_the_refined_outline_follows_the_images_edge_not_the_coarse_map():
+    # Camera 64x64, the object's edge at column 37; the coarse map (1/4 resolution) can only
+    # put its edge at a multiple of 4, and bilinear upsampling blurs it further.
+    image = torch.zeros(3, 64, 64)
+    image[0, :, 37:] = 1.0  # the object is red, the table black
+    coarse = torch.zeros(2, 16, 16)
+    coarse[1, :, 10:] = 1.0  # the network's object starts at camera column 40
+    coarse[0] = 1 - coarse[1]
+    labels = refine_labels(coarse, image, GuidedRefinement(radius=8, eps=1e-4, subsample=4))
+    assert (labels[:, :37] == 0).all() and (labels[:, 37:] == 1).all()
+    unrefined = F.interpolate(coarse[None], size=(64, 64), mode="bilinear")[0].argmax(0)
+    assert (unrefined[:, 37:40] == 0).all()  # what the refinement corrected
+
+
+def test_one_class_everywhere_stays_that_class():
+    p = torch.ones(1, 12, 16)
+    labels = refine_labels(p, torch.rand(3, 48, 64), GuidedRefinement())
+    assert labels.shape == (48, 64) and (labels == 0).all()
+
+
+def test_settings_that_cannot_work_are_refused():
+    with pytest.raises(ValueError, match="radius >= subsample"):
+        GuidedRefinement(radius=2, subsample=4)
+    with pytest.raises(ValueError, match="eps > 0"):
+        GuidedRefinement(eps=0.0)
+
+
+def test_masks_with_and_without_the_filter_are_cached_apart():
+    assert pipeline_key(GuidedRefinement()) != pipeline_key(None)
+    assert pipeline_key(GuidedRefinement(eps=1e-3)) != pipeline_key(GuidedRefinement())
+
+
+def test_learned_masks_with_the_filter_give_a_class_map_at_camera_size():
+    torch.manual_seed(0)
+    cfg = SegNetConfig(n_classes=4, widths=(8, 8, 8, 8), depth=True)
+    objects = [{"id": i, "name": str(i)} for i in (1, 2, 3)]
+    rgb = np.random.default_rng(0).integers(0, 255, (96, 128, 3), dtype=np.uint8)
+    depth = np.ones((96, 128), np.float32)
+    for guided in (GuidedRefinement(), None):
+        seg = LearnedMasks(SegNet(cfg), objects, torch.device("cpu"), guided=guided)
+        labels, confidence = seg.classify(rgb, depth)
+        assert labels.shape == confidence.shape == (96, 128) and labels.max() < 4
