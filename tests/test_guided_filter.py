@@ -40,8 +40,8 @@ def test_near_change_marks_the_pixels_within_r_of_another_label():
 def test_the_refined_outline_follows_the_images_edge_not_the_coarse_map():
     # Camera 64x64, the object's edge at column 37; the coarse map (1/4 resolution) can only
     # put its edge at a multiple of 4, and bilinear upsampling blurs it further.
-    image = torch.zeros(3, 64, 64)
-    image[0, :, 37:] = 1.0  # the object is red, the table black
+    image = np.zeros((64, 64, 3), np.uint8)
+    image[:, 37:, 0] = 255  # the object is red, the table black
     coarse = torch.zeros(2, 16, 16)
     coarse[1, :, 10:] = 1.0  # the network's object starts at camera column 40
     coarse[0] = 1 - coarse[1]
@@ -53,7 +53,8 @@ def test_the_refined_outline_follows_the_images_edge_not_the_coarse_map():
 
 def test_one_class_everywhere_stays_that_class():
     p = torch.ones(1, 12, 16)
-    labels = refine_labels(p, torch.rand(3, 48, 64), GuidedRefinement())
+    image = np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8)
+    labels = refine_labels(p, image, GuidedRefinement())
     assert labels.shape == (48, 64) and (labels == 0).all()
 
 

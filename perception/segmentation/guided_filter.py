@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -115,20 +117,22 @@ def coefficients(
     return ab[: 3 * c].reshape(3, c, h, w), ab[3 * c :]
 
 
-def refine_labels(p: torch.Tensor, image: torch.Tensor, cfg: GuidedRefinement) -> torch.Tensor:
-    """Class probabilities p (C, h, w) at 1/cfg.subsample of the image's resolution and the image
-    (3, H, W) in 0..1 -> labels (H, W), indices into p's classes.
+def refine_labels(p: torch.Tensor, image: np.ndarray, cfg: GuidedRefinement) -> torch.Tensor:
+    """Class probabilities p (C, h, w) at 1/cfg.subsample of the image's resolution and the
+    colour image (H, W, 3) uint8 -> labels (H, W) on p's device, indices into p's classes.
 
-    The filter keeps a window whose probabilities are all one class's that class, so q is
-    evaluated only within 2r + 1 (coarse) pixels of a change of label; elsewhere the label is
-    the coarse one."""
-    size = image.shape[-2:]
+    A window whose probabilities are all one class's keeps that class, so q is evaluated only
+    within 2r (coarse) pixels of a change of label; elsewhere the label is the coarse one."""
+    size = image.shape[:2]
     r = max(1, round(cfg.radius / cfg.subsample))
-    guide = F.interpolate(image[None], size=p.shape[-2:], mode="area")[0]
+    # Area averaging, as the fast guided filter subsamples; in OpenCV, on the 8-bit image: a
+    # float copy of the whole image would cost more than the filter.
+    small = cv2.resize(image, (p.shape[2], p.shape[1]), interpolation=cv2.INTER_AREA)
+    guide = torch.from_numpy(small).to(p.device).permute(2, 0, 1).to(p.dtype) / 255.0
     a, b = coefficients(guide, p, r, cfg.eps)
     coarse = p.max(dim=0).indices  # not argmax(0): 10x slower over the leading dim on CPU
     labels = F.interpolate(coarse[None, None].float(), size=size, mode="nearest")[0, 0].long()
-    mixed = near_change(coarse, 2 * r + 1)
+    mixed = near_change(coarse, 2 * r)
     band = F.interpolate(mixed[None, None].float(), size=size, mode="nearest")[0, 0] > 0
     v, u = torch.nonzero(band, as_tuple=True)
     if len(v) == 0:
@@ -138,7 +142,8 @@ def refine_labels(p: torch.Tensor, image: torch.Tensor, cfg: GuidedRefinement) -
     grid = torch.stack([(2 * u + 1) / size[1] - 1, (2 * v + 1) / size[0] - 1], -1)
     coarse_ab = torch.cat([a.reshape(-1, *a.shape[-2:]), b])[None]
     ab = F.grid_sample(coarse_ab, grid[None, None].to(p.dtype), align_corners=False)[0, :, 0]
+    colour = torch.from_numpy(image).to(p.device)[v, u].to(p.dtype).T / 255.0  # (3, M)
     c = p.shape[0]
-    q = (ab[: 3 * c].reshape(3, c, -1) * image[:, v, u][:, None]).sum(0) + ab[3 * c :]
+    q = (ab[: 3 * c].reshape(3, c, -1) * colour[:, None]).sum(0) + ab[3 * c :]
     labels[v, u] = q.max(dim=0).indices
     return labels

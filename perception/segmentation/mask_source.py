@@ -156,8 +156,7 @@ class LearnedMasks:
         # Only the classes the coarse map shows: the filter's cost grows with their number.
         seen = torch.bincount(probabilities.max(dim=0).indices.flatten(), minlength=1)
         present = torch.nonzero(seen).flatten()
-        image = torch.from_numpy(rgb).to(self.device).permute(2, 0, 1).float() / 255.0
-        return present[refine_labels(probabilities[present], image, self.guided)].to(torch.uint8)
+        return present[refine_labels(probabilities[present], rgb, self.guided)].to(torch.uint8)
 
     def detect(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> Detections:
         """Instance masks at full resolution: one region per object class (`postprocess`)."""
