@@ -1,6 +1,7 @@
 """Perception benchmark: per-object latency of W-PoseNet alone and with refinement, batch 1, and
 training throughput (pose networks; segmentation on whole frames and on 160x160 windows), on
-random inputs of the real sizes.
+random inputs of the real sizes; the segmentation of a rendered ycb_table frame, with and without
+the guided filter.
 
     python benchmarks/bench_perception.py [--threads 2] [--out benchmarks/results/perception.json]
 """
@@ -22,6 +23,7 @@ from report import cpu_name, write_json  # noqa: E402
 from perception import losses, models, predict  # noqa: E402
 from perception.nn.encoder import EncoderConfig  # noqa: E402
 from perception.nn.rotation import quaternion_to_matrix  # noqa: E402
+from perception.segmentation.guided_filter import DEFAULT as DEFAULT_GUIDED  # noqa: E402
 
 
 def _batch(b: int, crop: int, n: int, n_obj: int) -> dict:
@@ -144,7 +146,8 @@ def main(argv: list[str] | None = None) -> dict:
         },
         "latency_batch1": rows,
         "training_samples_per_s": training,
-        "segmentation_ms_per_640x480_frame": seg_ms,
+        "segmentation_ms_per_640x480_frame": seg_ms["guided_filter"],
+        "segmentation_ms_per_640x480_frame_unrefined": seg_ms["unrefined"],
     }
     print(f"machine: {result['machine']}, {args.threads} threads")
     print(f"{'network':14s} {'params':>8s} {'ms/object':>10s} {'+2 refine':>10s}")
@@ -157,9 +160,10 @@ def main(argv: list[str] | None = None) -> dict:
     for k, v in training.items():
         print(f"{k:38s} {v:10.1f}")
     print(
-        f"{'segmentation, 640x480 frame':38s} {seg_ms:10.1f} ms (network, class map, "
-        "connected components)"
+        f"{'segmentation, 640x480 frame':38s} {seg_ms['guided_filter']:10.1f} ms (network, "
+        "guided filter, class map, connected components)"
     )
+    print(f"{'  without the guided filter':38s} {seg_ms['unrefined']:10.1f} ms")
     write_json(args.out, result)
     return result
 
@@ -186,15 +190,22 @@ def _segmentation_train_rate(batch: int, size: tuple[int, int]) -> float:
     return batch / (_median_ms(step, 8, warmup=2) / 1000)
 
 
-def _segmentation_ms(repeats: int) -> float:
+def _segmentation_ms(repeats: int) -> dict[str, float]:
+    """The shipped network as the estimator runs it, on a rendered ycb_table frame (the guided
+    filter's cost grows with the objects' outlines: a random image would not show it), with
+    and without the guided filter."""
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo is first imported
     from perception.segmentation.mask_source import LearnedMasks
+    from scenes import build_scene
 
-    # The shipped network, as the estimator runs it (on a random image).
-    seg = LearnedMasks.from_checkpoint(device="cpu")
-    rng = np.random.default_rng(0)
-    rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    depth = rng.uniform(0.5, 1.5, (480, 640)).astype(np.float32)
-    return _median_ms(lambda: seg.detect(rgb, depth), repeats)
+    scene = build_scene("ycb_table", seed=0, n_objects=6)
+    frame = scene.render()
+    scene.close()
+    out = {}
+    for name, guided in (("guided_filter", DEFAULT_GUIDED), ("unrefined", None)):
+        seg = LearnedMasks.from_checkpoint(device="cpu", guided=guided)
+        out[name] = _median_ms(lambda seg=seg: seg.detect(frame.rgb, frame.depth), repeats)
+    return out
 
 
 if __name__ == "__main__":

@@ -392,7 +392,8 @@ def report(
     ]
     titles = {
         "oracle": "Table I analogue: oracle masks (the renderer's)",
-        "learned": "Table I analogue: learned masks (the shipped segmentation network)",
+        "learned": "Table I analogue: learned masks (the shipped segmentation network, "
+        "outlines refined by the guided filter)",
         "noise": "Table I analogue: oracle masks, depth through the sensor noise model",
     }
     payload: dict = {"command": " ".join(sys.argv), "tables": {}}
