@@ -15,6 +15,7 @@ subsampled image and only evaluates q at full resolution.
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 
 import cv2
@@ -49,19 +50,18 @@ class GuidedRefinement:
 DEFAULT = GuidedRefinement()  # what LearnedMasks uses unless told otherwise (frozen: shareable)
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     """The refinement's command-line options, for the tools that read masks."""
-    d = DEFAULT
     p.add_argument(
         "--no-guided-filter",
         action="store_true",
         help="the network's upsampled map, its outlines not refined",
     )
-    p.add_argument("--guided-radius", type=int, default=d.radius, help="camera pixels")
-    p.add_argument("--guided-eps", type=float, default=d.eps)
+    p.add_argument("--guided-radius", type=int, default=DEFAULT.radius, help="camera pixels")
+    p.add_argument("--guided-eps", type=float, default=DEFAULT.eps)
 
 
-def from_arguments(args) -> GuidedRefinement | None:
+def from_arguments(args: argparse.Namespace) -> GuidedRefinement | None:
     return None if args.no_guided_filter else GuidedRefinement(args.guided_radius, args.guided_eps)
 
 
