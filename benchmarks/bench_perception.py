@@ -201,11 +201,18 @@ def _segmentation_ms(repeats: int) -> dict[str, float]:
     scene = build_scene("ycb_table", seed=0, n_objects=6)
     frame = scene.render()
     scene.close()
-    out = {}
-    for name, guided in (("guided_filter", DEFAULT_GUIDED), ("unrefined", None)):
-        seg = LearnedMasks.from_checkpoint(device="cpu", guided=guided)
-        out[name] = _median_ms(lambda seg=seg: seg.detect(frame.rgb, frame.depth), repeats)
-    return out
+    runs = {
+        name: LearnedMasks.from_checkpoint(device="cpu", guided=guided)
+        for name, guided in (("guided_filter", DEFAULT_GUIDED), ("unrefined", None))
+    }
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for k in range(repeats + 3):  # interleaved, so that both see the shared host's same moods
+        for name, seg in runs.items():
+            t = time.perf_counter()
+            seg.detect(frame.rgb, frame.depth)
+            if k >= 3:
+                times[name].append(time.perf_counter() - t)
+    return {name: 1000 * float(np.median(t)) for name, t in times.items()}
 
 
 if __name__ == "__main__":

@@ -16,18 +16,22 @@ from perception.segmentation.net import SegNet, SegNetConfig
 
 @pytest.mark.parametrize("r", [1, 2, 5])
 def test_box_mean_is_the_mean_over_the_window_inside_the_image(r):
-    x = torch.rand(1, 3, 17, 23, dtype=torch.float64)
-    brute = F.avg_pool2d(x, 2 * r + 1, 1, r, count_include_pad=False)
-    assert torch.allclose(box_mean(x, r), brute, atol=1e-12)
+    x = np.random.default_rng(r).random((17, 23, 3)).astype(np.float32)
+    brute = np.empty_like(x)
+    for v in range(17):
+        for u in range(23):
+            brute[v, u] = x[max(0, v - r) : v + r + 1, max(0, u - r) : u + r + 1].mean((0, 1))
+    assert np.allclose(box_mean(x, r), brute, atol=1e-6)
+    assert np.allclose(box_mean(x[..., 0], r), brute[..., 0], atol=1e-6)
 
 
 def test_the_filter_of_a_map_that_is_a_linear_function_of_the_guide_returns_it():
     # The guided filter's model is q = a . I + b per window: such a p passes through unchanged.
-    guide = torch.rand(3, 20, 20, dtype=torch.float64)
-    p = (0.3 * guide[0] - 0.2 * guide[1] + 0.1 * guide[2] + 0.4)[None]
-    a, b = coefficients(guide, p, 2, 1e-12)
-    q = (a[:, 0] * guide).sum(0) + b[0]
-    assert torch.allclose(q, p[0], atol=1e-6)
+    guide = np.random.default_rng(0).random((20, 20, 3)).astype(np.float32)
+    p = 0.3 * guide[..., 0] - 0.2 * guide[..., 1] + 0.1 * guide[..., 2] + 0.4
+    a, b = coefficients(guide, p[..., None], 2, 1e-7)
+    q = (a[..., 0] * guide).sum(-1) + b[..., 0]
+    assert np.allclose(q, p, atol=1e-3)
 
 
 def test_near_change_marks_the_pixels_within_r_of_another_label():

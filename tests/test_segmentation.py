@@ -28,6 +28,15 @@ def test_postprocessing_keeps_one_component_per_class_and_drops_specks():
     assert 0.8 < det.found[5].confidence <= 1.0
 
 
+def test_a_class_map_beyond_the_given_classes_is_refused():
+    from perception.segmentation.postprocess import instances_from_labels
+
+    labels = np.zeros((10, 10), np.uint8)
+    labels[2:5, 2:5] = 3
+    with pytest.raises(ValueError, match="class ids"):
+        instances_from_labels(labels, np.ones((10, 10)), [1, 2], min_pixels=1)
+
+
 def test_an_empty_image_gives_no_detections():
     det = instances(_probs(np.zeros((50, 50), int), 4), class_ids=[1, 2, 3])
     assert det.found == {} and det.too_small == {}

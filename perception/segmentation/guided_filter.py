@@ -65,22 +65,15 @@ def from_arguments(args: argparse.Namespace) -> GuidedRefinement | None:
     return None if args.no_guided_filter else GuidedRefinement(args.guided_radius, args.guided_eps)
 
 
-def box_mean(x: torch.Tensor, r: int) -> torch.Tensor:
-    """(N, C, h, w) -> the mean over each (2r+1)^2 window, over the pixels inside the image;
-    one 1D pass per axis by differences of cumulative sums (the count inside is a product of
-    the axes' counts), whose cost does not grow with r."""
-    for dim in (-1, -2):
-        n = x.shape[dim]
-        # c[j] = sum of x[:j], extended by r constant values each side: window i is c[i + 2r + 1]
-        # - c[i], clipped to the image at its ends.
-        c = torch.cumsum(F.pad(x, (1, 0) if dim == -1 else (0, 0, 1, 0)), dim)
-        c = F.pad(c, (r, r, 0, 0) if dim == -1 else (0, 0, r, r), mode="replicate")
-        i = torch.arange(n, device=x.device)
-        count = ((i + r + 1).clamp(max=n) - (i - r).clamp(min=0)).to(x.dtype)
-        x = (c.narrow(dim, 2 * r + 1, n) - c.narrow(dim, 0, n)) / (
-            count if dim == -1 else count[:, None]
-        )
-    return x
+def box_mean(x: np.ndarray, r: int) -> np.ndarray:
+    """(h, w[, channels]) float32 -> the mean over each (2r+1)^2 window, over the pixels inside
+    the image (OpenCV's box sums, divided by the window's count inside)."""
+    k = (2 * r + 1, 2 * r + 1)
+    total = cv2.boxFilter(x, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    inside = cv2.boxFilter(
+        np.ones(x.shape[:2], x.dtype), -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT
+    )
+    return total / (inside if x.ndim == 2 else inside[..., None])
 
 
 def _box_max(x: torch.Tensor, r: int) -> torch.Tensor:
@@ -94,27 +87,35 @@ def near_change(labels: torch.Tensor, r: int) -> torch.Tensor:
     return (_box_max(x, r) != -_box_max(-x, r))[0, 0]
 
 
-_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-
-
 def coefficients(
-    guide: torch.Tensor, p: torch.Tensor, r: int, eps: float
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """guide (3, h, w), p (C, h, w) -> the window-averaged a (3, C, h, w) and b (C, h, w)."""
-    c, (h, w) = p.shape[0], guide.shape[-2:]
-    products = torch.stack([guide[i] * guide[j] for i, j in _PAIRS])
-    ip = (guide[:, None] * p[None]).reshape(3 * c, h, w)
-    m = box_mean(torch.cat([guide, products, p, ip])[None], r)[0]
-    mu, mii, mp, mip = m[:3], m[3:9], m[9 : 9 + c], m[9 + c :].reshape(3, c, h, w)
-    cov = mip - mu[:, None] * mp[None]
-    sigma = torch.empty(h, w, 3, 3, dtype=guide.dtype, device=guide.device)
-    for k, (i, j) in enumerate(_PAIRS):
-        sigma[..., i, j] = sigma[..., j, i] = mii[k] - mu[i] * mu[j]
-    sigma = sigma + eps * torch.eye(3, dtype=guide.dtype, device=guide.device)
-    a = torch.linalg.solve(sigma, cov.permute(2, 3, 0, 1)).permute(2, 3, 0, 1)  # (3, C, h, w)
-    b = mp - (a * mu[:, None]).sum(0)
-    ab = box_mean(torch.cat([a.reshape(3 * c, h, w), b])[None], r)[0]
-    return ab[: 3 * c].reshape(3, c, h, w), ab[3 * c :]
+    guide: np.ndarray, p: np.ndarray, r: int, eps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """guide (h, w, 3), p (h, w, C), float32 -> the window-averaged a (h, w, 3, C) and
+    b (h, w, C)."""
+    h, w, c = p.shape
+    pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    products = np.stack([guide[..., i] * guide[..., j] for i, j in pairs], -1)
+    ip = (guide[..., :, None] * p[..., None, :]).reshape(h, w, 3 * c)
+    m = box_mean(np.concatenate([guide, products, p, ip], -1), r)
+    mu, mp = m[..., :3], m[..., 9 : 9 + c]
+    cov = m[..., 9 + c :].reshape(h, w, 3, c) - mu[..., :, None] * mp[..., None, :]
+    sigma = (m[..., 3 + k] - mu[..., i] * mu[..., j] for k, (i, j) in enumerate(pairs))
+    s00, s01, s02, s11, s12, s22 = sigma
+    s00, s11, s22 = s00 + eps, s11 + eps, s22 + eps
+    # (Sigma + eps U)^-1 by its adjugate: symmetric, positive definite, 3x3 at every pixel.
+    i00, i01, i02 = s11 * s22 - s12 * s12, s02 * s12 - s01 * s22, s01 * s12 - s02 * s11
+    i11, i12, i22 = s00 * s22 - s02 * s02, s01 * s02 - s00 * s12, s00 * s11 - s01 * s01
+    det = s00 * i00 + s01 * i01 + s02 * i02
+    inverse = (
+        np.stack(
+            [np.stack(row, -1) for row in ((i00, i01, i02), (i01, i11, i12), (i02, i12, i22))], -2
+        )
+        / det[..., None, None]
+    )
+    a = inverse @ cov  # (h, w, 3, C); matmul, not einsum: 10x faster here
+    b = mp - np.einsum("hwi,hwic->hwc", mu, a)
+    ab = box_mean(np.concatenate([a.reshape(h, w, 3 * c), b], -1), r)
+    return ab[..., : 3 * c].reshape(h, w, 3, c), ab[..., 3 * c :]
 
 
 def refine_labels(p: torch.Tensor, image: np.ndarray, cfg: GuidedRefinement) -> torch.Tensor:
@@ -128,8 +129,9 @@ def refine_labels(p: torch.Tensor, image: np.ndarray, cfg: GuidedRefinement) -> 
     # Area averaging, as the fast guided filter subsamples; in OpenCV, on the 8-bit image: a
     # float copy of the whole image would cost more than the filter.
     small = cv2.resize(image, (p.shape[2], p.shape[1]), interpolation=cv2.INTER_AREA)
-    guide = torch.from_numpy(small).to(p.device).permute(2, 0, 1).to(p.dtype) / 255.0
-    a, b = coefficients(guide, p, r, cfg.eps)
+    guide = small.astype(np.float32) / 255.0
+    # On the CPU, in OpenCV: a few maps of the coarse size, where torch's per-op cost dominates.
+    a, b = coefficients(guide, p.permute(1, 2, 0).float().cpu().numpy(), r, cfg.eps)
     coarse = p.max(dim=0).indices  # not argmax(0): 10x slower over the leading dim on CPU
     labels = F.interpolate(coarse[None, None].float(), size=size, mode="nearest")[0, 0].long()
     mixed = near_change(coarse, 2 * r)
@@ -140,7 +142,9 @@ def refine_labels(p: torch.Tensor, image: np.ndarray, cfg: GuidedRefinement) -> 
     # Pixel centres in grid_sample's coordinates (align_corners=False): the coarse maps cover
     # the same extent as the image, so sampling them there is the bilinear upsampling.
     grid = torch.stack([(2 * u + 1) / size[1] - 1, (2 * v + 1) / size[0] - 1], -1)
-    coarse_ab = torch.cat([a.reshape(-1, *a.shape[-2:]), b])[None]
+    h, w = p.shape[1:]
+    coarse_ab = torch.from_numpy(np.concatenate([a.reshape(h, w, -1), b], -1)).permute(2, 0, 1)
+    coarse_ab = coarse_ab.to(p.device, p.dtype)[None]
     ab = F.grid_sample(coarse_ab, grid[None, None].to(p.dtype), align_corners=False)[0, :, 0]
     colour = torch.from_numpy(image).to(p.device)[v, u].to(p.dtype).T / 255.0  # (3, M)
     c = p.shape[0]

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 
 @dataclass(frozen=True)
@@ -50,11 +51,18 @@ def instances_from_labels(
     """The same from the class map (H, W) and each pixel's probability of its class (H, W): what
     a caller that computed the argmax on its own device passes, instead of all C maps."""
     out = Detections()
-    present = np.nonzero(np.bincount(labels.ravel(), minlength=1))[0]  # np.unique sorts: slower
-    for c in present:
-        if c == 0:
+    # Each class's bounding box in one pass; its components are then found inside the box
+    # only, not over the whole image once per class.
+    boxes = ndimage.find_objects(labels)
+    if len(boxes) > len(class_ids):
+        raise ValueError(
+            f"the class map holds class {len(boxes)} but only {len(class_ids)} object classes "
+            "were given: pass the network's class ids"
+        )
+    for c, box in enumerate(boxes, start=1):
+        if box is None:
             continue
-        n, comp, stats, _ = cv2.connectedComponentsWithStats((labels == c).astype(np.uint8), 8)
+        n, comp, stats, _ = cv2.connectedComponentsWithStats((labels[box] == c).astype(np.uint8), 8)
         if n <= 1:
             continue
         biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -63,10 +71,12 @@ def instances_from_labels(
         if area < min_pixels:
             out.too_small[obj_id] = area
             continue
-        mask = comp == biggest
-        conf = float(confidence[mask].mean())
+        inside = comp == biggest
+        conf = float(confidence[box][inside].mean())
         if conf < min_confidence:
             out.too_small[obj_id] = area
             continue
+        mask = np.zeros(labels.shape, bool)
+        mask[box] = inside
         out.found[obj_id] = Detection(obj_id, mask, conf, area)
     return out
