@@ -55,6 +55,16 @@ def test_the_refined_outline_follows_the_images_edge_not_the_coarse_map():
     assert (unrefined[:, 37:40] == 0).all()  # what the refinement corrected
 
 
+def test_labels_name_the_callers_classes_when_some_are_absent():
+    image = np.zeros((64, 64, 3), np.uint8)
+    image[:, 37:, 0] = 255
+    p = torch.zeros(4, 16, 16)  # classes 0 and 2 absent from the coarse map
+    p[3, :, 10:] = 1.0
+    p[1] = 1 - p[3]
+    labels = refine_labels(p, image, GuidedRefinement())
+    assert (labels[:, :37] == 1).all() and (labels[:, 37:] == 3).all()
+
+
 def test_one_class_everywhere_stays_that_class():
     p = torch.ones(1, 12, 16)
     image = np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8)

@@ -24,7 +24,6 @@ from perception.bop import BopSplit, read_models
 from perception.icp import PointToPlaneIcp
 from perception.segmentation import guided_filter
 from perception.segmentation.data import label_map
-from perception.segmentation.guided_filter import DEFAULT, GuidedRefinement
 from perception.segmentation.mask_source import LearnedMasks
 from perception.segmentation.postprocess import instances_from_labels
 from perception.segmentation.train import iou_from_confusion
@@ -47,7 +46,7 @@ def evaluate(
     checkpoint: Path | None,
     pose_check: int,
     progress: bool = True,
-    guided: GuidedRefinement | None = DEFAULT,
+    guided: guided_filter.GuidedRefinement | None = guided_filter.DEFAULT,
 ) -> dict:
     seg = LearnedMasks.from_checkpoint(checkpoint, guided=guided)
     bop = BopSplit(data, split)

@@ -123,22 +123,25 @@ def refine_labels(p: torch.Tensor, image: np.ndarray, cfg: GuidedRefinement) -> 
     colour image (H, W, 3) uint8 -> labels (H, W) on p's device, indices into p's classes.
 
     A window whose probabilities are all one class's keeps that class, so q is evaluated only
-    within 2r (coarse) pixels of a change of label; elsewhere the label is the coarse one."""
+    within 2r (coarse) pixels of a change of label; elsewhere the label is the coarse one.
+    Only the classes the coarse map shows are filtered: the cost grows with their number."""
     size = image.shape[:2]
     r = max(1, round(cfg.radius / cfg.subsample))
-    # Area averaging, as the fast guided filter subsamples; in OpenCV, on the 8-bit image: a
-    # float copy of the whole image would cost more than the filter.
-    small = cv2.resize(image, (p.shape[2], p.shape[1]), interpolation=cv2.INTER_AREA)
-    guide = small.astype(np.float32) / 255.0
-    # On the CPU, in OpenCV: a few maps of the coarse size, where torch's per-op cost dominates.
-    a, b = coefficients(guide, p.permute(1, 2, 0).float().cpu().numpy(), r, cfg.eps)
     coarse = p.max(dim=0).indices  # not argmax(0): 10x slower over the leading dim on CPU
+    present = torch.nonzero(torch.bincount(coarse.flatten(), minlength=1)).flatten()
+    p = p[present]
     labels = F.interpolate(coarse[None, None].float(), size=size, mode="nearest")[0, 0].long()
     mixed = near_change(coarse, 2 * r)
     band = F.interpolate(mixed[None, None].float(), size=size, mode="nearest")[0, 0] > 0
     v, u = torch.nonzero(band, as_tuple=True)
     if len(v) == 0:
         return labels
+    # Area averaging, as the fast guided filter subsamples; in OpenCV, on the 8-bit image: a
+    # float copy of the whole image would cost more than the filter.
+    small = cv2.resize(image, (p.shape[2], p.shape[1]), interpolation=cv2.INTER_AREA)
+    guide = small.astype(np.float32) / 255.0
+    # On the CPU, in OpenCV: a few maps of the coarse size, where torch's per-op cost dominates.
+    a, b = coefficients(guide, p.permute(1, 2, 0).float().cpu().numpy(), r, cfg.eps)
     # Pixel centres in grid_sample's coordinates (align_corners=False): the coarse maps cover
     # the same extent as the image, so sampling them there is the bilinear upsampling.
     grid = torch.stack([(2 * u + 1) / size[1] - 1, (2 * v + 1) / size[0] - 1], -1)
@@ -149,5 +152,5 @@ def refine_labels(p: torch.Tensor, image: np.ndarray, cfg: GuidedRefinement) -> 
     colour = torch.from_numpy(image).to(p.device)[v, u].to(p.dtype).T / 255.0  # (3, M)
     c = p.shape[0]
     q = (ab[: 3 * c].reshape(3, c, -1) * colour[:, None]).sum(0) + ab[3 * c :]
-    labels[v, u] = q.max(dim=0).indices
+    labels[v, u] = present[q.max(dim=0).indices]
     return labels

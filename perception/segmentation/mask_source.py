@@ -152,11 +152,7 @@ class LearnedMasks:
     def _refined_labels(self, logits: torch.Tensor, rgb: np.ndarray) -> torch.Tensor:
         s = self.guided.subsample
         coarse = self._upsample(logits, (max(1, rgb.shape[0] // s), max(1, rgb.shape[1] // s)))
-        probabilities = torch.softmax(coarse, dim=0)
-        # Only the classes the coarse map shows: the filter's cost grows with their number.
-        seen = torch.bincount(probabilities.max(dim=0).indices.flatten(), minlength=1)
-        present = torch.nonzero(seen).flatten()
-        return present[refine_labels(probabilities[present], rgb, self.guided)].to(torch.uint8)
+        return refine_labels(torch.softmax(coarse, dim=0), rgb, self.guided).to(torch.uint8)
 
     def detect(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> Detections:
         """Instance masks at full resolution: one region per object class (`postprocess`)."""
