@@ -20,10 +20,15 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
-from perception import losses, models, predict  # noqa: E402
+from perception.nn import (
+    predict,  # noqa: E402
+    registry,
+)
 from perception.nn.encoder import EncoderConfig  # noqa: E402
 from perception.nn.rotation import quaternion_to_matrix  # noqa: E402
 from perception.segmentation.guided_filter import DEFAULT as DEFAULT_GUIDED  # noqa: E402
+from perception.training import losses
+from perception.training.pose_training import pose_loss  # noqa: E402
 
 
 def _batch(b: int, crop: int, n: int, n_obj: int) -> dict:
@@ -53,24 +58,13 @@ def _median_ms(fn, repeats: int, warmup: int = 5) -> float:
     return 1000 * float(np.median(times))
 
 
-def main(argv: list[str] | None = None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--width", type=float, default=0.5)
-    p.add_argument("--crop", type=int, default=96)
-    p.add_argument("--points", type=int, default=500)
-    p.add_argument("--repeats", type=int, default=30)
-    p.add_argument("--out", type=Path, default=Path("benchmarks/results/perception.json"))
-    args = p.parse_args(argv)
-    torch.set_num_threads(args.threads)
-    torch.set_flush_denormal(True)
-    n_obj = 21
-    enc = EncoderConfig(width=args.width, crop=args.crop, n_points=args.points).__dict__
+def _latencies(args, enc: dict, n_obj: int) -> dict:
+    """Batch-1 inference per object, alone and with two refiner iterations."""
     nets = {
-        "wposenet": models.build("wposenet", {"n_objects": n_obj, "encoder": enc}),
-        "densefusion": models.build("densefusion", {"n_objects": n_obj, "encoder": enc}),
+        "wposenet": registry.build("wposenet", {"n_objects": n_obj, "encoder": enc}),
+        "densefusion": registry.build("densefusion", {"n_objects": n_obj, "encoder": enc}),
     }
-    refiner = models.build("refiner", {"n_objects": n_obj}).eval()
+    refiner = registry.build("refiner", {"n_objects": n_obj}).eval()
     rows = {}
     one = _batch(1, args.crop, args.points, n_obj)
     for name, net in nets.items():
@@ -89,30 +83,28 @@ def main(argv: list[str] | None = None) -> dict:
             "ms_per_object": alone,
             "ms_per_object_with_2_refinements": refined,
         }
+    return rows
 
-    def train_rate(arch: str, batch: int, bf16: bool) -> float:
-        net = models.build(arch, {"n_objects": n_obj, "encoder": enc}).train()
-        net = net.to(memory_format=torch.channels_last)
-        opt = torch.optim.Adam(net.parameters(), 1e-3)
-        b = _batch(batch, args.crop, args.points, n_obj)
-        from perception.train import _loss
 
-        def step():
-            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-                loss, _ = _loss(arch, net, b, {"lambda_dcm": 1.0})
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+def _pose_train_rate(args, enc: dict, n_obj: int, arch: str, batch: int, bf16: bool) -> float:
+    net = registry.build(arch, {"n_objects": n_obj, "encoder": enc}).train()
+    net = net.to(memory_format=torch.channels_last)
+    opt = torch.optim.Adam(net.parameters(), 1e-3)
+    b = _batch(batch, args.crop, args.points, n_obj)
 
-        ms = _median_ms(step, max(5, args.repeats // 3), warmup=2)
-        return batch / (ms / 1000)
+    def step():
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            loss, _ = pose_loss(arch, net, b, {"lambda_dcm": 1.0})
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
 
-    training = {
-        "wposenet_fp32_batch16": train_rate("wposenet", 16, False),
-        "wposenet_bf16_batch16": train_rate("wposenet", 16, True),
-        "densefusion_bf16_batch16": train_rate("densefusion", 16, True),
-    }
-    ref_net = models.build("refiner", {"n_objects": n_obj}).train()
+    ms = _median_ms(step, max(5, args.repeats // 3), warmup=2)
+    return batch / (ms / 1000)
+
+
+def _refiner_train_rate(args, n_obj: int) -> float:
+    ref_net = registry.build("refiner", {"n_objects": n_obj}).train()
     ref_opt = torch.optim.Adam(ref_net.parameters(), 1e-3)
     b16 = _batch(16, args.crop, args.points, n_obj)
     emb = torch.randn(16, 32, args.points)
@@ -127,11 +119,53 @@ def main(argv: list[str] | None = None) -> dict:
         loss.backward()
         ref_opt.step()
 
-    training["refiner_fp32_batch16"] = 16 / (_median_ms(ref_step, 10, 2) / 1000)
-    training["segmentation_bf16_8_frames_320x240"] = _segmentation_train_rate(8, (240, 320))
-    training["segmentation_bf16_16_windows_160x160"] = _segmentation_train_rate(16, (160, 160))
-    seg_ms = _segmentation_ms(args.repeats)
+    return 16 / (_median_ms(ref_step, 10, 2) / 1000)
 
+
+def _print(result: dict) -> None:
+    rows, training = result["latency_batch1"], result["training_samples_per_s"]
+    print(f"machine: {result['machine']}, {result['threads']} threads")
+    print(f"{'network':14s} {'params':>8s} {'ms/object':>10s} {'+2 refine':>10s}")
+    for k, v in rows.items():
+        print(
+            f"{k:14s} {v['params_M']:7.1f}M {v['ms_per_object']:10.1f} "
+            f"{v['ms_per_object_with_2_refinements']:10.1f}"
+        )
+    print(f"{'training':38s} {'samples/s':>10s}")
+    for k, v in training.items():
+        print(f"{k:38s} {v:10.1f}")
+    print(
+        f"{'segmentation, 640x480 frame':38s} "
+        f"{result['segmentation_ms_per_640x480_frame']:10.1f} ms (network, "
+        "guided filter, class map, connected components)"
+    )
+    unrefined = result["segmentation_ms_per_640x480_frame_unrefined"]
+    print(f"{'  without the guided filter':38s} {unrefined:10.1f} ms")
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--width", type=float, default=0.5)
+    p.add_argument("--crop", type=int, default=96)
+    p.add_argument("--points", type=int, default=500)
+    p.add_argument("--repeats", type=int, default=30)
+    p.add_argument("--out", type=Path, default=Path("benchmarks/results/perception.json"))
+    args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.set_flush_denormal(True)
+    n_obj = 21
+    enc = EncoderConfig(width=args.width, crop=args.crop, n_points=args.points).__dict__
+    rows = _latencies(args, enc, n_obj)
+    training = {
+        "wposenet_fp32_batch16": _pose_train_rate(args, enc, n_obj, "wposenet", 16, False),
+        "wposenet_bf16_batch16": _pose_train_rate(args, enc, n_obj, "wposenet", 16, True),
+        "densefusion_bf16_batch16": _pose_train_rate(args, enc, n_obj, "densefusion", 16, True),
+        "refiner_fp32_batch16": _refiner_train_rate(args, n_obj),
+        "segmentation_bf16_8_frames_320x240": _segmentation_train_rate(8, (240, 320)),
+        "segmentation_bf16_16_windows_160x160": _segmentation_train_rate(16, (160, 160)),
+    }
+    seg_ms = _segmentation_ms(args.repeats)
     result = {
         "benchmark": "perception",
         "threads": args.threads,
@@ -149,29 +183,15 @@ def main(argv: list[str] | None = None) -> dict:
         "segmentation_ms_per_640x480_frame": seg_ms["guided_filter"],
         "segmentation_ms_per_640x480_frame_unrefined": seg_ms["unrefined"],
     }
-    print(f"machine: {result['machine']}, {args.threads} threads")
-    print(f"{'network':14s} {'params':>8s} {'ms/object':>10s} {'+2 refine':>10s}")
-    for k, v in rows.items():
-        print(
-            f"{k:14s} {v['params_M']:7.1f}M {v['ms_per_object']:10.1f} "
-            f"{v['ms_per_object_with_2_refinements']:10.1f}"
-        )
-    print(f"{'training':38s} {'samples/s':>10s}")
-    for k, v in training.items():
-        print(f"{k:38s} {v:10.1f}")
-    print(
-        f"{'segmentation, 640x480 frame':38s} {seg_ms['guided_filter']:10.1f} ms (network, "
-        "guided filter, class map, connected components)"
-    )
-    print(f"{'  without the guided filter':38s} {seg_ms['unrefined']:10.1f} ms")
+    _print(result)
     write_json(args.out, result)
     return result
 
 
 def _segmentation_train_rate(batch: int, size: tuple[int, int]) -> float:
     """Images per second of one training step of the shipped segmentation architecture."""
-    from perception.segmentation.net import SegNet, SegNetConfig
-    from perception.segmentation.train import segmentation_loss
+    from perception.nn.segnet import SegNet, SegNetConfig
+    from perception.segmentation.training import segmentation_loss
 
     net = SegNet(SegNetConfig(n_classes=22, depth=True)).train()
     opt = torch.optim.AdamW(net.parameters(), 1e-3)

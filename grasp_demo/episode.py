@@ -17,9 +17,9 @@ import numpy as np
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
 from grasp_demo.grasps import cached_grasps
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
-from grasp_demo.pose_sources import Masks, PoseSource, observed_points
+from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
 from grasp_demo.recording import Recorder
-from perception import metrics
+from perception.geometry import metrics
 from scenes import build_scene
 from scenes.robot import names
 from scenes.scene import Scene
@@ -160,15 +160,11 @@ class Episode:
             (o.name for o in self.scene.objects), key=lambda n: -self.scene.object_pose(n)[2, 3]
         )
 
-    def pick(self, name: str) -> PickRecord:
-        start, sim0 = time.perf_counter(), self.scene.data.time
-        scene, m, d = self.scene, self.scene.model, self.scene.data
-        obj = scene.object(name)
-        self.recorder.set_time(d.time)
-        frame = scene.render()
-        self.recorder.camera(frame)
+    def _perceive(self, frame) -> tuple[dict, PoseResult, dict[str, str]]:
+        """Every detection's observed points in the world, the pose source's estimates of the
+        objects on the table, and why objects seen too little were not perceived."""
         found, unseen = self.masks(frame)
-        in_scene = {o.name for o in scene.objects}
+        in_scene = {o.name for o in self.scene.objects}
         # A learned mask may name an object that is not on the table (a false detection): it is
         # no pick target, but what it covers is still something for the hand to avoid.
         masks = {k: v for k, v in found.items() if k in in_scene and self._in_workspace(k)}
@@ -180,35 +176,50 @@ class Episode:
         }
         for k, pts in observed.items():
             self.recorder.observed(k, pts)
-        result = self.pose_source.estimate(frame, masks)
-        true = scene.object_pose(name)
-        est = result.poses.get(name)
-        self.recorder.poses(name, obj.model.points, true, est)
-        why = result.skipped.get(name) or unseen.get(name) or "not found in the image"
-        record = PickRecord(name, "not perceived", why)
-        if est is None:
-            return self._finish(record, start, sim0)
+        return observed, self.pose_source.estimate(frame, masks), unseen
+
+    def _obstacles(self, name: str, observed: dict, poses: dict) -> list[Obstacle]:
+        """Other objects: whole models where their poses are known (the hidden side matters to
+        fingers that reach around), else what the camera saw of them."""
+        in_scene = {o.name for o in self.scene.objects}
+        obstacles = []
+        for k, pts in observed.items():
+            if k == name:
+                continue
+            pose = poses.get(k)
+            if pose is not None and k in in_scene:
+                pts = self.scene.object(k).model.points @ pose[:3, :3].T + pose[:3, 3]
+            if len(pts):
+                obstacles.append(Obstacle(k, pts))
+        return obstacles
+
+    def _score(self, record: PickRecord, obj, est: np.ndarray, true: np.ndarray) -> None:
         sym = obj.model.info.symmetric
         record.pose_error = metrics.add_or_adds(
             est[:3, :3], est[:3, 3], true[:3, :3], true[:3, 3], obj.model.points, sym
         )
         record.translation_error = metrics.translation_error(est[:3, 3], true[:3, 3])
         record.rotation_error_deg = metrics.rotation_error_deg(est[:3, :3], true[:3, :3])
-        self.recorder.scalar(f"pose_error/{name}", record.pose_error)
+        self.recorder.scalar(f"pose_error/{record.object}", record.pose_error)
 
+    def pick(self, name: str) -> PickRecord:
+        start, sim0 = time.perf_counter(), self.scene.data.time
+        obj = self.scene.object(name)
+        self.recorder.set_time(self.scene.data.time)
+        frame = self.scene.render()
+        self.recorder.camera(frame)
+        observed, result, unseen = self._perceive(frame)
+        true = self.scene.object_pose(name)
+        est = result.poses.get(name)
+        self.recorder.poses(name, obj.model.points, true, est)
+        why = result.skipped.get(name) or unseen.get(name) or "not found in the image"
+        record = PickRecord(name, "not perceived", why)
+        if est is None:
+            return self._finish(record, start, sim0)
+        self._score(record, obj, est, true)
         grasps = cached_grasps(obj.model)
-        # Other objects as obstacles: whole models where their poses are known (the hidden side
-        # matters to fingers that reach around), else what the camera saw of them.
-        obstacles = []
-        for k, pts in observed.items():
-            if k == name:
-                continue
-            pose = result.poses.get(k)
-            if pose is not None and k in in_scene:
-                pts = scene.object(k).model.points @ pose[:3, :3].T + pose[:3, 3]
-            if len(pts):
-                obstacles.append(Obstacle(k, pts))
-        plan, why = self.planner.plan(grasps, est, obstacles, d.qpos.copy())
+        obstacles = self._obstacles(name, observed, result.poses)
+        plan, why = self.planner.plan(grasps, est, obstacles, self.scene.data.qpos.copy())
         self.recorder.grasps(
             name,
             candidates_in_world(grasps, est) if grasps.feasible else np.zeros((0, 4, 4)),
@@ -217,7 +228,12 @@ class Episode:
         if plan is None:
             record.outcome, record.reason = "no grasp", why
             return self._finish(record, start, sim0)
+        self._execute(record, obj, plan)
+        return self._finish(record, start, sim0)
 
+    def _execute(self, record: PickRecord, obj, plan) -> None:
+        """Approach, close, lift and hold; the outcome and its reason go into `record`."""
+        m, d, name = self.scene.model, self.scene.data, record.object
         self._current = name
         z_rest = d.body(obj.names.body).xpos[2]
         phase = "to the pre-grasp"
@@ -253,7 +269,6 @@ class Episode:
             record.outcome, record.reason = "failed", f"{phase}: {exc}"
             self._recover()
         self._current = None
-        return self._finish(record, start, sim0)
 
     def _clear_hand(self, holding: bool) -> None:
         """Drop what the hand holds beside the table, then return home."""

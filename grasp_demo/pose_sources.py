@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from perception.icp import PointToPlaneIcp
+from perception.geometry.icp import PointToPlaneIcp
 from perception.segmentation.mask_source import MASK_SOURCES, oracle_masks
 from scenes.frame import Frame
 from scenes.scene import Scene

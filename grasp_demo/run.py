@@ -76,7 +76,7 @@ def default_recording(scene: str, seed: int, folder: Path = Path("recordings")) 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from grasp_demo.episode import Episode, EpisodeConfig
-    from perception.checkpoint import CheckpointError
+    from perception.nn.checkpoint import CheckpointError
     from scenes import SceneError
 
     record = None if args.no_record else (args.record or default_recording(args.scene, args.seed))

@@ -12,36 +12,14 @@ command resumes every unfinished run from its last checkpoint. `python -m percep
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import sys
 from pathlib import Path
 
-ENCODINGS = ("els", "con", "lrbp")
-# Six objects of different shapes, sizes and textures; the report names them.
-DEFAULT_OBJECTS = (2, 3, 5, 14, 15, 17)
+from perception.training.ablation import DEFAULT_OBJECTS, AblationConfig, run_ablation
 
 
-def variant_dir(out: Path, encoding: str, dcm: bool) -> Path:
-    return out / f"{encoding}{'_dcm' if dcm else ''}"
-
-
-def _train(argv: list[str]) -> int:
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from perception import train
-
-    return train.main(argv)
-
-
-def _decode(data: Path, objects: list[int]) -> None:
-    from perception.dataset import CropConfig, PoseDataset
-
-    for split in ("train", "val"):
-        if (data / split).is_dir():
-            PoseDataset(data, split, objects, CropConfig())
-
-
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m perception.ablation", description=__doc__.splitlines()[0]
     )
@@ -53,44 +31,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--parallel", type=int, default=os.cpu_count() or 1, help="runs at once")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
-    args = p.parse_args(argv)
-    threads = max(1, (os.cpu_count() or 1) // max(1, args.parallel))
-    commands = []
-    for dcm in (False, True):
-        for enc in ENCODINGS:
-            commands.append(
-                [
-                    "--data",
-                    str(args.data),
-                    "--out",
-                    str(variant_dir(args.out, enc, dcm)),
-                    "--pair-encoding",
-                    enc,
-                    *([] if dcm else ["--no-dcm"]),
-                    "--objects",
-                    *map(str, args.objects),
-                    "--steps",
-                    str(args.steps),
-                    "--batch",
-                    str(args.batch),
-                    "--seed",
-                    str(args.seed),
-                    "--threads",
-                    str(threads),
-                    "--eval-every",
-                    str(max(1, args.steps // 3)),
-                    *(["--bf16"] if args.bf16 else []),
-                ]
-            )
-    _decode(args.data, args.objects)  # once, before the runs start side by side
-    if args.parallel <= 1:
-        codes = [_train(c) for c in commands]
-    else:
-        with mp.get_context("spawn").Pool(args.parallel, maxtasksperchild=1) as pool:
-            codes = pool.map(_train, commands, chunksize=1)
-    for c, code in zip(commands, codes, strict=True):
-        print(f"{c[3]}: {'done' if code == 0 else f'failed ({code})'}")
-    return max(codes)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    cfg = AblationConfig(
+        data=args.data,
+        out=args.out,
+        steps=args.steps,
+        batch=args.batch,
+        objects=tuple(args.objects),
+        parallel=args.parallel,
+        seed=args.seed,
+        bf16=args.bf16,
+    )
+    try:
+        outcome = run_ablation(cfg)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for folder, error in outcome.items():
+        print(f"{folder.name}: {'done' if error is None else f'failed ({error})'}")
+    return 2 if any(outcome.values()) else 0
 
 
 if __name__ == "__main__":

@@ -14,21 +14,10 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from perception import checkpoint, models, predict
-from perception.dataset import IMAGENET_MEAN, IMAGENET_STD, CropConfig, crop_instance
-
-SHIPPED = Path(__file__).resolve().parent / "weights"
-
-
-def shipped_weights() -> tuple[Path, Path | None]:
-    """The shipped W-PoseNet and its refiner (None where none ships)."""
-    estimator, refiner = SHIPPED / "wposenet.pt", SHIPPED / "refiner.pt"
-    if not estimator.exists():
-        raise checkpoint.CheckpointError(
-            f"no shipped weights at {estimator} yet: train them with python -m perception.train"
-            " and pass the checkpoint's path"
-        )
-    return estimator, refiner if refiner.exists() else None
+from perception.data.crops import CropConfig, crop_instance
+from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
+from perception.nn import checkpoint, predict, registry
+from perception.shipped import pose_weights as shipped_weights
 
 
 class PoseEstimate(NamedTuple):
@@ -74,19 +63,11 @@ class PoseEstimator:
             path, shipped_refiner = shipped_weights()
             refiner = refiner or shipped_refiner
         dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-        ckpt = checkpoint.load(path, models.ESTIMATORS, map_location=dev)
-        net = models.build(ckpt["architecture"], ckpt["config"]).to(dev)
-        net.load_state_dict(ckpt["model"])
+        net, ckpt = registry.load(path, registry.ESTIMATORS, dev)
         ref = None
         if refiner is not None:
-            rc = checkpoint.load(refiner, "refiner", map_location=dev)
-            if [o["id"] for o in rc["objects"]] != [o["id"] for o in ckpt["objects"]]:
-                raise checkpoint.CheckpointError(
-                    f"{refiner} was trained for another object set than {path}"
-                )
-            ref = models.build("refiner", rc["config"]).to(dev)
-            ref.load_state_dict(rc["model"])
-            ref.eval()
+            ref, rc = registry.load(refiner, "refiner", dev)
+            checkpoint.check_same_objects(rc, ckpt, f"{refiner} and {path}")
         return cls(net, ckpt, ref, dev)
 
     @property

@@ -11,9 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception import checkpoint
-
-KEEP = ("architecture", "config", "objects", "train", "step", "best")
+from perception.nn import checkpoint
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,16 +26,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.out} exists; pass --force to replace it", file=sys.stderr)
         return 2
     try:
-        ckpt = checkpoint.load(args.checkpoint)
+        written = checkpoint.export(args.checkpoint, args.out)
     except checkpoint.CheckpointError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    payload = {k: ckpt[k] for k in KEEP if k in ckpt}
-    payload["model"] = {k: v.clone() for k, v in ckpt["model"].items()}
-    payload["history"] = [h for h in ckpt.get("history", []) if h.get("kind") == "val"]
-    checkpoint.save(args.out, payload)
     size = args.out.stat().st_size / 1e6
-    print(f"wrote {args.out} ({size:.1f} MB, {ckpt['architecture']}, step {ckpt.get('step')})")
+    print(
+        f"wrote {args.out} ({size:.1f} MB, {written['architecture']}, step {written.get('step')})"
+    )
     return 0
 
 

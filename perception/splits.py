@@ -2,42 +2,23 @@
 
     python -m perception.splits --out data/synth [--seed 100]
 
-Each split is rendered by `perception.generate` from its own seed (the base seed plus a
-fixed offset), so the test scenes never share a seed with the training scenes, and the
-validation split, not the test split, is what training uses to choose checkpoints. The
-command resumes where it stopped and may be rerun at any time.
+Each split is rendered from its own seed (the base seed plus a fixed offset), so the test
+scenes never share a seed with the training scenes; the command resumes where it stopped
+(`perception.data.splits`).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
-
-@dataclass(frozen=True)
-class SplitSpec:
-    name: str
-    frames: int
-    seed_offset: int
+from perception.data.generation import GenerationMismatch, worker_init
+from perception.data.splits import DEFAULT_SEED, STANDARD, render_splits, split_configs
+from perception.generate import report
 
 
-# 3000 training frames hold ~14,700 object instances (4.9 per frame); 1000 test frames
-# show each of the 21 objects 180-290 times.
-STANDARD: tuple[SplitSpec, ...] = (
-    SplitSpec("train", 3000, 0),
-    SplitSpec("val", 150, 100),
-    SplitSpec("test", 1000, 200),
-)
-DEFAULT_SEED = 100
-
-
-def split_seed(base: int, spec: SplitSpec) -> int:
-    return base + spec.seed_offset
-
-
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m perception.splits", description=__doc__.splitlines()[0]
     )
@@ -49,30 +30,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--only", nargs="*", choices=[s.name for s in STANDARD], help="render only these splits"
     )
-    args = p.parse_args(argv)
-    from perception import generate
+    return p
 
-    for spec in STANDARD:
-        if args.only and spec.name not in args.only:
-            continue
-        code = generate.main(
-            [
-                "--scene",
-                args.scene,
-                "--frames",
-                str(spec.frames),
-                "--out",
-                str(args.out),
-                "--seed",
-                str(split_seed(args.seed, spec)),
-                "--split",
-                spec.name,
-                *(["--models", str(args.models)] if args.models else []),
-                *(["--workers", str(args.workers)] if args.workers else []),
-            ]
-        )
-        if code:
-            return code
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    worker_init()
+    from scenes import SceneError
+
+    cfgs = split_configs(
+        args.out, args.seed, args.scene, args.models, args.workers, tuple(args.only or ())
+    )
+    try:
+        summaries = render_splits(cfgs)
+    except (SceneError, GenerationMismatch) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for cfg, summary in zip(cfgs, summaries, strict=True):
+        print(report(cfg, summary))
     return 0
 
 

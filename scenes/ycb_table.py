@@ -59,7 +59,12 @@ def _add_world(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomizatio
     spec.visual.quality.offsamples = 0
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
+    _add_floor(spec)
+    _add_table(spec, rng, rand)  # draws from rng before the lighting: the order is the scene
+    _add_lighting(spec, rng, rand)
 
+
+def _add_floor(spec: mujoco.MjSpec) -> None:
     floor_tex = spec.add_texture(
         name="floor",
         type=mujoco.mjtTexture.mjTEXTURE_2D,
@@ -75,6 +80,9 @@ def _add_world(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomizatio
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.05], material=floor_mat.name
     )
 
+
+def _add_table(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomization) -> None:
+    """The table, its colour and texture drawn from `rng` when randomised."""
     if rand.table:
         builtin = rng.choice(
             [
@@ -128,6 +136,10 @@ def _add_world(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomizatio
             conaffinity=0,
         )
 
+
+def _add_lighting(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomization) -> None:
+    """One directional key light and the headlight's ambient, drawn from `rng` when
+    randomised."""
     if rand.lighting:
         azimuth, elevation = rng.uniform(-np.pi, np.pi), rng.uniform(np.radians(35), np.radians(85))
         diffuse, ambient = rng.uniform(0.35, 0.9), rng.uniform(0.1, 0.45)

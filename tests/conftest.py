@@ -36,9 +36,9 @@ def robot(request) -> str:
 @pytest.fixture(scope="session")
 def tiny_bop(tmp_path_factory) -> Path:
     """A small rendered BOP dataset: 10 training and 3 validation frames."""
-    from perception.generate import generate
+    from perception.data.generation import GenerationConfig, generate
 
     root = tmp_path_factory.mktemp("tiny_bop")
-    generate(root, frames=10, seed=0, split="train", workers=1, progress=False)
-    generate(root, frames=3, seed=1, split="val", workers=1, progress=False)
+    generate(GenerationConfig(root, frames=10, seed=0, split="train", workers=1, progress=False))
+    generate(GenerationConfig(root, frames=3, seed=1, split="val", workers=1, progress=False))
     return root

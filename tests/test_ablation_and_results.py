@@ -4,9 +4,12 @@ import json
 
 import pytest
 
-from perception import ablation, export_weights, results
-from perception.bop import BopSplit
-from perception.train import _parser, train
+from perception import ablation, export_weights
+from perception.data.bop import BopSplit
+from perception.evaluation import results_report as results
+from perception.evaluation.results_report import ReportConfig
+from perception.train import config, parser
+from perception.training.pose_training import train
 
 TINY = ["--batch", "8", "--width", "0.25", "--quiet", "--eval-every", "100", "--steps", "3"]
 
@@ -17,14 +20,11 @@ def weights(tiny_bop, tmp_path_factory):
     folder = tmp_path_factory.mktemp("weights")
     base = ["--data", str(tiny_bop), *TINY]
     for model in ("wposenet", "densefusion"):
-        train(_parser().parse_args([*base, "--model", model, "--out", str(runs / model)]))
+        train(config(parser().parse_args([*base, "--model", model, "--out", str(runs / model)])))
         est = runs / model / "best.pt"
         ref = runs / f"{model}_ref"
-        train(
-            _parser().parse_args(
-                [*base, "--stage", "refiner", "--estimator", str(est), "--out", str(ref)]
-            )
-        )
+        refiner = [*base, "--stage", "refiner", "--estimator", str(est), "--out", str(ref)]
+        train(config(parser().parse_args(refiner)))
         ref_name = "refiner.pt" if model == "wposenet" else "densefusion_refiner.pt"
         for src, name in ((est, f"{model}.pt"), (ref / "best.pt", ref_name)):
             assert export_weights.main(["--checkpoint", str(src), "--out", str(folder / name)]) == 0
@@ -51,7 +51,7 @@ def test_report_has_every_table_and_reuses_finished_evaluations(tiny_bop, weight
         ["els", "con", "lrbp", "els_dcm", "con_dcm", "lrbp_dcm"]
     )
     work, out = tmp_path / "work", tmp_path / "docs"
-    md = results.report(tiny_bop, "val", out, work, abl, workers=1, weights=weights)
+    md = results.report(ReportConfig(tiny_bop, out, "val", work, abl, weights=weights))
     for heading in ("oracle masks", "learned masks", "sensor noise model", "the ablation"):
         assert heading in md
     for method in ("W-PoseNet + refiner", "DenseFusion + refiner", "| ICP"):
@@ -63,10 +63,12 @@ def test_report_has_every_table_and_reuses_finished_evaluations(tiny_bop, weight
     assert len(data["ablation"]) == 6
     # A second report reuses every finished evaluation instead of redoing it.
     stamps = {p: p.stat().st_mtime_ns for p in work.iterdir()}
-    results.report(tiny_bop, "val", tmp_path / "again", work, abl, workers=1, weights=weights)
+    results.report(ReportConfig(tiny_bop, tmp_path / "again", "val", work, abl, weights=weights))
     assert {p: p.stat().st_mtime_ns for p in work.iterdir()} == stamps
 
 
 def test_report_without_weights_says_how_to_make_them(tiny_bop, tmp_path):
     with pytest.raises(FileNotFoundError, match="perception.train"):
-        results.report(tiny_bop, "val", tmp_path, tmp_path / "w", weights=tmp_path / "none")
+        results.report(
+            ReportConfig(tiny_bop, tmp_path, "val", tmp_path / "w", weights=tmp_path / "none")
+        )

@@ -1,15 +1,15 @@
 import numpy as np
 import pytest
 
-from perception import bop
-from perception.generate import GenerationMismatch, frame_seed, generate
+from perception.data import bop
+from perception.data.generation import GenerationConfig, GenerationMismatch, frame_seed, generate
 from scenes import Randomization, build_scene
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     root = tmp_path_factory.mktemp("bop")
-    generate(root, frames=3, seed=5, workers=1, progress=False)
+    generate(GenerationConfig(root, frames=3, seed=5, workers=1, progress=False))
     return root
 
 
@@ -46,9 +46,9 @@ def test_models_are_written_in_millimetres_and_read_back_in_metres(dataset):
 
 def test_resume_renders_only_what_is_missing(dataset, tmp_path):
     root = tmp_path / "resumed"
-    generate(root, frames=2, seed=5, workers=1, progress=False)
+    generate(GenerationConfig(root, frames=2, seed=5, workers=1, progress=False))
     (root / "train/000000/.records/000001.json").unlink()  # as if killed mid-frame
-    summary = generate(root, frames=3, seed=5, workers=1, progress=False)
+    summary = generate(GenerationConfig(root, frames=3, seed=5, workers=1, progress=False))
     assert summary["rendered_now"] == 2
     a, b = bop.BopSplit(root, "train"), bop.BopSplit(dataset, "train")
     assert [i.t.tolist() for i in a.instances] == [i.t.tolist() for i in b.instances]
@@ -57,4 +57,4 @@ def test_resume_renders_only_what_is_missing(dataset, tmp_path):
 
 def test_other_settings_never_mix_into_a_dataset(dataset):
     with pytest.raises(GenerationMismatch, match="same arguments"):
-        generate(dataset, frames=3, seed=6, workers=1, progress=False)
+        generate(GenerationConfig(dataset, frames=3, seed=6, workers=1, progress=False))

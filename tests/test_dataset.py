@@ -1,13 +1,14 @@
+from dataclasses import replace
+
 import numpy as np
 import torch
 
-from perception.dataset import Augmentation, CropCache, PoseDataset
+from perception.data.crops import CropCache
+from perception.data.pose_dataset import EVALUATION, PoseDataset, SampleConfig
 
 
 def test_samples_are_consistent_with_their_ground_truth(tiny_bop):
-    ds = PoseDataset(
-        tiny_bop, "train", list(range(1, 22)), augmentation=Augmentation.none(), progress=False
-    )
+    ds = PoseDataset(tiny_bop, "train", list(range(1, 22)), EVALUATION, progress=False)
     assert len(ds) > 20
     for i in range(0, len(ds), 5):
         s = ds[i]
@@ -22,15 +23,11 @@ def test_samples_are_consistent_with_their_ground_truth(tiny_bop):
 
 
 def test_augmentation_is_seeded_and_changes_the_sample(tiny_bop):
-    a = PoseDataset(tiny_bop, "train", list(range(1, 22)), seed=3, progress=False)
-    b = PoseDataset(tiny_bop, "train", list(range(1, 22)), seed=3, progress=False)
+    seeded = SampleConfig(seed=3)
+    a = PoseDataset(tiny_bop, "train", list(range(1, 22)), seeded, progress=False)
+    b = PoseDataset(tiny_bop, "train", list(range(1, 22)), seeded, progress=False)
     plain = PoseDataset(
-        tiny_bop,
-        "train",
-        list(range(1, 22)),
-        augmentation=Augmentation.none(),
-        seed=3,
-        progress=False,
+        tiny_bop, "train", list(range(1, 22)), replace(EVALUATION, seed=3), progress=False
     )
     for key in ("rgb", "points", "t"):
         assert torch.equal(a[4][key], b[4][key])
@@ -39,18 +36,23 @@ def test_augmentation_is_seeded_and_changes_the_sample(tiny_bop):
     assert not torch.equal(a[4]["points"], b[4]["points"])
 
 
-def test_cache_is_built_once_and_limits_objects(tiny_bop):
-    ds = PoseDataset(tiny_bop, "train", [2, 3, 4], progress=False)
+def test_cache_is_built_once_and_limits_objects(tiny_bop, tmp_path):
+    ds = PoseDataset(tiny_bop, "train", [2, 3, 4], cache_root=tmp_path, progress=False)
     assert set(int(ds[i]["obj_id"]) for i in range(len(ds))) <= {2, 3, 4}
     assert [int(ds[i]["obj"]) for i in range(len(ds))] == [
         [2, 3, 4].index(int(ds[i]["obj_id"])) for i in range(len(ds))
     ]
-    folders = list((tiny_bop / "cache").glob("train_*"))
-    assert len(folders) == 1 and CropCache(folders[0]).meta["instances"] >= len(ds)
+    (folder,) = list(tmp_path.iterdir())
+    built = (folder / "rgb.npy").stat().st_mtime_ns
+    # Another data set over the same split and crops reads the same cache, not a new one.
+    other = PoseDataset(tiny_bop, "train", [5, 6], cache_root=tmp_path, progress=False)
+    assert other.cache.folder == folder and list(tmp_path.iterdir()) == [folder]
+    assert (folder / "rgb.npy").stat().st_mtime_ns == built
+    assert CropCache(folder).meta["instances"] >= len(ds) + len(other)
 
 
 def test_depth_noise_moves_the_points_a_little_and_has_its_own_cache(tiny_bop):
-    kw = dict(augmentation=Augmentation.none(), progress=False)
+    kw = dict(sample=EVALUATION, progress=False)
     clean = PoseDataset(tiny_bop, "val", list(range(1, 22)), **kw)
     noisy = PoseDataset(tiny_bop, "val", list(range(1, 22)), depth_noise=True, **kw)
     again = PoseDataset(tiny_bop, "val", list(range(1, 22)), depth_noise=True, **kw)

@@ -3,7 +3,7 @@ tested through segmentation training in test_segmentation.py)."""
 
 import torch
 
-from perception import distributed
+from perception.training import distributed
 
 
 def test_without_torchrun_there_is_one_process(monkeypatch):

@@ -97,17 +97,23 @@ def test_a_recording_is_written_and_read_back(tmp_path):
 def test_learned_masks_drive_a_whole_episode():
     # The shipped segmentation weights, on a full random scene: false detections of objects
     # that are not on the table must neither crash the episode nor become pick targets.
+    from scenes import build_scene
+
+    with build_scene("ycb_table", seed=1) as scene:
+        on_table = {o.name for o in scene.render().objects}
     result = Episode(EpisodeConfig(seed=1, masks="learned")).run()
-    names = {"success", "failed", "no grasp", "not perceived"}
-    assert result.picks and all(p.outcome in names for p in result.picks)
+    # One record per object on the table, none for an object that is not there.
+    assert sorted(p.object for p in result.picks) == sorted(on_table)
+    assert any(p.outcome == "success" for p in result.picks)
 
 
 def test_shipped_pose_weights_drive_a_whole_episode():
     # What a robot has: learned masks, W-PoseNet with its refiner, ICP from the network's pose.
     result = Episode(EpisodeConfig(seed=2, masks="learned", pose_source="wposenet+icp")).run()
-    names = {"success", "failed", "no grasp", "not perceived"}
-    assert result.picks and all(p.outcome in names for p in result.picks)
     assert any(p.outcome == "success" for p in result.picks)
+    # Every attempted pick carries the error of the pose it was planned from.
+    attempted = [p for p in result.picks if p.outcome in ("success", "failed")]
+    assert attempted and all(p.pose_error is not None and p.pose_error > 0 for p in attempted)
 
 
 def test_unknown_target_is_named():
@@ -116,7 +122,7 @@ def test_unknown_target_is_named():
 
 
 def test_evaluation_statistics():
-    from grasp_demo.evaluate import aggregate, wilson_interval
+    from grasp_demo.evaluation import aggregate, wilson_interval
 
     lo, hi = wilson_interval(19, 20)
     assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)

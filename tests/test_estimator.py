@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 import torch
 
-from perception import checkpoint
-from perception.bop import BopSplit
+from perception.data.bop import BopSplit
 from perception.estimator import PoseEstimator
-from perception.train import _parser, train
+from perception.nn import checkpoint
+from perception.train import main as train_main
 
 
 @pytest.fixture(scope="module")
@@ -24,20 +24,9 @@ def trained(tiny_bop, tmp_path_factory):
         "--steps",
         "5",
     ]
-    train(_parser().parse_args([*args, "--out", str(out / "w")]))
-    train(
-        _parser().parse_args(
-            [
-                *args,
-                "--out",
-                str(out / "r"),
-                "--stage",
-                "refiner",
-                "--estimator",
-                str(out / "w" / "best.pt"),
-            ]
-        )
-    )
+    assert train_main([*args, "--out", str(out / "w")]) == 0
+    refiner = ["--stage", "refiner", "--estimator", str(out / "w" / "best.pt")]
+    assert train_main([*args, "--out", str(out / "r"), *refiner]) == 0
     return out / "w" / "best.pt", out / "r" / "best.pt"
 
 

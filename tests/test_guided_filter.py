@@ -3,6 +3,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from perception.nn.segnet import SegNet, SegNetConfig
 from perception.segmentation.guided_filter import (
     GuidedRefinement,
     box_mean,
@@ -11,7 +12,6 @@ from perception.segmentation.guided_filter import (
     refine_labels,
 )
 from perception.segmentation.mask_source import LearnedMasks, pipeline_key
-from perception.segmentation.net import SegNet, SegNetConfig
 
 
 @pytest.mark.parametrize("r", [1, 2, 5])

@@ -2,8 +2,8 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from perception import metrics
-from perception.icp import PointToPlaneIcp, cube_rotations
+from perception.geometry import metrics
+from perception.geometry.icp import PointToPlaneIcp, cube_rotations
 from scenes.objects.procedural import build_object
 
 

@@ -2,7 +2,8 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from perception import losses, metrics
+from perception.geometry import metrics
+from perception.training import losses
 
 torch.manual_seed(0)
 B, M = 4, 300
@@ -55,7 +56,7 @@ def test_densefusion_loss_prefers_confident_correct_pixels():
 
 
 def test_nearest_distance_matches_the_exact_minimum_and_its_gradient():
-    from perception.losses import _nearest_distance
+    from perception.training.losses import _nearest_distance
 
     g = torch.Generator().manual_seed(0)
     a = (torch.rand(3, 200, 3, generator=g) * 0.2 + 1.0).requires_grad_()

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from perception import models
+from perception.nn import registry
 from perception.nn.pair_encoding import ENCODINGS, PairEncoding
 from perception.nn.pointnet2 import SetAbstraction, farthest_point_sample, gather, knn
 from perception.nn.refiner import Refiner, RefinerConfig
@@ -75,13 +75,13 @@ def test_unknown_pair_encoding():
         PairEncoding("outer", 4, 4)
 
 
-@pytest.mark.parametrize("arch", models.ESTIMATORS)
+@pytest.mark.parametrize("arch", registry.ESTIMATORS)
 def test_estimators_run_and_are_deterministic_in_eval(arch):
     from perception.nn.encoder import EncoderConfig
 
     enc = EncoderConfig(width=0.125, crop=32, n_points=200)
     cfg = {"n_objects": 3, "encoder": enc.__dict__}
-    net = models.build(arch, cfg).eval()
+    net = registry.build(arch, cfg).eval()
     rgb, pts, choose, obj = _inputs()
     with torch.no_grad():
         a, b = net(rgb, pts, choose, obj), net(rgb, pts, choose, obj)

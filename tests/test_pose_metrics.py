@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from perception import metrics
+from perception.geometry import metrics
 
 RNG = np.random.default_rng(0)
 PTS = RNG.uniform(-0.05, 0.05, (500, 3))

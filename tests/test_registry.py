@@ -1,24 +1,33 @@
 import pytest
+from conftest import SHARED
 
 from scenes.errors import SceneError
-from scenes.objects.registry import YCB_VIDEO_OBJECTS, get_object, object_names
-
-SYMMETRIC = {
-    "024_bowl",
-    "036_wood_block",
-    "051_large_clamp",
-    "052_extra_large_clamp",
-    "061_foam_brick",
-}
+from scenes.objects.registry import YCB_VIDEO_OBJECTS, get_object
 
 
-def test_twenty_one_objects_with_dataset_ids_in_order():
-    assert [o.id for o in YCB_VIDEO_OBJECTS] == list(range(1, 22))
-    assert len(set(object_names())) == 21
+def _reference_rows() -> list[list[str]]:
+    """The table of ../shared/reference/ycb-video-objects.md: id, name, shape, size, mass, sym."""
+    path = SHARED / "reference" / "ycb-video-objects.md"
+    if not path.exists():
+        pytest.skip(f"the object reference is not at {path}")
+    rows = [
+        [c.strip() for c in line.strip().strip("|").split("|")]
+        for line in path.read_text().splitlines()
+        if line.startswith("| ") and line.split("|")[1].strip().isdigit()
+    ]
+    assert len(rows) == 21
+    return rows
 
 
-def test_the_five_symmetric_objects():
-    assert {o.name for o in YCB_VIDEO_OBJECTS if o.symmetric} == SYMMETRIC
+def test_ids_names_and_symmetries_are_those_of_the_reference():
+    ref = _reference_rows()
+    assert [(o.id, o.name) for o in YCB_VIDEO_OBJECTS] == [(int(r[0]), r[1]) for r in ref]
+    assert {o.name for o in YCB_VIDEO_OBJECTS if o.symmetric} == {
+        r[1] for r in ref if r[5] == "sym"
+    }
+    assert [o.mass_kg for o in YCB_VIDEO_OBJECTS] == pytest.approx(
+        [float(r[4]) / 1000 for r in ref]
+    )
 
 
 def test_lookup_by_name_short_name_and_id():

@@ -1,6 +1,6 @@
 import json
 
-from perception.run_log import RunLog
+from perception.training.run_log import RunLog
 
 
 def test_history_is_logged_and_best_follows_the_score(tmp_path):

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 import torch
 
+from perception.nn.segnet import SegNet, SegNetConfig
 from perception.segmentation.mask_source import LearnedMasks
-from perception.segmentation.net import SegNet, SegNetConfig
 from perception.segmentation.postprocess import instances
-from perception.segmentation.train import iou_from_confusion
 from perception.segmentation.train import main as train_main
+from perception.segmentation.training import iou_from_confusion
 
 
 def _probs(labels: np.ndarray, n: int) -> np.ndarray:
@@ -55,17 +55,19 @@ def test_network_shapes():
         assert net(torch.randn(1, 3, 240, 320)).shape == (1, 22, 240, 320)
         rgbd = SegNet(SegNetConfig(n_classes=22, depth=True)).eval()
         assert rgbd(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
-        fine = SegNet(SegNetConfig(n_classes=22, depth=True, fine_head=True)).eval()
-        assert fine(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
-        sub = SegNet(SegNetConfig(n_classes=22, depth=True, subpixel_head=True)).eval()
-        assert sub(torch.randn(1, 4, 240, 320)).shape == (1, 22, 240, 320)
-        assert sub(torch.randn(1, 4, 50, 70)).shape == (1, 22, 50, 70)  # not a multiple of 4
-    with pytest.raises(ValueError, match="not both"):
-        SegNet(SegNetConfig(n_classes=22, fine_head=True, subpixel_head=True))
+        assert rgbd(torch.randn(1, 4, 50, 70)).shape == (1, 22, 50, 70)  # not a multiple of 16
 
 
-def test_a_fine_head_network_gives_masks_at_camera_size():
-    net = SegNet(SegNetConfig(n_classes=22, depth=True, fine_head=True)).eval()
+def test_a_checkpoint_with_a_removed_experimental_head_is_refused():
+    with pytest.raises(ValueError, match="fine_head"):
+        SegNetConfig.from_dict({"n_classes": 22, "fine_head": True})
+    # Shipped checkpoints hold the fields switched off: those read as before.
+    cfg = SegNetConfig.from_dict({"n_classes": 22, "fine_head": False, "subpixel_head": False})
+    assert cfg == SegNetConfig(n_classes=22, centred=False)
+
+
+def test_a_depth_network_gives_masks_at_camera_size():
+    net = SegNet(SegNetConfig(n_classes=22, depth=True)).eval()
     seg = LearnedMasks(net, [{"id": i, "name": str(i)} for i in range(1, 22)], torch.device("cpu"))
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
@@ -80,7 +82,7 @@ def test_a_checkpoint_config_from_before_depth_builds_a_colour_only_network():
 
 
 def test_the_depth_channel_is_the_scaled_depth_image(tiny_bop):
-    from perception.bop import BopSplit
+    from perception.data.bop import BopSplit
     from perception.segmentation.data import DEPTH_OFFSET_M, DEPTH_RANGE_M, SegmentationData
 
     ds = SegmentationData(
@@ -127,7 +129,7 @@ def tiny_seg(tiny_bop, tmp_path_factory):
 
 
 def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
-    from perception.bop import BopSplit
+    from perception.data.bop import BopSplit
     from perception.segmentation.data import label_map
 
     seg = LearnedMasks.from_checkpoint(tiny_seg)
@@ -151,7 +153,7 @@ def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
 
 
 def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, tiny_seg):
-    from perception.bop import BopSplit
+    from perception.data.bop import BopSplit
 
     seg = LearnedMasks.from_checkpoint(tiny_seg)
     split = BopSplit(tiny_bop, "val")
@@ -165,24 +167,19 @@ def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, t
 
 
 def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path, monkeypatch):
-    from perception import checkpoint
-    from perception.dataset import Augmentation, PoseDataset
+    from perception.data.pose_dataset import EVALUATION, PoseDataset
+    from perception.nn import checkpoint
 
     ids = list(range(1, 22))
 
-    def samples(cache_root, **masks):
+    def samples(cache_root, segmentation=None):
+        masks = LearnedMasks.from_checkpoint(segmentation) if segmentation else None
         return PoseDataset(
-            tiny_bop,
-            "val",
-            ids,
-            augmentation=Augmentation.none(),
-            progress=False,
-            cache_root=cache_root,
-            **masks,
+            tiny_bop, "val", ids, EVALUATION, masks=masks, cache_root=cache_root, progress=False
         )
 
     oracle = samples(tmp_path)
-    learned = samples(tmp_path, masks="learned", segmentation=tiny_seg)
+    learned = samples(tmp_path, segmentation=tiny_seg)
     assert len(learned) <= len(oracle)
     assert len(list(tmp_path.iterdir())) == 2  # one cache per mask source
     # Other segmentation weights must not reuse the first weights' masks.
@@ -190,21 +187,19 @@ def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path, monkeypat
     ckpt["model"]["head.bias"] = ckpt["model"]["head.bias"] + 0.1
     other = tmp_path / "other_weights" / "seg.pt"
     checkpoint.save(other, {k: v for k, v in ckpt.items() if k != "format"})
-    samples(tmp_path / "caches", masks="learned", segmentation=other)
-    samples(tmp_path / "caches", masks="learned", segmentation=tiny_seg)
+    samples(tmp_path / "caches", segmentation=other)
+    samples(tmp_path / "caches", segmentation=tiny_seg)
     assert len(list((tmp_path / "caches").iterdir())) == 2
     # Nor the same weights read another way (a new mask pipeline).
     import perception.segmentation.mask_source as mask_source
 
     monkeypatch.setattr(mask_source, "MASK_PIPELINE", mask_source.MASK_PIPELINE + 1)
-    samples(tmp_path / "caches", masks="learned", segmentation=tiny_seg)
+    samples(tmp_path / "caches", segmentation=tiny_seg)
     assert len(list((tmp_path / "caches").iterdir())) == 3
-    with pytest.raises(ValueError, match="oracle"):
-        PoseDataset(tiny_bop, "val", ids, progress=False, masks="sketched")
 
 
 def test_the_loss_rewards_finding_small_objects():
-    from perception.segmentation.train import segmentation_loss
+    from perception.segmentation.training import segmentation_loss
 
     target = torch.zeros(1, 40, 40, dtype=torch.long)
     target[0, 10:14, 10:14] = 3  # 1% of the image
@@ -220,17 +215,31 @@ def test_the_loss_rewards_finding_small_objects():
 
 
 def test_evaluation_reports_the_class_map_and_the_estimators_masks(tiny_bop, tiny_seg):
-    from perception.segmentation.evaluate import evaluate, markdown
+    from perception.data.bop import BopSplit
+    from perception.segmentation.data import label_map
+    from perception.segmentation.evaluation import SegEvalConfig, evaluate, markdown
 
-    r = evaluate(tiny_bop, "val", tiny_seg, pose_check=1, progress=False)
-    assert 0.0 <= r["miou"] <= 1.0 and 0.0 <= r["masks"]["miou"] <= 1.0
+    r = evaluate(SegEvalConfig(tiny_bop, "val", tiny_seg, pose_check=1, progress=False))
+    # The reported IoU is the pixel IoU of the class maps, counted here independently.
+    seg = LearnedMasks.from_checkpoint(tiny_seg)
+    split = BopSplit(tiny_bop, "val")
+    class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
+    inter, union = np.zeros(len(class_of) + 1), np.zeros(len(class_of) + 1)
+    for sid, iid in split.images:
+        pred = seg.classify(split.rgb(sid, iid), split.depth(sid, iid))[0]
+        truth = label_map(split, sid, iid, class_of, pred.shape)
+        for c in range(1, len(inter)):
+            inter[c] += ((pred == c) & (truth == c)).sum()
+            union[c] += ((pred == c) | (truth == c)).sum()
+    seen = union[1:] > 0
+    assert r["miou"] == pytest.approx((inter[1:][seen] / union[1:][seen]).mean(), abs=1e-9)
     assert r["masks"]["per_class_iou"].keys() == r["per_class_iou"].keys()
     assert r["pose_under_2cm"]["instances"] > 0
     assert "masks: IoU" in markdown(r, "tiny")
 
 
 def test_the_loss_equals_its_one_hot_definition():
-    from perception.segmentation.train import segmentation_loss
+    from perception.segmentation.training import segmentation_loss
 
     torch.manual_seed(0)
     logits = (3 * torch.randn(2, 6, 12, 16)).requires_grad_()
@@ -252,7 +261,7 @@ def test_the_loss_equals_its_one_hot_definition():
 
 
 def test_training_crops_are_windows_around_an_object(tiny_bop):
-    from perception.bop import read_models
+    from perception.data.bop import read_models
     from perception.segmentation.data import SegmentationData
 
     ids = sorted(read_models(tiny_bop, n_points=8))
@@ -275,7 +284,7 @@ def test_two_process_training_stops_together_on_its_time_budget(tiny_bop, tmp_pa
     import subprocess
     import sys
 
-    from perception import checkpoint
+    from perception.nn import checkpoint
 
     out = tmp_path / "ddp"
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2"]
@@ -357,7 +366,7 @@ def test_learned_maps_are_placed_where_their_labels_were_sampled(centred, offset
 def test_error_bands_measure_how_far_wrong_pixels_lie_from_the_outline():
     import cv2
 
-    from perception.segmentation.errors import error_bands
+    from perception.segmentation.error_analysis import error_bands
 
     truth = np.zeros((40, 40), bool)
     truth[10:30, 10:30] = True
@@ -371,7 +380,7 @@ def test_error_bands_measure_how_far_wrong_pixels_lie_from_the_outline():
 
 
 def test_a_coarse_map_cannot_hold_a_thin_object():
-    from perception.segmentation.errors import resolution_bound
+    from perception.segmentation.error_analysis import resolution_bound
 
     block = np.zeros((48, 64), bool)
     block[8:40, 16:48] = True  # aligned with 4x4 footprints

@@ -8,9 +8,16 @@ import time
 import pytest
 import torch
 
-from perception import checkpoint, models
-from perception.dataset import Augmentation, PoseDataset
-from perception.train import _loss, _parser, train
+from perception.data.pose_dataset import EVALUATION, PoseDataset
+from perception.nn import checkpoint, registry
+from perception.train import config, parser
+from perception.training.loop import TrainingError
+from perception.training.pose_training import pose_loss, train
+
+
+def train_args(argv):
+    return train(config(parser().parse_args(argv)))
+
 
 ARGS = [
     "--steps",
@@ -28,27 +35,24 @@ ARGS = [
 
 
 def _fixed_batch(root):
-    ds = PoseDataset(
-        root, "train", list(range(1, 22)), augmentation=Augmentation.none(), progress=False
-    )
+    ds = PoseDataset(root, "train", list(range(1, 22)), EVALUATION, progress=False)
     return torch.utils.data.default_collate([ds[i] for i in range(min(16, len(ds)))])
 
 
 def _loss_of(ckpt_or_run, batch):
-    net = models.build(ckpt_or_run["architecture"], ckpt_or_run["config"])
+    net = registry.build(ckpt_or_run["architecture"], ckpt_or_run["config"])
     if "model" in ckpt_or_run:
         net.load_state_dict(ckpt_or_run["model"])
     net.eval()
     with torch.no_grad():
-        loss, _ = _loss(ckpt_or_run["architecture"], net, batch, ckpt_or_run["train"])
+        loss, _ = pose_loss(ckpt_or_run["architecture"], net, batch, ckpt_or_run["train"])
     return float(loss)
 
 
 def test_a_short_training_lowers_the_loss_and_writes_its_run(tiny_bop, tmp_path):
     out = tmp_path / "run"
-    args = _parser().parse_args(["--data", str(tiny_bop), "--out", str(out), *ARGS])
-    torch.manual_seed(0)
-    train(args)
+    cfg = config(parser().parse_args(["--data", str(tiny_bop), "--out", str(out), *ARGS]))
+    train(cfg)
     ckpt = checkpoint.load(out / "last.pt", "wposenet")
     run = json.loads((out / "run.json").read_text())
     torch.manual_seed(0)  # the same initial weights as the run started from
@@ -64,45 +68,39 @@ def test_a_short_training_lowers_the_loss_and_writes_its_run(tiny_bop, tmp_path)
 def test_rerunning_resumes_and_another_configuration_is_refused(tiny_bop, tmp_path):
     out = tmp_path / "run"
     base = ["--data", str(tiny_bop), "--out", str(out), *ARGS]
-    train(_parser().parse_args([*base[:-1], "--steps", "10", "--quiet"]))
+    train(config(parser().parse_args([*base[:-1], "--steps", "10", "--quiet"])))
     assert checkpoint.load(out / "last.pt")["step"] == 10
-    train(_parser().parse_args([*base, "--steps", "20"]))  # the same run, extended
+    train(config(parser().parse_args([*base, "--steps", "20"])))  # the same run, extended
     assert checkpoint.load(out / "last.pt")["step"] == 20
-    with pytest.raises(SystemExit, match="another configuration"):
-        train(_parser().parse_args([*base, "--no-dcm"]))
+    with pytest.raises(TrainingError, match="another configuration"):
+        train(config(parser().parse_args([*base, "--no-dcm"])))
 
 
 def test_refiner_stage_trains_on_a_frozen_estimator(tiny_bop, tmp_path):
     est = tmp_path / "est"
-    train(
-        _parser().parse_args(
-            ["--data", str(tiny_bop), "--out", str(est), *ARGS[:1], "5", *ARGS[2:]]
-        )
-    )
+    train_args(["--data", str(tiny_bop), "--out", str(est), *ARGS[:1], "5", *ARGS[2:]])
     ref = tmp_path / "ref"
-    train(
-        _parser().parse_args(
-            [
-                "--data",
-                str(tiny_bop),
-                "--out",
-                str(ref),
-                "--stage",
-                "refiner",
-                "--estimator",
-                str(est / "best.pt"),
-                *ARGS[:1],
-                "5",
-                *ARGS[2:],
-            ]
-        )
+    train_args(
+        [
+            "--data",
+            str(tiny_bop),
+            "--out",
+            str(ref),
+            "--stage",
+            "refiner",
+            "--estimator",
+            str(est / "best.pt"),
+            *ARGS[:1],
+            "5",
+            *ARGS[2:],
+        ]
     )
     assert checkpoint.load(ref / "last.pt", "refiner")["step"] == 5
 
 
 WRITER = """
 import sys, torch
-from perception import checkpoint
+from perception.nn import checkpoint
 i = 0
 while True:
     i += 1

@@ -14,8 +14,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from perception.bop import BopSplit
-from perception.dataset import IMAGENET_MEAN, IMAGENET_STD
+from perception.data.bop import BopSplit
+from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
 
 
 def label_map(

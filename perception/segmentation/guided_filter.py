@@ -61,8 +61,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--guided-eps", type=float, default=DEFAULT.eps)
 
 
-def from_arguments(args: argparse.Namespace) -> GuidedRefinement | None:
-    return None if args.no_guided_filter else GuidedRefinement(args.guided_radius, args.guided_eps)
+def from_options(off: bool, radius: int, eps: float) -> GuidedRefinement | None:
+    """The refinement the options of `add_arguments` ask for (None: off)."""
+    return None if off else GuidedRefinement(radius, eps)
 
 
 def box_mean(x: np.ndarray, r: int) -> np.ndarray:

@@ -10,13 +10,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from perception import checkpoint
+from perception.nn import checkpoint, registry
+from perception.nn.segnet import SegNet
 from perception.segmentation.data import depth_to_network, normalise, to_network
 from perception.segmentation.guided_filter import DEFAULT, GuidedRefinement, refine_labels
-from perception.segmentation.net import SegNet, SegNetConfig
 from perception.segmentation.postprocess import Detections, instances_from_labels
+from perception.shipped import SEGMENTATION
 
-SHIPPED = Path(__file__).resolve().parents[1] / "weights" / "segmentation.pt"
 MASK_SOURCES = ("learned", "oracle")
 # Bumped when the same weights give other masks (2: maps of top-left-trained networks shifted
 # back half a camera pixel; 3: outlines refined by the guided filter), so that evaluations
@@ -69,16 +69,24 @@ class LearnedMasks:
         device: str | None = None,
         guided: GuidedRefinement | None = DEFAULT,
     ) -> LearnedMasks:
-        path = Path(path) if path else SHIPPED
+        path = Path(path) if path else SEGMENTATION
         dev = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
-        ckpt = checkpoint.load(path, SegNet.architecture, map_location=dev)
-        net = SegNet(SegNetConfig.from_dict(ckpt["config"])).to(dev)
-        net.load_state_dict(ckpt["model"])
+        net, ckpt = registry.load(path, SegNet.architecture, dev)
         return cls(net, ckpt["objects"], dev, path=path, guided=guided)
 
     @property
     def pipeline(self) -> str:
         return pipeline_key(self.guided)
+
+    @property
+    def cache_key(self) -> str:
+        """New weights, or the same read another way, give a new key (crops cached by it)."""
+        digest = checkpoint.digest(self.path) if self.path else f"unsaved-{id(self.net)}"
+        return f"learned-{digest}-{self.pipeline}"
+
+    def object_masks(self, rgb: np.ndarray, depth: np.ndarray | None) -> dict[int, np.ndarray]:
+        """obj_id -> mask for each object found (`perception.data.crops.MaskPredictor`)."""
+        return {i: d.mask for i, d in self.detect(rgb, depth).found.items()}
 
     @property
     def needs_depth(self) -> bool:

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 import trimesh
 
+from perception.errors import PerceptionError
 from scenes.frame import Frame
 from scenes.objects.model import ObjectModel
 
@@ -119,6 +120,20 @@ def read_models(root: Path, n_points: int = 2620) -> dict[int, BopModel]:
 
 
 # --- frames -------------------------------------------------------------------------------
+
+
+def object_entries(root: Path, ids: list[int] | None = None) -> list[dict]:
+    """The object set a network serves, as checkpoints store it: {"id", "name", "symmetric"}
+    for `ids` (default: every model in ROOT/models), in that order."""
+    models = read_models(root, n_points=8)
+    ids = list(ids) if ids else sorted(models)
+    unknown = [i for i in ids if i not in models]
+    if unknown:
+        raise PerceptionError(
+            f"objects {unknown} are not in {root}/models (it has {sorted(models)}); "
+            "pass ids that are, or another --data"
+        )
+    return [{"id": i, "name": models[i].name, "symmetric": models[i].symmetric} for i in ids]
 
 
 def scene_dir(root: Path, split: str, scene_id: int) -> Path:

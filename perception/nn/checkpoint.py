@@ -9,10 +9,12 @@ from pathlib import Path
 
 import torch
 
+from perception.errors import PerceptionError
+
 FORMAT = "wposenet-grasp/1"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(PerceptionError):
     """A checkpoint that is missing, damaged, or of another architecture or object set."""
 
 
@@ -55,6 +57,16 @@ def load(
     return ckpt
 
 
+def check_same_objects(a: dict, b: dict, what: str) -> None:
+    """Refuse two checkpoints meant to work together (an estimator and its refiner) that serve
+    different object sets."""
+    if [o["id"] for o in a["objects"]] != [o["id"] for o in b["objects"]]:
+        raise CheckpointError(
+            f"{what}: one was trained on another object set than the other; pair checkpoints "
+            "made for the same objects"
+        )
+
+
 def digest(path: str | Path) -> str:
     """The first 16 hex digits of the file's SHA-256: names the weights a cached result came
     from, so that new weights never meet an old cache."""
@@ -63,3 +75,17 @@ def digest(path: str | Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()[:16]
+
+
+EXPORTED = ("architecture", "config", "objects", "train", "step", "best")
+
+
+def export(source: Path, target: Path) -> dict:
+    """Write `source`'s network, configuration, object set and how it was trained to `target`,
+    without the optimiser state (shippable weights); returns what was written."""
+    ckpt = load(source)
+    payload = {k: ckpt[k] for k in EXPORTED if k in ckpt}
+    payload["model"] = {k: v.clone() for k, v in ckpt["model"].items()}
+    payload["history"] = [h for h in ckpt.get("history", []) if h.get("kind") == "val"]
+    save(target, payload)
+    return payload

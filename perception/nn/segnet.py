@@ -22,12 +22,6 @@ class SegNetConfig:
     widths: tuple[int, ...] = (24, 48, 96, 160)
     input_scale: float = 0.5  # the network sees the image at this scale
     depth: bool = False  # depth in metres as a fourth input channel
-    # One more decoder stage, at the network's input resolution, so that the logits are not
-    # upsampled from a quarter of the camera's: for objects a few pixels thin (scissors).
-    fine_head: bool = False
-    # The head predicts each stem pixel's 2x2 sub-pixels (pixel shuffle, as in DUC, Wang et
-    # al. 2018): logits at the network's input resolution for the cost of a wider 1x1 conv.
-    subpixel_head: bool = False
     # Labels and depth resampled to the network's size centred on each pixel's footprint
     # (`data.labels_to_network`); False: at its top-left camera pixel, as networks trained
     # before this field were, whose maps `LearnedMasks` then shifts back by half a pixel.
@@ -36,7 +30,15 @@ class SegNetConfig:
     @classmethod
     def from_dict(cls, d: dict) -> SegNetConfig:
         """From a checkpoint's config; fields it predates take their defaults, except
-        `centred`, which such checkpoints were not."""
+        `centred`, which such checkpoints were not. The fine and sub-pixel heads were measured
+        and not shipped (docs/segmentation.md); a checkpoint that used one is refused."""
+        d = dict(d)
+        used = [k for k in ("fine_head", "subpixel_head") if d.pop(k, False)]
+        if used:
+            raise ValueError(
+                f"this checkpoint uses {used[0]}, an experimental head this version no longer "
+                "builds; retrain without it"
+            )
         return cls(
             **{
                 **d,
@@ -77,22 +79,7 @@ class SegNet(nn.Module):
         self.up = nn.ModuleList()
         for a, b in zip(w[::-1][:-1], w[::-1][1:], strict=True):
             self.up.append(nn.Sequential(_conv(a + b, b), SeparableBlock(b)))
-        self.fine = None
-        if cfg.fine_head:
-            c = w[0] // 2
-            self.fine = nn.ModuleDict(
-                {
-                    "input": _conv(4 if cfg.depth else 3, c),
-                    "fuse": nn.Sequential(_conv(w[0] + c, c), SeparableBlock(c)),
-                }
-            )
-        if cfg.fine_head and cfg.subpixel_head:
-            raise ValueError("SegNetConfig: choose fine_head or subpixel_head, not both")
-        self.head = nn.Conv2d(
-            w[0] // 2 if cfg.fine_head else w[0],
-            cfg.n_classes * (4 if cfg.subpixel_head else 1),
-            1,
-        )
+        self.head = nn.Conv2d(w[0], cfg.n_classes, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3 or 4, H, W) normalised image (and depth) at the network's scale -> logits at
@@ -106,13 +93,4 @@ class SegNet(nn.Module):
             skip = skips.pop()
             y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             y = stage(torch.cat([y, skip], dim=1))
-        if self.fine is not None:
-            y = F.interpolate(y, size=size, mode="bilinear", align_corners=False)
-            y = self.fine["fuse"](torch.cat([y, self.fine["input"](x)], dim=1))
-            return self.head(y)
-        y = self.head(y)
-        if self.cfg.subpixel_head:
-            y = F.pixel_shuffle(y, 2)
-            if y.shape[-2:] == size:
-                return y
-        return F.interpolate(y, size=size, mode="bilinear", align_corners=False)
+        return F.interpolate(self.head(y), size=size, mode="bilinear", align_corners=False)

@@ -1,0 +1,166 @@
+"""Rendering randomised scenes into a BOP-format dataset, on every core, resuming where it
+stopped (the command is `python -m perception.generate`).
+
+Frame k is its own scene, built from a seed derived from (S, k), so any frame
+can be regenerated alone and a resumed run writes exactly what an
+uninterrupted one would. A frame counts as done once its record (written
+last, atomically) exists; the scene JSON files are rebuilt from the records.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+FRAMES_PER_SCENE = 100
+RECORDS = ".records"  # per-frame entries, hidden beside the images
+
+
+@dataclass(frozen=True)
+class GenerationConfig:
+    """One split: how many frames of which scene, from which seed, where."""
+
+    out: Path
+    frames: int
+    seed: int = 0
+    scene: str = "ycb_table"
+    split: str = "train"
+    workers: int | None = None  # processes (default: every core)
+    randomize: bool = True  # lighting, table, camera, object count and clutter
+    models: Path | None = None  # YCB-Video-layout object models (default: the embedded ones)
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.frames < 1:
+            raise ValueError(f"frames must be at least 1, got {self.frames}")
+
+
+class GenerationMismatch(ValueError):
+    """The output folder holds frames made with other settings: mixing them would corrupt it."""
+
+
+def frame_seed(seed: int, index: int) -> int:
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+
+
+def _render_one(job: tuple) -> int:
+    out, split, scene, seed, index, randomize, models = job
+    from perception.data import bop
+    from scenes import Randomization, build_scene
+
+    scene_id, im_id = divmod(index, FRAMES_PER_SCENE)
+    folder = bop.scene_dir(Path(out), split, scene_id)
+    rand = Randomization.full() if randomize else Randomization()
+    with build_scene(scene, seed=frame_seed(seed, index), models=models, randomization=rand) as s:
+        frame = s.render(amodal=True)
+    entry = bop.write_frame(folder, im_id, frame)
+    (folder / RECORDS).mkdir(exist_ok=True)
+    bop.atomic_write_json(folder / RECORDS / f"{im_id:06d}.json", entry)
+    return index
+
+
+def _settings(scene: str, seed: int, split: str, randomize: bool, models: Path | None) -> dict:
+    """What a split was generated with: a resumed run must match it exactly."""
+    return {
+        "scene": scene,
+        "seed": seed,
+        "split": split,
+        "randomize": randomize,
+        "models": str(models) if models else None,
+        "frames_per_scene": FRAMES_PER_SCENE,
+    }
+
+
+def _merge(out: Path, split: str, frames: int) -> None:
+    from perception.data import bop
+
+    for scene_id in range((frames + FRAMES_PER_SCENE - 1) // FRAMES_PER_SCENE):
+        folder = bop.scene_dir(out, split, scene_id)
+        records = sorted((folder / RECORDS).glob("*.json"))
+        entries = {int(p.stem): json.loads(p.read_text()) for p in records}
+        bop.write_scene_jsons(folder, entries)
+
+
+def _done(out: Path, split: str, frames: int) -> set[int]:
+    done = set()
+    for index in range(frames):
+        scene_id, im_id = divmod(index, FRAMES_PER_SCENE)
+        if (out / split / f"{scene_id:06d}" / RECORDS / f"{im_id:06d}.json").exists():
+            done.add(index)
+    return done
+
+
+def generate(cfg: GenerationConfig) -> dict:
+    """Render the split's missing frames; returns a summary (frames, rendered now, rate)."""
+    out = Path(cfg.out)
+    _prepare(out, cfg)
+    todo = sorted(set(range(cfg.frames)) - _done(out, cfg.split, cfg.frames))
+    models = str(cfg.models) if cfg.models else None
+    jobs = [(str(out), cfg.split, cfg.scene, cfg.seed, i, cfg.randomize, models) for i in todo]
+    start = time.perf_counter()
+    if jobs:
+        _render_all(jobs, cfg)
+    _merge(out, cfg.split, cfg.frames)
+    elapsed = time.perf_counter() - start
+    return {
+        "frames": cfg.frames,
+        "rendered_now": len(jobs),
+        "seconds": elapsed,
+        "frames_per_second": len(jobs) / elapsed if jobs and elapsed > 0 else None,
+    }
+
+
+def _prepare(out: Path, cfg: GenerationConfig) -> None:
+    """Check a resumed split's settings, record them, and write the models once."""
+    from perception.data import bop
+    from scenes import ObjectSet
+
+    settings = _settings(cfg.scene, cfg.seed, cfg.split, cfg.randomize, cfg.models)
+    marker = out / f"generation_{cfg.split}.json"
+    previous = json.loads(marker.read_text()) if marker.exists() else None
+    if previous is not None and {k: previous.get(k) for k in settings} != settings:
+        raise GenerationMismatch(
+            f"{out} holds a {cfg.split} split generated with {previous}; resume it with the "
+            "same arguments or write to another --out"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    # A later run may extend the split with more frames; it never shrinks the record.
+    frames_recorded = max(cfg.frames, previous["frames"] if previous else 0)
+    bop.atomic_write_json(marker, {**settings, "frames": frames_recorded})
+    if not (out / "models" / "models_info.json").exists():
+        objects = ObjectSet.load(cfg.models)
+        bop.write_models(out, [objects.get(n) for n in objects.names])
+
+
+def _render_all(jobs: list[tuple], cfg: GenerationConfig) -> None:
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=cfg.frames,
+        initial=cfg.frames - len(jobs),
+        unit="frame",
+        disable=not cfg.progress,
+        desc=f"{cfg.split} frames",
+    )
+    workers = cfg.workers or os.cpu_count() or 1
+    if workers == 1:
+        for job in jobs:
+            _render_one(job)
+            bar.update(1)
+    else:
+        ctx = mp.get_context("spawn")  # each worker opens its own EGL context
+        with ctx.Pool(workers, initializer=worker_init) as pool:
+            for _ in pool.imap_unordered(_render_one, jobs, chunksize=1):
+                bar.update(1)
+    bar.close()
+
+
+def worker_init() -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -1,0 +1,1 @@
+"""Evaluation: pose errors and accuracy summaries, evaluating estimators, the results report."""

@@ -1,0 +1,21 @@
+"""Where the shipped weights live (package data: `perception/weights/`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from perception.nn.checkpoint import CheckpointError
+
+WEIGHTS = Path(__file__).resolve().parent / "weights"
+SEGMENTATION = WEIGHTS / "segmentation.pt"
+
+
+def pose_weights() -> tuple[Path, Path | None]:
+    """The shipped W-PoseNet and its refiner (None where none ships)."""
+    estimator, refiner = WEIGHTS / "wposenet.pt", WEIGHTS / "refiner.pt"
+    if not estimator.exists():
+        raise CheckpointError(
+            f"no shipped weights at {estimator} yet: train them with python -m perception.train"
+            " and pass the checkpoint's path"
+        )
+    return estimator, refiner if refiner.exists() else None

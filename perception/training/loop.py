@@ -1,0 +1,305 @@
+"""The training loop both trainers share: resume, cosine schedule, seeded samplers, DDP, a time
+budget, progress with rate and ETA, validation and atomic checkpoints, curves.
+
+A trainer is a `TrainingTask` (its network, data, loss and validation); `train(task, cfg)`
+runs it. Under `torchrun` every process runs the loop; rank 0 validates, logs and saves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler
+
+from perception.errors import PerceptionError
+from perception.nn import checkpoint
+from perception.training import distributed
+from perception.training.run_log import RunLog
+
+
+class TrainingError(PerceptionError):
+    """A run that cannot start as asked: another run in its folder, too little data."""
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """What every training run has, whatever it trains."""
+
+    out: Path  # the run folder: last.pt, best.pt, log.jsonl, curves.png, run.json
+    steps: int  # optimisation steps in all; the cosine schedule ends there
+    batch: int  # samples per step and process
+    lr: float
+    seed: int = 0
+    time_budget: float | None = None  # seconds; stop (and save) once spent
+    eval_every: int = 500
+    log_every: int = 25
+    bf16: bool = False  # bf16 autocast (CPUs with AMX, GPUs)
+    workers: int = 0  # DataLoader worker processes
+    threads: int | None = None  # CPU threads per process (default: an equal share)
+    quiet: bool = False
+
+
+def add_arguments(
+    p: argparse.ArgumentParser, *, steps: int, batch: int, lr: float, eval_every: int
+) -> None:
+    """The loop's command-line options, with a trainer's defaults (for `loop_config`)."""
+    p.add_argument("--steps", type=int, default=steps, help="optimisation steps in all")
+    p.add_argument("--time-budget", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--batch", type=int, default=batch, help="samples per step and process")
+    p.add_argument("--lr", type=float, default=lr)
+    p.add_argument("--eval-every", type=int, default=eval_every)
+    p.add_argument("--log-every", type=int, default=25)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
+    p.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="CPU threads per process (default: the cores shared among the processes)",
+    )
+    p.add_argument("--quiet", action="store_true")
+
+
+def loop_config(options: Mapping[str, Any]) -> LoopConfig:
+    """The LoopConfig that the options of `add_arguments` (and `out`) describe."""
+    return LoopConfig(**{f.name: options[f.name] for f in fields(LoopConfig)})
+
+
+class TrainingTask(ABC):
+    """One trainer's part: what to train on and how to score it."""
+
+    unit = "samples"  # what a batch holds, for the progress line
+
+    def setup(self, device: torch.device, rank: int, world: int) -> None:  # noqa: B027
+        """Called once the process group exists, before anything else."""
+
+    @abstractmethod
+    def run_config(self) -> dict:
+        """The run's identity ({"architecture", "config", "objects", "train"}): a resumed run
+        must have the same architecture, configuration and objects."""
+
+    @abstractmethod
+    def network(self, device: torch.device) -> torch.nn.Module: ...
+
+    @abstractmethod
+    def optimizer(self, net: torch.nn.Module, lr: float) -> torch.optim.Optimizer: ...
+
+    @abstractmethod
+    def train_data(self, rank: int) -> Dataset:
+        """A data set with `set_epoch(epoch)` (its augmentation is seeded by it)."""
+
+    @abstractmethod
+    def loss(self, model: torch.nn.Module, batch) -> tuple[torch.Tensor, dict[str, float]]: ...
+
+    def same_run(self, state: dict, run: dict) -> bool:
+        return (state["architecture"], state["config"], state["objects"]) == (
+            run["architecture"],
+            run["config"],
+            run["objects"],
+        )
+
+    def validate(self, net: torch.nn.Module, device: torch.device) -> tuple[dict, float] | None:
+        """(metrics, score to choose best.pt by), or None without validation data."""
+        return None
+
+    def describe(self, step: int, metrics: dict) -> str:
+        return f"validation at step {step}: {metrics}"
+
+    def after_validation(self, metrics: dict | None, device: torch.device, world: int) -> None:  # noqa: B027
+        """Called on every rank at each validation step (`metrics` None but on rank 0)."""
+
+    def extra_state(self) -> dict:
+        return {}
+
+    def load_extra_state(self, state: dict) -> None:  # noqa: B027
+        pass
+
+    @abstractmethod
+    def plot(self, history: list[dict], path: Path) -> None: ...
+
+
+def to_device(batch, device: torch.device):
+    if isinstance(batch, dict):
+        return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+    return type(batch)(v.to(device, non_blocking=True) for v in batch)
+
+
+def cosine_schedule(opt: torch.optim.Optimizer, steps: int) -> torch.optim.lr_scheduler.LambdaLR:
+    """Learning rate lr * (1 + cos(pi s / steps)) / 2, held at 0 after `steps`."""
+    return torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, steps) / steps))
+    )
+
+
+@dataclass
+class _State:
+    """The run's moving parts, one object so that `save` and the steps share them."""
+
+    task: TrainingTask
+    cfg: LoopConfig
+    run: dict
+    net: torch.nn.Module
+    opt: torch.optim.Optimizer
+    sched: torch.optim.lr_scheduler.LambdaLR
+    log: RunLog
+    step: int = 0
+
+    def save(self, name: str) -> None:
+        checkpoint.save(
+            self.cfg.out / name,
+            {
+                **self.run,
+                "model": self.net.state_dict(),
+                "optimizer": self.opt.state_dict(),
+                "scheduler": self.sched.state_dict(),
+                "step": self.step,
+                "history": self.log.history,
+                "best": self.log.best,
+                **self.task.extra_state(),
+            },
+        )
+
+
+def _start(task: TrainingTask, cfg: LoopConfig, device: torch.device) -> _State:
+    """The network, optimiser and schedule, resumed from OUT/last.pt when it exists."""
+    run = task.run_config()
+    net = task.network(device)
+    opt = task.optimizer(net, cfg.lr)
+    state = _State(task, cfg, run, net, opt, cosine_schedule(opt, cfg.steps), RunLog(cfg.out))
+    last = cfg.out / "last.pt"
+    if last.exists():
+        saved = checkpoint.load(last)
+        if not task.same_run(saved, run):
+            raise TrainingError(
+                f"{cfg.out} holds a run with another configuration ({saved['architecture']}); "
+                "use another --out to keep both"
+            )
+        net.load_state_dict(saved["model"])
+        opt.load_state_dict(saved["optimizer"])
+        state.sched.load_state_dict(saved["scheduler"])
+        state.step = saved["step"]
+        state.log = RunLog(cfg.out, saved["history"], saved.get("best", -1.0))
+        task.load_extra_state(saved)
+    return state
+
+
+def _sampler(ds: Dataset, cfg: LoopConfig, epoch: int, world: int):
+    if world > 1:
+        sampler = DistributedSampler(ds, seed=cfg.seed)
+        sampler.set_epoch(epoch)
+        return sampler
+    return RandomSampler(ds, generator=torch.Generator().manual_seed(cfg.seed + epoch))
+
+
+class _Progress:
+    """Rate and ETA lines, logged to the run's history."""
+
+    def __init__(self, cfg: LoopConfig, unit: str, world: int):
+        self.cfg, self.unit, self.world = cfg, unit, world
+        self.start, self.seen = time.perf_counter(), 0
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def step(self, st: _State, loss: torch.Tensor, parts: dict[str, float]) -> None:
+        self.seen += self.cfg.batch * self.world
+        if st.step % self.cfg.log_every:
+            return
+        rate = self.seen / self.elapsed
+        st.log.add(
+            {
+                "kind": "train",
+                "step": st.step,
+                "loss": float(loss.detach()),
+                **parts,
+                "lr": st.sched.get_last_lr()[0],
+                f"{self.unit}_per_s": rate,
+            }
+        )
+        if not self.cfg.quiet:
+            eta = (self.cfg.steps - st.step) * self.cfg.batch * self.world / max(rate, 1e-9)
+            print(
+                f"step {st.step}/{self.cfg.steps} loss {float(loss.detach()):.4f} "
+                + "".join(f"{k} {v:.4f} " for k, v in parts.items())
+                + f"| {rate:.1f} {self.unit}/s, ETA {eta / 60:.1f} min",
+                flush=True,
+            )
+
+
+def _evaluate(st: _State, device: torch.device, rank: int, world: int) -> None:
+    """Validate on rank 0, let the task act on the outcome on every rank (what it keeps goes
+    into the checkpoint), then checkpoint on rank 0."""
+    metrics = score = None
+    if rank == 0:
+        result = st.task.validate(st.net, device)
+        if result is not None:
+            metrics, score = result
+            st.log.add({"kind": "val", "step": st.step, **metrics})
+            if not st.cfg.quiet:
+                print(st.task.describe(st.step, metrics), flush=True)
+    st.task.after_validation(metrics, device, world)
+    if rank == 0:
+        st.log.checkpoint(st.save, score)
+        st.task.plot(st.log.history, st.cfg.out / "curves.png")
+
+
+def train(task: TrainingTask, cfg: LoopConfig) -> dict:
+    """Run `task` to `cfg.steps` steps or its time budget; returns the step reached, the best
+    validation score and the history."""
+    if cfg.steps < 1 or cfg.batch < 1:
+        raise TrainingError(f"steps and batch must be at least 1, got {cfg.steps}, {cfg.batch}")
+    device, rank, world = distributed.setup(cfg.threads)
+    torch.manual_seed(cfg.seed + rank)
+    task.setup(device, rank, world)
+    st = _start(task, cfg, device)
+    model = torch.nn.parallel.DistributedDataParallel(st.net) if world > 1 else st.net
+    ds = task.train_data(rank)
+    if len(ds) < cfg.batch:
+        raise TrainingError(f"{len(ds)} training samples, fewer than one batch of {cfg.batch}")
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    if rank == 0:
+        (cfg.out / "run.json").write_text(json.dumps(st.run, indent=1))
+    progress = _Progress(cfg, task.unit, world)
+    epoch = st.step // max(1, len(ds) // (cfg.batch * world))  # a resumed run goes on, not over
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16)
+    st.net.train()
+    done = st.step >= cfg.steps
+    while not done:
+        ds.set_epoch(epoch)
+        loader = DataLoader(
+            ds,
+            batch_size=cfg.batch,
+            sampler=_sampler(ds, cfg, epoch, world),
+            drop_last=True,
+            num_workers=cfg.workers,
+        )
+        for batch in loader:
+            with autocast:
+                loss, parts = task.loss(model, to_device(batch, device))
+            st.opt.zero_grad(set_to_none=True)
+            loss.backward()
+            st.opt.step()
+            st.sched.step()
+            st.step += 1
+            if rank == 0:
+                progress.step(st, loss, parts)
+            over = cfg.time_budget is not None and progress.elapsed > cfg.time_budget
+            done = st.step >= cfg.steps or distributed.any_rank(over, device)
+            if st.step % cfg.eval_every == 0 or done:
+                _evaluate(st, device, rank, world)
+            if done:
+                break
+        epoch += 1
+    distributed.teardown()
+    return {"step": st.step, "best": st.log.best, "history": st.log.history}

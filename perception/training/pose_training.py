@@ -1,0 +1,261 @@
+"""Training W-PoseNet, the DenseFusion-style baseline, or the refiner on a frozen estimator: the
+pose trainer's loss and validation, run by the shared loop (`perception.training.loop`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from perception.data.bop import object_entries
+from perception.data.crops import CropConfig
+from perception.data.pose_dataset import EVALUATION, Augmentation, PoseDataset, SampleConfig
+from perception.geometry import metrics
+from perception.nn import predict, registry
+from perception.nn.encoder import EncoderConfig
+from perception.nn.rotation import quaternion_to_matrix
+from perception.training import losses
+from perception.training.curves import plot_run
+from perception.training.loop import LoopConfig, TrainingError, TrainingTask
+from perception.training.loop import train as run_loop
+
+
+@dataclass(frozen=True)
+class PoseTrainConfig:
+    """One pose training run: what is trained, on what, and how (`loop` holds the schedule)."""
+
+    data: Path
+    loop: LoopConfig
+    split: str = "train"
+    val_split: str = "val"  # chooses best.pt ("" for none)
+    stage: str = "estimator"  # or "refiner" (on the frozen `estimator`)
+    model: str = "wposenet"  # or "densefusion"
+    estimator: Path | None = None
+    pair_encoding: str = "lrbp"  # or "els", "con"
+    dcm: bool = True
+    lambda_dcm: float = 1.0
+    width: float = 0.5  # ResNet-18 width multiplier
+    crop: int = 96
+    points: int = 500
+    model_points: int = 500
+    refine_iterations: int = 2
+    objects: tuple[int, ...] = ()  # BOP obj_ids (default: all)
+    val_samples: int = 400
+    cache: Path | None = None  # where decoded crops are kept (default DATA/cache)
+    augmentation: Augmentation = field(default_factory=Augmentation)
+
+    def __post_init__(self) -> None:
+        if self.crop % 8:
+            raise TrainingError(f"the crop must be a multiple of 8, got {self.crop}")
+        if self.stage not in ("estimator", "refiner"):
+            raise TrainingError(f"stage must be 'estimator' or 'refiner', got {self.stage!r}")
+        if self.model not in registry.ESTIMATORS:
+            raise TrainingError(f"model must be one of {registry.ESTIMATORS}, got {self.model!r}")
+        if self.stage == "refiner" and self.estimator is None:
+            raise TrainingError(
+                "the refiner stage needs a frozen estimator: --estimator CHECKPOINT"
+            )
+
+    @property
+    def architecture(self) -> str:
+        return "refiner" if self.stage == "refiner" else self.model
+
+
+def network_config(cfg: PoseTrainConfig, n_objects: int):
+    enc = EncoderConfig(width=cfg.width, crop=cfg.crop, n_points=cfg.points)
+    cls = registry.ARCHITECTURES[cfg.architecture][1]
+    if cfg.architecture == "refiner":
+        return cls(n_objects=n_objects, d_rgb=enc.d_rgb)
+    if cfg.architecture == "wposenet":
+        return cls(n_objects=n_objects, encoder=enc, pair_encoding=cfg.pair_encoding, dcm=cfg.dcm)
+    return cls(n_objects=n_objects, encoder=enc)
+
+
+def run_config(cfg: PoseTrainConfig, objects: list[dict]) -> dict:
+    loop = cfg.loop
+    return {
+        "architecture": cfg.architecture,
+        "config": registry.config_to_dict(network_config(cfg, len(objects))),
+        "train": {
+            "lambda_dcm": cfg.lambda_dcm,
+            "lr": loop.lr,
+            "batch": loop.batch,
+            "steps": loop.steps,
+            "seed": loop.seed,
+            "crop": cfg.crop,
+            "points": cfg.points,
+            "model_points": cfg.model_points,
+            "refine_iterations": cfg.refine_iterations,
+            "bf16": loop.bf16,
+            "data": str(cfg.data),
+            "split": cfg.split,
+            "estimator": str(cfg.estimator) if cfg.estimator else None,
+        },
+        "objects": objects,
+    }
+
+
+def pose_loss(
+    arch: str, net, batch: dict, train_cfg: dict, estimator=None
+) -> tuple[torch.Tensor, dict]:
+    """The training loss of one batch and its parts: L_PR (+ lambda L_DCM) for W-PoseNet,
+    DenseFusion's confidence-weighted loss, or the refiner's loss summed over its iterations."""
+    sym = batch["symmetric"]
+    if arch == "wposenet":
+        quat, trans, canon, _ = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
+        R = quaternion_to_matrix(quat.float())
+        pr = losses.point_matching(R, trans.float(), batch["model_points"], batch["target"], sym)
+        loss, parts = pr.mean(), {"pr": float(pr.mean().detach())}
+        if canon is not None:
+            d = losses.dcm(canon.float(), batch["canonical"])
+            loss = loss + train_cfg["lambda_dcm"] * d.mean()
+            parts["dcm"] = float(d.mean().detach())
+        return loss, parts
+    if arch == "densefusion":
+        quat, trans, conf, _ = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
+        R = quaternion_to_matrix(quat.float())
+        loss, dists = losses.densefusion_confidence(
+            R, trans.float(), conf.float(), batch["model_points"], batch["target"], sym
+        )
+        return loss.mean(), {"dis": float(dists.mean().detach())}
+    return _refiner_loss(net, batch, train_cfg, estimator)
+
+
+def _refiner_loss(net, batch: dict, train_cfg: dict, estimator) -> tuple[torch.Tensor, dict]:
+    with torch.no_grad():
+        R, t, _, emb = predict.estimate(estimator, batch)
+    total, parts = 0.0, {}
+    for k in range(train_cfg["refine_iterations"]):
+        # Each iteration learns to correct the pose it is given (DenseFusion's scheme).
+        ((R, t),) = net(
+            batch["points"], emb.float().detach(), batch["obj"], R.detach(), t.detach(), 1
+        )
+        pm = losses.point_matching(R, t, batch["model_points"], batch["target"], batch["symmetric"])
+        total = total + pm.mean()
+        parts[f"it{k + 1}"] = float(pm.mean().detach())
+    return total, parts
+
+
+@torch.no_grad()
+def validate(
+    arch: str, net, loader, device, train_cfg: dict, estimator=None, max_samples: int = 400
+) -> dict:
+    """ADD(S) AUC and share under 2 cm on up to max_samples validation instances."""
+    was_training = net.training
+    net.eval()
+    errors = []
+    for batch in loader:
+        batch = {k: v.to(device) for k, v in batch.items()}
+        if arch == "refiner":
+            R, t, _, emb = predict.estimate(estimator, batch)
+            R, t = predict.refine(net, batch, emb, R, t, train_cfg["refine_iterations"])
+        else:
+            R, t, _, _ = predict.estimate(net, batch)
+        e = losses.point_matching(R, t, batch["model_points"], batch["target"], batch["symmetric"])
+        errors.extend(e.cpu().numpy().tolist())
+        if len(errors) >= max_samples:
+            break
+    net.train(was_training)
+    errors = np.asarray(errors)
+    return {
+        "add_s_auc": 100 * metrics.auc(errors),
+        "under_2cm": 100 * metrics.share_below(errors, 0.02),
+        "n": len(errors),
+    }
+
+
+def plot_curves(history: list[dict], path: Path) -> None:
+    plot_run(
+        history,
+        path,
+        [("add_s_auc", "o-", "ADD(S) AUC"), ("under_2cm", "s-", "< 2 cm")],
+        loss_label="training loss",
+        scale=1.0,
+    )
+
+
+class PoseTask(TrainingTask):
+    """W-PoseNet, DenseFusion or the refiner, for `perception.training.loop.train`."""
+
+    def __init__(self, cfg: PoseTrainConfig):
+        self.cfg = cfg
+        self.objects = object_entries(cfg.data, list(cfg.objects) or None)
+        self.run = run_config(cfg, self.objects)
+        self.estimator = None
+        self.device = torch.device("cpu")
+
+    def setup(self, device: torch.device, rank: int, world: int) -> None:
+        self.device, self.rank = device, rank
+        if self.cfg.architecture == "refiner":
+            est, ckpt = registry.load(self.cfg.estimator, registry.ESTIMATORS, device)
+            if ckpt["objects"] != self.objects:
+                raise TrainingError("the estimator was trained on another object set")
+            self.estimator = est.requires_grad_(False)
+
+    def run_config(self) -> dict:
+        return self.run
+
+    def network(self, device: torch.device) -> torch.nn.Module:
+        net = registry.build(self.run["architecture"], self.run["config"]).to(device)
+        return net.to(memory_format=torch.channels_last) if device.type == "cpu" else net
+
+    def optimizer(self, net: torch.nn.Module, lr: float) -> torch.optim.Optimizer:
+        return torch.optim.Adam(net.parameters(), lr=lr)
+
+    def _data(self, split: str, augmentation: Augmentation, progress: bool) -> PoseDataset:
+        c = self.cfg
+        sample = SampleConfig(
+            CropConfig(crop=c.crop), c.points, c.model_points, augmentation, c.loop.seed
+        )
+        ids = [o["id"] for o in self.objects]
+        return PoseDataset(c.data, split, ids, sample, cache_root=c.cache, progress=progress)
+
+    def train_data(self, rank: int) -> PoseDataset:
+        ds = self._data(
+            self.cfg.split, self.cfg.augmentation, rank == 0 and not self.cfg.loop.quiet
+        )
+        self.val_loader = None
+        val = self.cfg.val_split
+        if val and (self.cfg.data / val).is_dir() and rank == 0:
+            val_ds = self._data(val, EVALUATION.augmentation, not self.cfg.loop.quiet)
+            self.val_loader = DataLoader(val_ds, batch_size=self.cfg.loop.batch, shuffle=False)
+        return ds
+
+    def loss(self, model, batch) -> tuple[torch.Tensor, dict[str, float]]:
+        return pose_loss(self.run["architecture"], model, batch, self.run["train"], self.estimator)
+
+    def validate(self, net, device) -> tuple[dict, float] | None:
+        if self.val_loader is None:
+            return None
+        v = validate(
+            self.run["architecture"],
+            net,
+            self.val_loader,
+            device,
+            self.run["train"],
+            self.estimator,
+            self.cfg.val_samples,
+        )
+        return v, v["add_s_auc"]
+
+    def describe(self, step: int, v: dict) -> str:
+        return (
+            f"validation at step {step}: ADD(S) AUC {v['add_s_auc']:.1f}, "
+            f"< 2 cm {v['under_2cm']:.1f}% ({v['n']} instances)"
+        )
+
+    def plot(self, history: list[dict], path: Path) -> None:
+        plot_curves(history, path)
+
+
+def train(cfg: PoseTrainConfig) -> dict:
+    """Train (or resume) one pose run; returns the step reached, best score and history."""
+    return run_loop(PoseTask(cfg), cfg.loop)
+
+
+def with_loop(cfg: PoseTrainConfig, **changes) -> PoseTrainConfig:
+    """The same run with other loop settings (e.g. more steps)."""
+    return replace(cfg, loop=replace(cfg.loop, **changes))
