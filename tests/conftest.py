@@ -39,6 +39,6 @@ def tiny_bop(tmp_path_factory) -> Path:
     from perception.data.generation import GenerationConfig, generate
 
     root = tmp_path_factory.mktemp("tiny_bop")
-    generate(GenerationConfig(root, frames=10, seed=0, split="train", workers=1, progress=False))
-    generate(GenerationConfig(root, frames=3, seed=1, split="val", workers=1, progress=False))
+    generate(GenerationConfig(root, frames=10, seed=0, split="train", workers=2, progress=False))
+    generate(GenerationConfig(root, frames=3, seed=1, split="val", workers=2, progress=False))
     return root

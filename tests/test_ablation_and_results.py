@@ -11,6 +11,9 @@ from perception.evaluation.results_report import ReportConfig
 from perception.train import config, parser
 from perception.training.pose_training import train
 
+pytestmark = pytest.mark.slow  # trains and evaluates several networks
+
+
 TINY = ["--batch", "8", "--width", "0.25", "--quiet", "--eval-every", "100", "--steps", "3"]
 
 

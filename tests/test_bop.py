@@ -13,6 +13,7 @@ def dataset(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_written_and_read_back_is_identical(dataset):
     split = bop.BopSplit(dataset, "train")
     assert split.images == [(0, 0), (0, 1), (0, 2)]
@@ -44,6 +45,7 @@ def test_models_are_written_in_millimetres_and_read_back_in_metres(dataset):
     assert np.ptp(mug.points[:, 2]) == pytest.approx(0.082, abs=0.002)
 
 
+@pytest.mark.slow
 def test_resume_renders_only_what_is_missing(dataset, tmp_path):
     root = tmp_path / "resumed"
     generate(GenerationConfig(root, frames=2, seed=5, workers=1, progress=False))

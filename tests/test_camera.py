@@ -48,6 +48,7 @@ def test_rendered_camera_has_exactly_these_intrinsics(intr):
     assert np.abs(radius - 0.01).max() < 2e-4
 
 
+@pytest.mark.slow
 def test_project_inverts_backproject():
     intr = OFF_CENTRE
     depth = np.full((intr.height, intr.width), 0.9, np.float32)

@@ -94,6 +94,7 @@ def test_a_recording_is_written_and_read_back(tmp_path):
     assert rec.summary["picks"][0]["outcome"] == "success"
 
 
+@pytest.mark.slow
 def test_learned_masks_drive_a_whole_episode():
     # The shipped segmentation weights, on a full random scene: false detections of objects
     # that are not on the table must neither crash the episode nor become pick targets.
@@ -107,6 +108,7 @@ def test_learned_masks_drive_a_whole_episode():
     assert any(p.outcome == "success" for p in result.picks)
 
 
+@pytest.mark.slow
 def test_shipped_pose_weights_drive_a_whole_episode():
     # What a robot has: learned masks, W-PoseNet with its refiner, ICP from the network's pose.
     result = Episode(EpisodeConfig(seed=2, masks="learned", pose_source="wposenet+icp")).run()

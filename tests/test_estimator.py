@@ -38,6 +38,7 @@ def frame(tiny_bop):
     return split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid), masks
 
 
+@pytest.mark.slow
 def test_estimate_returns_a_rigid_pose_per_object(trained, frame):
     est = PoseEstimator.from_checkpoint(trained[0], refiner=trained[1])
     rgb, depth, K, masks = frame
@@ -52,6 +53,7 @@ def test_estimate_returns_a_rigid_pose_per_object(trained, frame):
         assert np.array_equal(poses[name].R, again[name].R)
 
 
+@pytest.mark.slow
 def test_bad_input_is_explained(trained, frame):
     est = PoseEstimator.from_checkpoint(trained[0])
     rgb, depth, K, masks = frame
@@ -66,6 +68,7 @@ def test_bad_input_is_explained(trained, frame):
     assert len(result) == 0 and "needed" in next(iter(result.skipped.values()))
 
 
+@pytest.mark.slow
 def test_checkpoints_of_another_kind_are_refused(trained, tmp_path):
     with pytest.raises(checkpoint.CheckpointError, match="refiner network"):
         PoseEstimator.from_checkpoint(trained[1])

@@ -2,7 +2,11 @@
 
 import json
 
+import pytest
+
 from perception import evaluate
+
+pytestmark = pytest.mark.slow
 
 
 def test_evaluate_defaults_to_the_shipped_weights_and_keeps_earlier_results(tiny_bop, tmp_path):

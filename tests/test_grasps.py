@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, hand_collides
 from scenes.objects.procedural import build_object
@@ -32,6 +33,7 @@ def test_the_open_hand_collides_with_points_under_its_fingers_only():
     assert hand_collides(behind_palm, 0.1)[0]
 
 
+@pytest.mark.slow
 def test_grasps_are_cached_by_content(tmp_path):
     model = build_object("061_foam_brick")
     a = cached_grasps(model, CFG, cache=tmp_path)

@@ -1,7 +1,10 @@
+import pytest
+
 from grasp_demo.inspect import main as inspect_main
 from grasp_demo.run import main as run_main
 
 
+@pytest.mark.slow
 def test_run_prints_outcomes_and_writes_a_recording(tmp_path, capsys):
     rec = tmp_path / "r.rrd"
     # The defaults: learned masks, W-PoseNet + refiner + ICP. Whether this one pick succeeds

@@ -128,6 +128,7 @@ def tiny_seg(tiny_bop, tmp_path_factory):
     return out / "best.pt"
 
 
+@pytest.mark.slow
 def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
     from perception.data.bop import BopSplit
     from perception.segmentation.data import label_map
@@ -152,6 +153,7 @@ def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
     assert recall > 0.3 and lift > 1.5, (recall, lift)
 
 
+@pytest.mark.slow
 def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, tiny_seg):
     from perception.data.bop import BopSplit
 
@@ -166,6 +168,7 @@ def test_a_depth_reading_network_refuses_missing_or_millimetre_depth(tiny_bop, t
         seg.detect(rgb, depth[::2, ::2])
 
 
+@pytest.mark.slow
 def test_pose_samples_from_learned_masks(tiny_bop, tiny_seg, tmp_path, monkeypatch):
     from perception.data.pose_dataset import EVALUATION, PoseDataset
     from perception.nn import checkpoint
@@ -214,6 +217,7 @@ def test_the_loss_rewards_finding_small_objects():
     assert segmentation_loss(all_background, target) > 1.0
 
 
+@pytest.mark.slow
 def test_evaluation_reports_the_class_map_and_the_estimators_masks(tiny_bop, tiny_seg):
     from perception.data.bop import BopSplit
     from perception.segmentation.data import label_map
@@ -277,6 +281,7 @@ def test_training_crops_are_windows_around_an_object(tiny_bop):
     assert full[0][1].shape != (40, 56), "validation sees whole images"
 
 
+@pytest.mark.slow
 def test_two_process_training_stops_together_on_its_time_budget(tiny_bop, tmp_path):
     """torchrun with two CPU processes (gloo): a time budget that runs out at different steps
     on each rank must stop both, not leave one waiting for the other's gradients."""

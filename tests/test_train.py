@@ -49,6 +49,7 @@ def _loss_of(ckpt_or_run, batch):
     return float(loss)
 
 
+@pytest.mark.slow
 def test_a_short_training_lowers_the_loss_and_writes_its_run(tiny_bop, tmp_path):
     out = tmp_path / "run"
     cfg = config(parser().parse_args(["--data", str(tiny_bop), "--out", str(out), *ARGS]))
@@ -65,6 +66,7 @@ def test_a_short_training_lowers_the_loss_and_writes_its_run(tiny_bop, tmp_path)
     assert kinds.count("train") == 4 and kinds.count("val") == 1
 
 
+@pytest.mark.slow
 def test_rerunning_resumes_and_another_configuration_is_refused(tiny_bop, tmp_path):
     out = tmp_path / "run"
     base = ["--data", str(tiny_bop), "--out", str(out), *ARGS]
@@ -76,6 +78,7 @@ def test_rerunning_resumes_and_another_configuration_is_refused(tiny_bop, tmp_pa
         train(config(parser().parse_args([*base, "--no-dcm"])))
 
 
+@pytest.mark.slow
 def test_refiner_stage_trains_on_a_frozen_estimator(tiny_bop, tmp_path):
     est = tmp_path / "est"
     train_args(["--data", str(tiny_bop), "--out", str(est), *ARGS[:1], "5", *ARGS[2:]])
@@ -108,6 +111,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 def test_a_checkpoint_killed_mid_write_is_never_half_written(tmp_path):
     path = tmp_path / "last.pt"
     checkpoint.save(path, {"step": 0, "model": {"w": torch.zeros(2_000_000)}})

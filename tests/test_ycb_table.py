@@ -39,6 +39,7 @@ def test_compiled_meshes_sit_where_the_model_file_put_them(scene):
         assert np.abs(world - expected).max() < 1e-6  # float32 mesh storage
 
 
+@pytest.mark.slow
 def test_rendered_depth_lies_on_the_posed_model_surfaces(scene, frame):
     kernel = np.ones((5, 5), np.uint8)  # skip the pixels that straddle an edge
     for gt in frame.objects:
@@ -133,6 +134,7 @@ def test_chosen_objects_are_used():
         assert sorted(o.name for o in s.objects) == sorted(names)
 
 
+@pytest.mark.slow
 def test_randomization_changes_the_look_and_is_seeded():
     rand = Randomization(lighting=True, table=True, camera_jitter=0.03, object_count=(2, 4))
     with (
