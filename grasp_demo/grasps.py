@@ -28,7 +28,6 @@ FINGER_HALF_DEPTH = 0.0105  # finger half-extent along the hand's x
 FINGERTIP = 0.011  # fingertips past the TCP along the approach
 FINGER_LENGTH = 0.056  # finger base to fingertip
 PALM = (0.025, 0.1, 0.058)  # half x, half y, depth of the palm behind the fingers
-PAD_HALF = (0.009, 0.011)  # pad half-extent along x and along the approach
 VERSION = 3  # part of the cache key: bump when the sampling or the checks change
 
 

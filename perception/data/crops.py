@@ -109,9 +109,8 @@ class CropCache:
             "images": len(split.images),
             "cfg": asdict(cfg),
             "masks": masks,
+            "depth_noise": depth_noise,
         }
-        if depth_noise:
-            ident["depth_noise"] = True
         ident = json.dumps(ident, sort_keys=True)
         return hashlib.sha256(ident.encode()).hexdigest()[:16]
 

@@ -292,7 +292,7 @@ def summarize(run: dict) -> dict:
     return out
 
 
-def occlusion_curve(rows: list[dict], models_: dict, step: int = 10) -> list:
+def occlusion_curve(rows: list[dict], step: int = 10) -> list:
     """ADD(S) < 2 cm accuracy per bin of invisible surface percentage (1 - visib_fract)."""
     bins = np.arange(0, 101, step)
     hidden = np.array([100 * (1 - r["visib_fract"]) for r in rows])
@@ -412,7 +412,7 @@ def occlusion_plot(run: dict, path: Path, title: str = "") -> None:
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for m in run["methods"]:
-        curve = occlusion_curve(run["errors"][m], run["models"])
+        curve = occlusion_curve(run["errors"][m])
         xs = [int(c["bin"].split("-")[0]) + 5 for c in curve if c["accuracy"] is not None]
         ys = [c["accuracy"] for c in curve if c["accuracy"] is not None]
         ax.plot(xs, ys, "o-", label=m)
@@ -429,9 +429,7 @@ def evaluate(cfgs: list[EvalConfig], device: torch.device) -> tuple[dict, dict]:
     runs = [run_methods(c, device) for c in cfgs]
     run = runs[0] if len(runs) == 1 else merge_runs(runs, tuple(c.masks for c in cfgs))
     summary = summarize(run)
-    summary["occlusion"] = {
-        m: occlusion_curve(run["errors"][m], run["models"]) for m in run["methods"]
-    }
+    summary["occlusion"] = {m: occlusion_curve(run["errors"][m]) for m in run["methods"]}
     return run, summary
 
 

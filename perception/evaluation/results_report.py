@@ -69,9 +69,9 @@ def _job_key(job: Job, data: Path, split: str, iterations: int) -> str:
         "split": split,
         "iterations": iterations,
         "frames": len(list((data / split).glob("*/rgb/*"))),
-        "rows": 2,  # rows carry their ADD(S) error (add_s)
+        "rows": 2,  # the version of what a job's rows hold: bump when that changes
     }
-    if job.masks == "learned":  # only then, so that the other jobs keep their cached results
+    if job.masks == "learned":  # the masks depend on the segmentation and its pipeline
         ident["segmentation"] = _digest(str(SHIPPED_SEGMENTATION))
         ident["mask_pipeline"] = pipeline_key(DEFAULT_GUIDED)  # the jobs' LearnedMasks
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
@@ -422,9 +422,7 @@ def _occlusion_section(oracle_run: tuple, fig_dir: Path, payload: dict) -> list[
     run, summary = oracle_run
     evaluate.occlusion_plot(run, fig_dir / "occlusion.png", "oracle masks")
     evaluate.per_object_plot(summary, fig_dir / "per_object.png", "oracle masks")
-    payload["occlusion"] = {
-        m: evaluate.occlusion_curve(run["errors"][m], run["models"]) for m in run["methods"]
-    }
+    payload["occlusion"] = {m: evaluate.occlusion_curve(run["errors"][m]) for m in run["methods"]}
     return [
         "## Accuracy against occlusion",
         "",

@@ -23,9 +23,3 @@ def quaternion_to_matrix(q: torch.Tensor) -> torch.Tensor:
         ],
         dim=-1,
     ).reshape(*q.shape[:-1], 3, 3)
-
-
-def identity_quaternion(*shape: int, device=None) -> torch.Tensor:
-    q = torch.zeros(*shape, 4, device=device)
-    q[..., 0] = 1.0
-    return q

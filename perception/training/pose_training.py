@@ -3,7 +3,7 @@ pose trainer's loss and validation, run by the shared loop (`perception.training
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -254,8 +254,3 @@ class PoseTask(TrainingTask):
 def train(cfg: PoseTrainConfig) -> dict:
     """Train (or resume) one pose run; returns the step reached, best score and history."""
     return run_loop(PoseTask(cfg), cfg.loop)
-
-
-def with_loop(cfg: PoseTrainConfig, **changes) -> PoseTrainConfig:
-    """The same run with other loop settings (e.g. more steps)."""
-    return replace(cfg, loop=replace(cfg.loop, **changes))

@@ -45,10 +45,6 @@ class ObjectSet:
     def names(self) -> list[str]:
         return [i.name for i in self.infos]
 
-    @property
-    def is_embedded(self) -> bool:
-        return self.models_dir is None
-
     def info(self, name: str) -> ObjectInfo:
         for i in self.infos:
             if i.name == name:

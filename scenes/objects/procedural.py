@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from scenes.objects import geometry as g
 from scenes.objects.model import ObjectModel, sample_surface_points
-from scenes.objects.registry import YCB_VIDEO_OBJECTS, ObjectInfo, get_object
+from scenes.objects.registry import ObjectInfo, get_object
 from scenes.objects.texture import Paint, build_atlas
 
 RIM = 0.002  # rounded rim of cans and boxes' labels, metres
@@ -421,7 +421,3 @@ def build_object(key: str | int) -> ObjectModel:
     """The procedural proxy of one YCB-Video object."""
     info = get_object(key)
     return assemble(info, BUILDERS[info.shape](info))
-
-
-def build_all() -> list[ObjectModel]:
-    return [build_object(o.name) for o in YCB_VIDEO_OBJECTS]
