@@ -1,5 +1,5 @@
 """Where the planner's object poses come from: ground truth, ICP on the depth image, W-PoseNet,
-or W-PoseNet polished by ICP.
+W-PoseNet polished by ICP, or W-PoseNet or ICP followed by verification against the image.
 
 Every source sees the same rendered frame and masks and returns model-to-world
 poses; the oracle reads them from the simulator, which no real robot can.
@@ -7,7 +7,7 @@ poses; the oracle reads them from the simulator, which no real robot can.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +18,8 @@ from perception.segmentation.mask_source import MASK_SOURCES, oracle_masks
 from scenes.frame import Frame
 from scenes.scene import Scene
 
-POSE_SOURCES = ("oracle", "icp", "wposenet", "wposenet+icp")
+POSE_SOURCES = ("oracle", "icp", "wposenet", "wposenet+icp", "wposenet+verify", "icp+verify")
+DEFAULT_POSE_SOURCE = "wposenet+verify"
 MIN_POINTS = 50
 ICP_POINTS = 400  # fix a rigid pose as well as thousands do, at a tenth of the cost
 
@@ -32,12 +33,14 @@ def _icp_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
 class PoseResult:
     poses: dict[str, np.ndarray]  # name -> 4x4 model-to-world
     skipped: dict[str, str]  # name -> why it has no pose
+    confident: dict[str, bool] = field(default_factory=dict)  # verified sources: name -> flag
+    verification: dict = field(default_factory=dict)  # verified sources: name -> Verification
 
 
 def observed_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
     """Camera-frame points of the mask's pixels with depth."""
     pts = frame.intrinsics.backproject(frame.depth)
-    return pts[mask & (frame.depth > 0)]
+    return pts[mask & np.isfinite(frame.depth) & (frame.depth > 0)]
 
 
 class Masks:
@@ -78,10 +81,25 @@ class PoseSource:
         self.kind, self.iterations = kind, iterations
         self._icp: dict[str, PointToPlaneIcp] = {}
         self._estimator = None
+        self._verifier = None
+        if kind.endswith("verify"):
+            from perception.verification.appearance import TexturedModel
+            from perception.verification.verifier import PoseVerifier
+
+            self._verifier = PoseVerifier(
+                {
+                    o.name: TexturedModel.from_mesh(
+                        o.name, o.model.trimesh(), seed=o.obj_id, symmetric=o.model.info.symmetric
+                    )
+                    for o in scene.objects
+                }
+            )
         if kind.startswith("wposenet"):
             from perception.estimator import PoseEstimator
 
             self._estimator = PoseEstimator.from_checkpoint(checkpoint, refiner=refiner)
+            if self._verifier is not None:
+                self._estimator.use_verifier(self._verifier)
         if kind.endswith("icp"):
             for o in scene.objects:
                 mesh = trimesh.Trimesh(o.model.vertices, o.model.faces, process=False)
@@ -91,30 +109,45 @@ class PoseSource:
                 )
 
     def estimate(self, frame: Frame, masks: dict[str, np.ndarray]) -> PoseResult:
-        c2w = frame.camera_to_world
-        poses, skipped = {}, {}
         if self.kind == "oracle":
             return PoseResult(
                 {o.name: o.model_to_world for o in frame.objects if o.name in masks}, {}
             )
-        if self.kind == "icp":
-            for name, mask in masks.items():
-                pts = _icp_points(frame, mask)
-                if len(pts) < MIN_POINTS:
-                    skipped[name] = f"only {len(pts)} depth points in its mask"
-                    continue
-                res = self._icp[name].from_coarse(pts)
-                m2c = np.eye(4)
-                m2c[:3, :3], m2c[:3, 3] = res.R, res.t
-                poses[name] = c2w @ m2c
-            return PoseResult(poses, skipped)
-        est = self._estimator.estimate(frame.rgb, frame.depth, frame.K, masks, self.iterations)
-        for name, (R, t, _score) in est.items():
+        if self.kind.startswith("icp"):
+            return self._icp_poses(frame, masks)
+        verify = self._verifier is not None
+        est = self._estimator.estimate(
+            frame.rgb, frame.depth, frame.K, masks, self.iterations, verify=verify
+        )
+        poses = {}
+        for name, (R, t, _score, _confident) in est.items():
             if self.kind == "wposenet+icp":
                 # The network's pose is the start ICP lacks; ICP aligns the last millimetres.
                 res = self._icp[name].refine(_icp_points(frame, masks[name]), R, t)
                 R, t = res.R, res.t
-            m2c = np.eye(4)
-            m2c[:3, :3], m2c[:3, 3] = R, t
-            poses[name] = c2w @ m2c
-        return PoseResult(poses, dict(est.skipped))
+            poses[name] = frame.camera_to_world @ _pose(R, t)
+        confident = {n: e.confident for n, e in est.items()} if verify else {}
+        return PoseResult(poses, dict(est.skipped), confident, dict(est.verification))
+
+    def _icp_poses(self, frame: Frame, masks: dict[str, np.ndarray]) -> PoseResult:
+        """ICP from coarse starts; then, for icp+verify, verification of its hypotheses."""
+        poses, skipped, confident, verification = {}, {}, {}, {}
+        for name, mask in masks.items():
+            pts = _icp_points(frame, mask)
+            if len(pts) < MIN_POINTS:
+                skipped[name] = f"only {len(pts)} depth points in its mask"
+                continue
+            if self._verifier is not None:
+                v = self._verifier.verify(name, frame.rgb, frame.depth, frame.K, mask)
+                R, t, confident[name], verification[name] = v.R, v.t, v.confident, v
+            else:
+                res = self._icp[name].from_coarse(pts)
+                R, t = res.R, res.t
+            poses[name] = frame.camera_to_world @ _pose(R, t)
+        return PoseResult(poses, skipped, confident, verification)
+
+
+def _pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    m2c = np.eye(4)
+    m2c[:3, :3], m2c[:3, 3] = R, t
+    return m2c

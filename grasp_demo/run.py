@@ -1,7 +1,8 @@
 """Run one grasping episode: perceive, plan, pick, and record it.
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
-    [--pose-source wposenet+icp|wposenet|icp|oracle] [--masks learned|oracle]
+    [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
+    [--masks learned|oracle]
     [--robot embedded|menagerie] [--models DIR] [--record FILE.rrd]
 """
 
@@ -12,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from grasp_demo.pose_sources import MASK_SOURCES, POSE_SOURCES
+from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 
 
 def parser() -> argparse.ArgumentParser:
@@ -26,8 +27,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--pose-source",
         choices=POSE_SOURCES,
-        default="wposenet+icp",
-        help="the shipped W-PoseNet and refiner, then ICP (default); oracle reads the simulator",
+        default=DEFAULT_POSE_SOURCE,
+        help="the shipped W-PoseNet and refiner, then verification against the image "
+        "(default); icp+verify needs no network; oracle reads the simulator",
     )
     p.add_argument(
         "--masks",

@@ -3,7 +3,11 @@
 estimator = PoseEstimator.from_checkpoint("runs/wposenet/best.pt",
                                           refiner="runs/refiner/best.pt")
 poses = estimator.estimate(rgb, depth, K, {"025_mug": mask}, iterations=2)
-R, t, score = poses["025_mug"]
+R, t, score, confident = poses["025_mug"]
+
+By default each pose is verified against the image (`perception.verification`): the network's
+pose, its near-symmetric twins and ICP's coarse starts are scored by depth, silhouette and
+colour, and the best is returned with its score and whether it is confident or ambiguous.
 """
 
 from __future__ import annotations
@@ -23,15 +27,20 @@ from perception.shipped import pose_weights as shipped_weights
 class PoseEstimate(NamedTuple):
     R: np.ndarray  # (3, 3) model to camera
     t: np.ndarray  # (3,) metres
-    score: float  # the network's confidence (DenseFusion) or 1.0 (W-PoseNet)
+    # verified: the verification score; else the network's confidence (DenseFusion) or 1.0
+    score: float
+    # verified: whether no other pose scores nearly as well; unverified poses are not claimed
+    confident: bool = False
 
 
 class Estimates(dict):
-    """name -> PoseEstimate; `skipped` says why an object got no pose."""
+    """name -> PoseEstimate; `skipped` says why an object got no pose; `verification` holds
+    each verified object's hypotheses, scores and margin."""
 
     def __init__(self) -> None:
         super().__init__()
         self.skipped: dict[str, str] = {}
+        self.verification: dict = {}
 
 
 class PoseEstimator:
@@ -44,12 +53,30 @@ class PoseEstimator:
     ):
         self.net, self.refiner, self.device = net.eval(), refiner, device
         self.objects = ckpt["objects"]
+        self.architecture = ckpt["architecture"]
         self.by_name = {o["name"]: k for k, o in enumerate(self.objects)}
         self.by_id = {o["id"]: k for k, o in enumerate(self.objects)}
         train = ckpt["train"]
         self.crop = CropConfig(crop=train["crop"])
         self.n_points = train["points"]
         self.min_points = self.crop.min_points
+        self.models: Path | None = None  # textured models for verification (None: embedded)
+        self._verifier = None
+
+    def use_verifier(self, verifier) -> None:
+        """Verify with this `PoseVerifier` (e.g. over a scene's own models)."""
+        self._verifier = verifier
+
+    @property
+    def verifier(self):
+        """The verifier over the textured models of this estimator's objects, made on first
+        use from `self.models` (a YCB-Video-layout folder) or the embedded object set."""
+        if self._verifier is None:
+            from perception.verification.models import from_object_set
+            from perception.verification.verifier import PoseVerifier
+
+            self._verifier = PoseVerifier(from_object_set(self.models, self.object_names))
+        return self._verifier
 
     @classmethod
     def from_checkpoint(
@@ -57,8 +84,11 @@ class PoseEstimator:
         path: str | Path | None = None,
         refiner: str | Path | None = None,
         device: str | None = None,
+        models: str | Path | None = None,
     ) -> PoseEstimator:
-        """Load an estimator (and optionally a refiner); with no path, the shipped weights."""
+        """Load an estimator (and optionally a refiner); with no path, the shipped weights.
+        `models`: the objects' textured models for verification (a YCB-Video-layout folder;
+        default: the embedded objects)."""
         if path is None:
             path, shipped_refiner = shipped_weights()
             refiner = refiner or shipped_refiner
@@ -68,7 +98,9 @@ class PoseEstimator:
         if refiner is not None:
             ref, rc = registry.load(refiner, "refiner", dev)
             checkpoint.check_same_objects(rc, ckpt, f"{refiner} and {path}")
-        return cls(net, ckpt, ref, dev)
+        est = cls(net, ckpt, ref, dev)
+        est.models = Path(models) if models else None
+        return est
 
     @property
     def object_names(self) -> list[str]:
@@ -89,7 +121,7 @@ class PoseEstimator:
             raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         if depth.shape != rgb.shape[:2]:
             raise ValueError(f"depth {depth.shape} and rgb {rgb.shape[:2]} differ in size")
-        valid = depth[depth > 0]
+        valid = depth[np.isfinite(depth) & (depth > 0)]
         if valid.size and np.median(valid) > 20.0:
             raise ValueError(
                 f"depth looks like millimetres (median {np.median(valid):.0f}): pass metres, "
@@ -106,10 +138,13 @@ class PoseEstimator:
         K: np.ndarray,
         masks: dict[str | int, np.ndarray],
         iterations: int = 2,
+        verify: bool = True,
     ) -> Estimates:
         """Pose of each masked object; objects whose mask has too few depth points are reported in
-        `result.skipped` instead of guessed."""
+        `result.skipped` instead of guessed. `verify`: check the network's (refined) pose and its
+        alternatives against the image and return the best, with its score and confidence."""
         self.check_inputs(rgb, depth, K)
+        depth = np.where(np.isfinite(depth), depth, 0.0)  # NaN or infinite: missing depth
         if iterations > 0 and self.refiner is None:
             iterations = 0
         result = Estimates()
@@ -153,4 +188,13 @@ class PoseEstimator:
                 t[j].cpu().numpy().astype(np.float64),
                 float(score[j]),
             )
+        if verify:
+            self._verify(result, rgb, depth, K, masks)
         return result
+
+    def _verify(self, result: Estimates, rgb, depth, K, masks: dict) -> None:
+        by_key = {self.objects[self._class_index(k)]["name"]: m for k, m in masks.items()}
+        for name, est in list(result.items()):
+            v = self.verifier.verify(name, rgb, depth, K, np.asarray(by_key[name], bool), [est[:2]])
+            result[name] = PoseEstimate(v.R, v.t, v.score, v.confident)
+            result.verification[name] = v

@@ -40,6 +40,13 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--iterations", type=int, default=2)
     p.add_argument("--icp", action="store_true", help="add the ICP baselines")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="add each method followed by verification against the image (with --icp: ICP + "
+        "verification, which needs no network); the split's models must carry their texture",
+    )
+    p.add_argument("--max-images", type=int, help="verified methods: the first images only")
     p.add_argument("--max-instances", type=int)
     p.add_argument("--out", type=Path, default=Path("eval"))
     p.add_argument("--force", action="store_true", help="overwrite an earlier evaluation")
@@ -77,6 +84,8 @@ def configs(args: argparse.Namespace) -> list[EvalConfig]:
         segmentation=args.segmentation,
         depth_noise=args.depth_noise,
         cache=args.cache,
+        verify=args.verify,
+        max_images=args.max_images,
     )
     kinds = ("oracle", "learned") if args.masks == "both" else (args.masks,)
     return [replace(base, masks=k) for k in kinds]

@@ -47,10 +47,19 @@ def test_a_symmetric_object_rotated_about_its_axis_scores_zero_adds():
 
 
 def test_auc_of_a_hand_built_error_list():
-    # Errors 0, 2.5, 5 and 7.5 cm, and one failure. accuracy(th) steps up by 1/5 at each error,
-    # so the normalised area is (1/5) * ((10 - 0) + (10 - 2.5) + (10 - 5) + (10 - 7.5)) / 10 = 0.5.
+    # Errors 0, 2.5, 5 and 7.5 cm, and one failure (inf). The toolbox's curve takes on each
+    # interval (d_(i-1), d_i] the accuracy a_i reached at its right end: 2/5 on (0, 2.5] (the
+    # errors 0 and 2.5 cm), 3/5 on (2.5, 5], 4/5 on (5, 7.5] and on (7.5, 10] cm, so the
+    # normalised area is 2.5 * (2 + 3 + 4 + 4) / 5 / 10 = 0.65 (a strict-threshold integral,
+    # counting an error only once the threshold passes it, gives 0.5).
     errors = np.array([0.0, 0.025, 0.05, 0.075, np.inf])
-    assert metrics.auc(errors, steps=10_000) == pytest.approx(0.5, abs=1e-3)
-    assert metrics.auc(np.zeros(3)) == pytest.approx(1.0, abs=2e-3)
+    assert metrics.auc(errors) == pytest.approx(0.65, abs=1e-12)
+    # Order does not matter; an error beyond 10 cm or NaN is a failure like inf.
+    assert metrics.auc(errors[::-1]) == pytest.approx(0.65, abs=1e-12)
+    assert metrics.auc(np.array([0.0, 0.025, 0.05, 0.075, 0.3])) == pytest.approx(0.65)
+    assert metrics.auc(np.array([0.0, 0.025, 0.05, 0.075, np.nan])) == pytest.approx(0.65)
+    # Two errors of 2 and 4 cm: 1/2 on (0, 2], 1 on (2, 10] -> (2 * 0.5 + 8 * 1) / 10.
+    assert metrics.auc(np.array([0.02, 0.04])) == pytest.approx(0.9, abs=1e-12)
+    assert metrics.auc(np.zeros(3)) == pytest.approx(1.0, abs=1e-12)
     assert metrics.auc(np.full(3, 0.2)) == 0.0
     assert metrics.share_below(errors, 0.02) == pytest.approx(0.2)

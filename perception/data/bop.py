@@ -13,6 +13,7 @@ half-written file.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 from dataclasses import dataclass
@@ -50,13 +51,34 @@ def _atomic_write_png(path: Path, image: np.ndarray) -> None:
 
 
 def write_models(root: Path, models: list[ObjectModel]) -> None:
-    """models/obj_XXXXXX.ply in millimetres and models_info.json."""
+    """models/obj_XXXXXX.ply in millimetres with texture coordinates, its texture
+    obj_XXXXXX.png (named in the PLY's TextureFile comment, as BOP's YCB-V models), and
+    models_info.json."""
+    from PIL import Image
+
     folder = Path(root) / "models"
     folder.mkdir(parents=True, exist_ok=True)
     info = {}
     for m in models:
-        mesh = trimesh.Trimesh(m.vertices * 1000.0, m.faces, process=False)
-        _atomic_write_bytes(folder / f"obj_{m.info.id:06d}.ply", mesh.export(file_type="ply"))
+        name = f"obj_{m.info.id:06d}"
+        image = Image.fromarray(m.texture)
+        visual = trimesh.visual.TextureVisuals(
+            uv=m.uv, material=trimesh.visual.material.SimpleMaterial(image=image)
+        )
+        mesh = trimesh.Trimesh(m.vertices * 1000.0, m.faces, visual=visual, process=False)
+        ply = mesh.export(file_type="ply")
+        head, _, body = ply.partition(b"\n")  # "ply", then the format line
+        ply = (
+            head
+            + b"\n"
+            + body.replace(
+                b"element vertex", f"comment TextureFile {name}.png\nelement vertex".encode(), 1
+            )
+        )
+        png = io.BytesIO()
+        image.save(png, format="PNG")
+        _atomic_write_bytes(folder / f"{name}.png", png.getvalue())
+        _atomic_write_bytes(folder / f"{name}.ply", ply)
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
         info[str(m.info.id)] = {
             "diameter": m.diameter * 1000.0,

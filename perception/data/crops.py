@@ -67,7 +67,8 @@ def crop_instance(
     h, w = depth.shape
     x0, y0, x1, y1 = crop_box(bbox, cfg.margin, w, h)
     crop = cv2.resize(rgb[y0:y1, x0:x1], (cfg.crop, cfg.crop), interpolation=cv2.INTER_LINEAR)
-    vs, us = np.nonzero(mask & (depth > 0))
+    # NaN or infinite depth is missing depth, like 0: never a point.
+    vs, us = np.nonzero(mask & np.isfinite(depth) & (depth > 0))
     count = len(vs)
     if count > cfg.cache_points:
         keep = rng.choice(count, cfg.cache_points, replace=False)
@@ -200,7 +201,7 @@ def _decode(
     for (sid, iid), insts in images:
         rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
         if depth_noise:
-            depth = _noisy_depth(depth, K, sid, iid)
+            depth = noisy_depth(depth, K, sid, iid)
         predicted = masks.object_masks(rgb, depth) if masks is not None else None
         for inst in insts:
             if predicted is None:
@@ -237,7 +238,7 @@ def _trim(folder: Path, small: dict[str, np.ndarray], k: int) -> None:
         np.save(folder / f"{name}.npy", arr[:k])
 
 
-def _noisy_depth(depth: np.ndarray, K: np.ndarray, scene_id: int, im_id: int) -> np.ndarray:
+def noisy_depth(depth: np.ndarray, K: np.ndarray, scene_id: int, im_id: int) -> np.ndarray:
     from scenes.camera import CameraIntrinsics
     from scenes.depth_noise import DepthNoiseModel
 

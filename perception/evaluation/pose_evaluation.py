@@ -50,6 +50,8 @@ class EvalConfig:
     depth_noise: bool = False
     cache: Path | None = None
     progress: bool = True
+    verify: bool = False  # add each method followed by verification (whole frames)
+    max_images: int | None = None  # verified methods: the first images only
 
     @property
     def with_coarse_icp(self) -> bool:
@@ -244,7 +246,9 @@ def merge_runs(runs: list[dict], kinds: tuple[str, ...]) -> dict:
             merged["methods"].append(name)
             merged["errors"][name] = run["errors"][m]
             merged["times"][name] = run["times"][m]
-            merged["missing_by_method"][name] = run["missing"]
+            merged["missing_by_method"][name] = run.get("missing_by_method", {}).get(
+                m, run["missing"]
+            )
     return merged
 
 
@@ -289,6 +293,10 @@ def summarize(run: dict) -> dict:
             },
             "ms_per_object": 1000 * float(np.mean(run["times"][m])) if run["times"][m] else None,
         }
+        if rows and "confident" in rows[0]:
+            from perception.evaluation.verified_evaluation import confidence_summary
+
+            out["methods"][m]["confidence"] = confidence_summary(rows)
     return out
 
 
@@ -423,10 +431,27 @@ def occlusion_plot(run: dict, path: Path, title: str = "") -> None:
     plt.close(fig)
 
 
+def _with_verified(cfg: EvalConfig, run: dict, device: torch.device) -> dict:
+    """`run` with the verified methods' rows beside its own (`verified_evaluation`)."""
+    if not cfg.verify:
+        return run
+    from perception.evaluation.verified_evaluation import run_verified
+
+    ver = run_verified(cfg, device)
+    missing = {m: run["missing"] for m in run["methods"]} | ver["missing_by_method"]
+    return {
+        **run,
+        "methods": run["methods"] + ver["methods"],
+        "errors": {**run["errors"], **ver["errors"]},
+        "times": {**run["times"], **ver["times"]},
+        "missing_by_method": missing,
+    }
+
+
 def evaluate(cfgs: list[EvalConfig], device: torch.device) -> tuple[dict, dict]:
     """Run each configuration (one per mask source) and summarise them side by side: the
     merged per-instance run and its summary with occlusion curves."""
-    runs = [run_methods(c, device) for c in cfgs]
+    runs = [_with_verified(c, run_methods(c, device), device) for c in cfgs]
     run = runs[0] if len(runs) == 1 else merge_runs(runs, tuple(c.masks for c in cfgs))
     summary = summarize(run)
     summary["occlusion"] = {m: occlusion_curve(run["errors"][m]) for m in run["methods"]}

@@ -13,7 +13,8 @@ from itertools import product
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
+
+from perception.geometry.nearest import NearestGrid
 
 
 @dataclass(frozen=True)
@@ -32,9 +33,12 @@ class PointToPlaneIcp:
         iterations: int = 30,
         max_distance: float = 0.02,
         inlier: float = 0.005,
+        grid: float | None = None,
     ):
+        """`grid`: match by `NearestGrid` look-up with cells of this size (metres) instead of
+        the exact KD-tree: several times faster, approximate within half a cell's diagonal."""
         self.points, self.normals = model_points, model_normals
-        self.tree = cKDTree(model_points)
+        self.tree = NearestGrid(model_points, grid) if grid else cKDTree(model_points)
         self.iterations, self.max_distance, self.inlier = iterations, max_distance, inlier
 
     def refine(
@@ -51,10 +55,12 @@ class PointToPlaneIcp:
             if keep.sum() < 6:
                 break
             s, m, n = src[keep], self.points[idx[keep]], self.normals[idx[keep]]
-            A = np.hstack([np.cross(s, n), n])
+            A = np.hstack([_cross(s, n), n])
             b = np.einsum("ij,ij->i", m - s, n)
-            x, *_ = np.linalg.lstsq(A, b, rcond=None)
-            dR = Rotation.from_rotvec(x[:3]).as_matrix()
+            # The 6x6 normal equations (with a whisker of damping for flat or thin clouds)
+            # cost a tenth of a least-squares solve of the tall system.
+            x = np.linalg.solve(A.T @ A + 1e-12 * np.eye(6), A.T @ b)
+            dR = _rodrigues(x[:3])
             # src' = dR src + dv  <=>  R' = R dR^T, t' = t - R' dv
             R = R @ dR.T
             t = t - R @ x[3:]
@@ -65,6 +71,31 @@ class PointToPlaneIcp:
         inl = d < self.inlier
         rmse = float(np.sqrt((d[inl] ** 2).mean())) if inl.any() else float("inf")
         return IcpResult(R, t, float(inl.mean()), rmse)
+
+    def refine_many(
+        self, observed: np.ndarray, R: np.ndarray, t: np.ndarray, iterations: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`refine` of B starts at once, (B, 3, 3) and (B, 3), vectorised over the starts:
+        the refined (R, t) and each one's fitness. For the many short runs of a coarse search,
+        where calling `refine` per start would cost mostly Python."""
+        R, t = np.array(R, dtype=np.float64), np.array(t, dtype=np.float64)
+        B, N = len(R), len(observed)
+        max_d = self.max_distance
+        for _ in range(iterations):
+            src = (observed[None] - t[:, None]) @ R
+            d, idx = self.tree.query(src.reshape(-1, 3))
+            w = (d < max_d).reshape(B, N).astype(np.float64)
+            m, n = self.points[idx].reshape(B, N, 3), self.normals[idx].reshape(B, N, 3)
+            A = np.concatenate([np.cross(src, n), n], axis=2)
+            b = np.einsum("bni,bni->bn", m - src, n)
+            Aw = np.transpose(A * w[..., None], (0, 2, 1))
+            x = np.linalg.solve(Aw @ A + 1e-9 * np.eye(6), Aw @ b[..., None])[..., 0]
+            dR = np.stack([_rodrigues(v) for v in x[:, :3]])
+            R = R @ np.transpose(dR, (0, 2, 1))
+            t = t - (R @ x[:, 3:, None])[..., 0]
+            max_d = max(self.inlier * 2, max_d * 0.8)
+        d, _ = self.tree.query(((observed[None] - t[:, None]) @ R).reshape(-1, 3))
+        return R, t, (d.reshape(B, N) < self.inlier).mean(axis=1)
 
     def from_coarse(
         self,
@@ -90,6 +121,28 @@ class PointToPlaneIcp:
             if best is None or (res.fitness, -res.rmse) > (best.fitness, -best.rmse):
                 best = res
         return best
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (N, 3) arrays (np.cross costs several times more on short arrays)."""
+    return np.stack(
+        [
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+        ],
+        axis=1,
+    )
+
+
+def _rodrigues(w: np.ndarray) -> np.ndarray:
+    """The rotation matrix of rotation vector w: I + sin(a) K + (1 - cos(a)) K^2, a = |w|."""
+    a = float(np.linalg.norm(w))
+    if a < 1e-12:
+        return np.eye(3)
+    k = w / a
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
 
 
 def cube_rotations() -> list[np.ndarray]:

@@ -50,19 +50,30 @@ def translation_error(t_est, t_gt) -> float:
     return float(np.linalg.norm(np.asarray(t_est).ravel() - np.asarray(t_gt).ravel()))
 
 
-def auc(errors: np.ndarray, max_threshold: float = 0.10, steps: int = 1000) -> float:
-    """Area under the accuracy-threshold curve for thresholds 0..max_threshold, in [0, 1].
+def auc(errors: np.ndarray, max_threshold: float = 0.10) -> float:
+    """Area under the accuracy-threshold curve for thresholds 0..max_threshold, in [0, 1], as
+    the YCB-Video toolbox (PoseCNN, DenseFusion) computes it: VOCap over the sorted errors.
 
-    The YCB-Video protocol (PoseCNN, DenseFusion): accuracy(th) is the share of
-    errors below th; the area is normalised by max_threshold. Failed estimates
-    count as an infinite error.
+    With the n errors sorted, d_1 <= ... <= d_n, accuracy a_i = i / n, and only the d_i within
+    max_threshold kept (larger, infinite or NaN errors are failures):
+
+        rec = (0, d_1, ..., d_k, max_threshold),  prec = (0, a_1, ..., a_k, a_k),
+        prec made non-decreasing, AUC = sum_i (rec_i - rec_{i-1}) prec_i / max_threshold
+
+    over the i where rec changes: on each interval (d_(i-1), d_i] the curve takes the accuracy
+    a_i reached at its right end (so a little more than a strict-threshold integral, which
+    counts an error only once the threshold passes it).
     """
-    errors = np.asarray(errors, dtype=float)
-    if errors.size == 0:
+    e = np.sort(np.nan_to_num(np.asarray(errors, dtype=float), nan=np.inf))
+    if e.size == 0:
         return float("nan")
-    thresholds = np.linspace(0.0, max_threshold, steps + 1)
-    accuracy = (errors[None, :] < thresholds[:, None]).mean(axis=1)
-    return float(np.trapezoid(accuracy, thresholds) / max_threshold)
+    accuracy = np.arange(1, e.size + 1) / e.size
+    within = e <= max_threshold
+    rec = np.concatenate([[0.0], e[within], [max_threshold]])
+    last = accuracy[within][-1] if within.any() else 0.0
+    prec = np.maximum.accumulate(np.concatenate([[0.0], accuracy[within], [last]]))
+    i = np.nonzero(rec[1:] != rec[:-1])[0] + 1
+    return float(np.sum((rec[i] - rec[i - 1]) * prec[i]) / max_threshold)
 
 
 def share_below(errors: np.ndarray, threshold: float) -> float:

@@ -105,12 +105,13 @@ class LearnedMasks:
             )
         if depth.shape != rgb.shape[:2]:
             raise ValueError(f"depth {depth.shape} and rgb {rgb.shape[:2]} differ in size")
-        if np.nanmax(depth, initial=0.0) > 20.0:
+        depth = np.where(np.isfinite(depth), depth, 0.0)  # NaN or infinite: missing
+        if np.max(depth, initial=0.0) > 20.0:
             raise ValueError(
                 f"depth reaches {np.nanmax(depth):.0f}: that is millimetres; pass metres "
                 "(divide by 1000)"
             )
-        small = depth_to_network(np.nan_to_num(depth), scale, self.net.cfg.centred)
+        small = depth_to_network(depth, scale, self.net.cfg.centred)
         return normalise(to_network(rgb, scale), small)
 
     def _logits(self, rgb: np.ndarray, depth: np.ndarray | None) -> torch.Tensor:

@@ -1,0 +1,31 @@
+"""Nearest model point by table look-up: each cell of a voxel grid around the model holds the
+index of the model point nearest its centre (computed once with a KD-tree). A query costs a
+few array operations instead of a tree search, at the price of an approximate match (within
+about a cell's half-diagonal of the true nearest point): what the many short ICP runs of
+verification need; final alignments use the exact tree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+class NearestGrid:
+    def __init__(self, points: np.ndarray, voxel: float = 0.003, margin: float = 0.03):
+        self.points = np.asarray(points, dtype=np.float64)
+        self.voxel = voxel
+        self.origin = self.points.min(axis=0) - margin
+        self.shape = np.ceil((self.points.max(axis=0) + margin - self.origin) / voxel).astype(int)
+        axes = [self.origin[k] + (np.arange(self.shape[k]) + 0.5) * voxel for k in range(3)]
+        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        _, idx = cKDTree(self.points).query(centres)
+        self.table = idx.astype(np.int32).reshape(self.shape)
+
+    def query(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(distance to the matched point, its index) for each (N, 3) query point; points
+        outside the grid match the point of the nearest border cell."""
+        cell = np.floor((q - self.origin) / self.voxel).astype(np.int64)
+        np.clip(cell, 0, self.shape - 1, out=cell)
+        idx = self.table[cell[:, 0], cell[:, 1], cell[:, 2]]
+        return np.linalg.norm(q - self.points[idx], axis=1), idx

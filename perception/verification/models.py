@@ -1,0 +1,41 @@
+"""Where verification's textured models come from: a scene's object set (the embedded objects or
+a YCB-Video-layout folder, `--models DIR`) or a BOP dataset's `models/` (PLY with texture
+coordinates and a PNG, as BOP's YCB-V, or with vertex colours)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from perception.verification.appearance import TexturedModel
+
+
+def from_object_set(models: Path | None = None, names: list[str] | None = None):
+    """name -> TexturedModel of the embedded objects, or of a YCB-Video-layout folder."""
+    from scenes import ObjectSet
+
+    objects = ObjectSet.load(models)
+    out = {}
+    for name in names or objects.names:
+        m = objects.get(name)
+        out[name] = TexturedModel.from_mesh(
+            name, m.trimesh(), seed=m.info.id, symmetric=m.info.symmetric
+        )
+    return out
+
+
+def from_bop(root: Path) -> dict[int, TexturedModel]:
+    """obj_id -> TexturedModel of ROOT/models (millimetres, as BOP stores them)."""
+    from perception.data.bop import read_models
+
+    info = read_models(root, n_points=8)
+    out = {}
+    for obj_id, m in info.items():
+        mesh = trimesh.load(
+            Path(root) / "models" / f"obj_{obj_id:06d}.ply", process=False, force="mesh"
+        )
+        mesh.vertices = np.asarray(mesh.vertices, dtype=np.float64) / 1000.0
+        out[obj_id] = TexturedModel.from_mesh(m.name, mesh, seed=obj_id, symmetric=m.symmetric)
+    return out

@@ -1,0 +1,117 @@
+"""How well a pose hypothesis explains the observation: depth and silhouette agreement of the
+model's visible surface, colour agreement of its texture with the image, and the share of the
+observed points it explains.
+
+For a hypothesis (R, t), each model sample x with normal n lands at p = R x + t, facing the
+camera when (R n) . p < 0, at pixel pi(p). With d the observed depth there:
+
+- occluded: d < p_z - tol (something is in front): the sample does not count at all;
+- explained: |d - p_z| <= tol and pi(p) inside the object's mask;
+- silhouette = explained / (facing, in the image, with depth, not occluded);
+- colour = the mean over channels of the normalised cross-correlation between the samples'
+  texture colours and the image at their pixels, over the explained samples (invariant to
+  the scene's lighting gain and offset per channel);
+- fitness = the share of observed points within `inlier` of the model.
+
+score = colour_weight * colour + silhouette_weight * silhouette + fitness_weight * fitness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.verification.appearance import TexturedModel
+
+
+@dataclass(frozen=True)
+class ScoreConfig:
+    tolerance: float = 0.01  # metres between the model's and the observed depth
+    inlier: float = 0.005  # metres from an observed point to the model
+    colour_weight: float = 1.0
+    silhouette_weight: float = 0.5
+    fitness_weight: float = 0.5
+    min_samples: int = 30  # fewer explained samples: no colour evidence (colour 0)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the camera saw of one object: the image (0..1), depth (metres, 0 where missing),
+    the object's mask, K, and its observed points in the camera frame."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    mask: np.ndarray
+    K: np.ndarray
+    points: np.ndarray
+
+    @classmethod
+    def from_frame(
+        cls, rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, K: np.ndarray, points: int = 400
+    ) -> Observation:
+        """At most `points` observed points, drawn uniformly (seeded) from the mask's pixels
+        with depth: enough to fix a rigid pose."""
+        depth = np.where(np.isfinite(depth), depth, 0.0)  # NaN or infinite: missing
+        vs, us = np.nonzero(mask & (depth > 0))
+        keep = np.random.default_rng(0).permutation(len(vs))[:points]
+        vs, us = vs[keep], us[keep]
+        z = depth[vs, us].astype(np.float64)
+        pts = np.stack([(us - K[0, 2]) / K[0, 0] * z, (vs - K[1, 2]) / K[1, 1] * z, z], 1)
+        return cls(rgb.astype(np.float32) / 255.0, depth, mask.astype(bool), K, pts)
+
+
+@dataclass(frozen=True)
+class Score:
+    total: float
+    colour: float
+    silhouette: float
+    fitness: float
+
+
+def ncc(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean over channels of the normalised cross-correlation of (n, 3) colours; channels flat in
+    either are left out (0 when all are)."""
+    a, b = a - a.mean(axis=0), b - b.mean(axis=0)
+    den = np.sqrt((a * a).sum(axis=0) * (b * b).sum(axis=0))
+    ok = den > 1e-9
+    return float(((a * b).sum(axis=0)[ok] / den[ok]).mean()) if ok.any() else 0.0
+
+
+def score(
+    model: TexturedModel,
+    obs: Observation,
+    R: np.ndarray,
+    t: np.ndarray,
+    cfg: ScoreConfig,
+    nearest=None,
+) -> Score:
+    """`nearest` (a KD-tree or `NearestGrid` over the model's points) finds each observed
+    point's model point; the model's own KD-tree by default."""
+    p = model.points @ R.T + t
+    facing = np.einsum("ij,ij->i", model.normals @ R.T, p) < 0
+    z = p[:, 2]
+    K = obs.K
+    h, w = obs.depth.shape
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.rint(K[0, 0] * p[:, 0] / z + K[0, 2])
+        v = np.rint(K[1, 1] * p[:, 1] / z + K[1, 2])
+    inside = facing & (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    ui, vi = u[inside].astype(int), v[inside].astype(int)
+    d = obs.depth[vi, ui]
+    zi = z[inside]
+    counted = (d > 0) & (d >= zi - cfg.tolerance)
+    explained = counted & (np.abs(d - zi) <= cfg.tolerance) & obs.mask[vi, ui]
+    silhouette = float(explained.sum() / counted.sum()) if counted.any() else 0.0
+    colour = 0.0
+    if explained.sum() >= cfg.min_samples:
+        seen = obs.rgb[vi[explained], ui[explained]]
+        colour = ncc(model.colours[inside][explained], seen)
+    dist, _ = (nearest or model.tree).query((obs.points - t) @ R)
+    fitness = float((dist < cfg.inlier).mean()) if len(dist) else 0.0
+    total = (
+        cfg.colour_weight * colour
+        + cfg.silhouette_weight * silhouette
+        + cfg.fitness_weight * fitness
+    )
+    return Score(total, colour, silhouette, fitness)

@@ -1,0 +1,61 @@
+"""An object's geometric near-symmetries, found from its model: the rotations about its principal
+axes (through the centroid) that map its surface onto itself within a few millimetres. A box
+has the half turns; a can's axis has every step, so the pose about it must come from the image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+
+@dataclass(frozen=True)
+class SymmetryConfig:
+    step_deg: float = 15.0  # rotations tried: multiples of this about each principal axis
+    # metres: how far the turned surface may lie from the surface at the `quantile` of its
+    # points (not all of them, so that a mug's handle or a bottle's cap, a small part of the
+    # surface, do not hide the body's axis; not the median, which a box turned in the plane
+    # of its largest faces would pass)
+    tolerance: float = 0.003
+    quantile: float = 0.8
+    probes: int = 800  # surface points turned and measured
+
+
+def principal_axes(points: np.ndarray) -> np.ndarray:
+    """(3, 3) the unit principal axes of `points` as rows, largest spread first."""
+    centred = points - points.mean(axis=0)
+    _, vecs = np.linalg.eigh(centred.T @ centred)
+    return vecs[:, ::-1].T
+
+
+def near_symmetries(
+    points: np.ndarray, dense: np.ndarray, cfg: SymmetryConfig = SymmetryConfig()
+) -> list[np.ndarray]:
+    """4x4 model-frame transforms x -> S (x - c) + c, other than the identity, under which the
+    surface sampled by `points` lands within `cfg.tolerance` (at `cfg.quantile`) of the dense
+    surface sample `dense`."""
+    c = dense.mean(axis=0)
+    tree = cKDTree(dense)
+    rng = np.random.default_rng(0)
+    probes = points[rng.permutation(len(points))[: cfg.probes]] - c
+    found: list[np.ndarray] = []
+    steps = np.arange(1, int(round(360.0 / cfg.step_deg)))
+    for axis in principal_axes(dense):
+        for k in steps:
+            S = Rotation.from_rotvec(np.radians(k * cfg.step_deg) * axis).as_matrix()
+            d, _ = tree.query(probes @ S.T + c)
+            if np.quantile(d, cfg.quantile) < cfg.tolerance and not any(
+                _same(S, F[:3, :3]) for F in found
+            ):
+                T = np.eye(4)
+                T[:3, :3], T[:3, 3] = S, c - S @ c
+                found.append(T)
+    return found
+
+
+def _same(A: np.ndarray, B: np.ndarray, tol_deg: float = 1.0) -> bool:
+    cos = (np.trace(A @ B.T) - 1) / 2
+    return bool(np.degrees(np.arccos(np.clip(cos, -1, 1))) < tol_deg)

@@ -1,0 +1,189 @@
+"""Verification of pose hypotheses against the image: the last stage of refinement.
+
+Hypotheses for one object: the poses it is given (the network's, the refiner's), each moved by
+the model's near-symmetries, and ICP's coarse starts (the 24 cube rotations at the cloud's
+centroid). Each is polished by point-to-plane ICP on a subsample of the observed points and
+scored (`perception.verification.score`); the best is refined by ICP on all of them and
+reported with its score and its margin to the best hypothesis that is a different pose (more
+than `distinct` apart in ADD, or ADD-S for the objects treated as symmetric). A small margin
+means the image does not tell the two apart: the pose is reported as ambiguous.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from perception.geometry import metrics
+from perception.geometry.icp import PointToPlaneIcp, cube_rotations
+from perception.verification.appearance import TexturedModel
+from perception.verification.score import Observation, Score, ScoreConfig, score
+from perception.verification.symmetries import SymmetryConfig, near_symmetries, principal_axes
+
+
+@dataclass(frozen=True)
+class VerifierConfig:
+    score: ScoreConfig = field(default_factory=ScoreConfig)
+    symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
+    coarse: bool = True  # add ICP's coarse starts to the hypotheses
+    coarse_keep: int = 5  # the best coarse starts kept after screening
+    coarse_iterations: int = 4  # ICP steps of each coarse start before screening
+    twins: int = 24  # near-symmetric twins tried, of the best polished hypotheses first
+    polished: int = 3  # the best scored hypotheses polished again and rescored
+    screen_points: int = 150  # observed points for polishing and screening
+    polish_iterations: int = 8
+    points: int = 300  # observed points for the final, exact refinement
+    final_iterations: int = 10
+    coarse_points: int = 80  # observed points for screening the coarse starts
+    grid: float = 0.004  # metres: cells of the nearest-point table used while polishing
+    distinct: float = 0.02  # metres: hypotheses further apart than this are other poses
+    margin: float = 0.05  # score margin above which a pose is confident
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    R: np.ndarray
+    t: np.ndarray
+    score: Score
+    origin: str  # "start", "symmetry", "coarse"
+
+
+@dataclass(frozen=True)
+class Verification:
+    R: np.ndarray
+    t: np.ndarray
+    score: float
+    margin: float  # to the best hypothesis that is another pose (inf when there is none)
+    confident: bool
+    hypotheses: list[Hypothesis]  # every hypothesis weighed, best first
+
+
+class ModelVerifier:
+    """One object's model, its ICP solvers and its near-symmetries, prepared once."""
+
+    def __init__(self, model: TexturedModel, cfg: VerifierConfig = VerifierConfig()):
+        self.model, self.cfg = model, cfg
+        self.icp = PointToPlaneIcp(model.points, model.normals)
+        self.fast = PointToPlaneIcp(model.points, model.normals, grid=cfg.grid)
+        self.symmetries = near_symmetries(model.points, model.surface, cfg.symmetry)
+        self._model_axes = principal_axes(model.surface)
+        rng = np.random.default_rng(0)
+        self._metric_points = model.points[rng.permutation(len(model.points))[:500]]
+
+    def _polish_all(self, obs: Observation, sub: np.ndarray, poses: list, origins: list[str]):
+        """Polish several poses at once on `sub` and score them."""
+        if not poses:
+            return []
+        Rs = np.stack([R for R, _ in poses])
+        ts = np.stack([t for _, t in poses])
+        Rs, ts, _ = self.fast.refine_many(sub, Rs, ts, self.cfg.polish_iterations)
+        return [self._scored(obs, R, t, o) for R, t, o in zip(Rs, ts, origins, strict=True)]
+
+    def _coarse_starts(self, sub: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Orientations from two families, each placed so that the model's near side lies at
+        the cloud (its centroid pushed back along the viewing ray by the depth the model has
+        in that orientation) and given a few ICP steps; the best fits. The families: the 24
+        cube rotations, and the 24 rotations that map the model's principal axes onto the
+        cloud's (a partial view's axes are rough, but they catch yaws between the cubes')."""
+        centre = sub.mean(axis=0)
+        ray = centre / np.linalg.norm(centre)
+        centred = self.model.points - self.model.centroid
+        cloud_axes = principal_axes(sub)
+        orientations = cube_rotations()
+        orientations += [cloud_axes.T @ C @ self._model_axes for C in cube_rotations()]
+        Rs = np.stack(orientations)
+        depth = np.einsum("mj,bij,i->bm", centred, Rs, ray)
+        reach = 0.4 * (depth.max(axis=1) - depth.min(axis=1))
+        ts = centre + reach[:, None] * ray - Rs @ self.model.centroid
+        Rs, ts, fitness = self.fast.refine_many(sub, Rs, ts, self.cfg.coarse_iterations)
+        best = np.argsort(-fitness, kind="stable")[: self.cfg.coarse_keep]
+        return [(Rs[k], ts[k]) for k in best]
+
+    def _distance(self, a: Hypothesis, b: Hypothesis) -> float:
+        fn = metrics.adds if self.model.symmetric else metrics.add
+        return fn(a.R, a.t, b.R, b.t, self._metric_points)
+
+    def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
+        return Hypothesis(
+            R, t, score(self.model, obs, R, t, self.cfg.score, self.fast.tree), origin
+        )
+
+    def _twins(self, obs: Observation, ranked: list[Hypothesis]) -> list[Hypothesis]:
+        """The best hypotheses turned by the near-symmetries: they fit the depth as well (so
+        they are scored without polishing) and differ in what the image shows."""
+        out = []
+        for h in ranked:
+            for S in self.symmetries:
+                if len(out) >= self.cfg.twins:
+                    return out
+                # The model turned by S about its centroid, then placed by the hypothesis.
+                out.append(self._scored(obs, h.R @ S[:3, :3], h.R @ S[:3, 3] + h.t, "symmetry"))
+        return out
+
+    def hypotheses(self, obs: Observation, starts: list[tuple[np.ndarray, np.ndarray]]):
+        """Every hypothesis, polished on a subsample and scored, best first."""
+        cfg = self.cfg
+        rng = np.random.default_rng(0)
+        sub = obs.points[rng.permutation(len(obs.points))[: cfg.screen_points]]
+        seeds = list(starts)
+        origins = ["start"] * len(seeds)
+        if cfg.coarse or not starts:
+            coarse = self._coarse_starts(sub[: cfg.coarse_points])
+            seeds, origins = seeds + coarse, origins + ["coarse"] * len(coarse)
+        ranked = self._polish_all(obs, sub, seeds, origins)
+        ranked.sort(key=lambda h: h.score.total, reverse=True)
+        ranked += self._twins(obs, ranked)
+        ranked.sort(key=lambda h: h.score.total, reverse=True)
+        top = ranked[: cfg.polished]
+        again = self._polish_all(obs, sub, [(h.R, h.t) for h in top], [h.origin for h in top])
+        return sorted(again + ranked[cfg.polished :], key=lambda h: h.score.total, reverse=True)
+
+    def verify(self, obs: Observation, starts: list[tuple[np.ndarray, np.ndarray]]) -> Verification:
+        """The best hypothesis, refined on all the observed points, with its margin."""
+        cfg = self.cfg
+        if len(obs.points) < 6:
+            raise ValueError(f"{self.model.name}: {len(obs.points)} observed points, too few")
+        ranked = self.hypotheses(obs, starts)
+        best = ranked[0]
+        rng = np.random.default_rng(1)
+        pts = obs.points[rng.permutation(len(obs.points))[: cfg.points]]
+        res = self.icp.refine(pts, best.R, best.t, cfg.final_iterations)
+        final = self._scored(obs, res.R, res.t, best.origin)
+        if final.score.total < best.score.total:  # the refinement slid off: keep what scored
+            final = best
+        others = [h.score.total for h in ranked[1:] if self._distance(final, h) > cfg.distinct]
+        margin = final.score.total - max(others) if others else float("inf")
+        return Verification(
+            final.R, final.t, final.score.total, margin, margin > cfg.margin, [final, *ranked[1:]]
+        )
+
+
+class PoseVerifier:
+    """Verification for a set of objects: each one's `ModelVerifier` prepared on first use."""
+
+    def __init__(self, models: dict, cfg: VerifierConfig = VerifierConfig()):
+        self.models, self.cfg = models, cfg
+        self._prepared: dict = {}
+
+    def __contains__(self, key) -> bool:
+        return key in self.models
+
+    def model(self, key) -> ModelVerifier:
+        if key not in self._prepared:
+            self._prepared[key] = ModelVerifier(self.models[key], self.cfg)
+        return self._prepared[key]
+
+    def verify(
+        self,
+        key,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        K: np.ndarray,
+        mask: np.ndarray,
+        starts: list[tuple[np.ndarray, np.ndarray]] = (),
+    ) -> Verification:
+        """The verified pose of object `key` seen under `mask`, from `starts` (none: ICP's
+        coarse starts alone)."""
+        obs = Observation.from_frame(rgb, depth, mask, K)
+        return self.model(key).verify(obs, list(starts))

@@ -1,0 +1,138 @@
+"""Pose verification on rendered scenes: the image tells look-alike poses apart, occluded parts do
+not count against a pose, missing depth is missing, and a texture-less can is ambiguous."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from perception.geometry import metrics
+from perception.verification.appearance import TexturedModel
+from perception.verification.score import Observation, ScoreConfig, score
+from perception.verification.symmetries import near_symmetries
+from perception.verification.verifier import ModelVerifier
+from scenes import build_scene
+
+
+@pytest.fixture(scope="module")
+def table():
+    """seed 3: a cracker box, a tomato soup can, a mug, a mustard bottle, a foam brick."""
+    with build_scene("ycb_table", seed=3) as scene:
+        frame = scene.render()
+        models = {o.name: scene.object(o.name).model for o in frame.objects}
+    return frame, models
+
+
+def _textured(models, name):
+    m = models[name]
+    return TexturedModel.from_mesh(name, m.trimesh(), symmetric=m.info.symmetric)
+
+
+def _truth(frame, name):
+    gt = next(o for o in frame.objects if o.name == name)
+    return gt, gt.model_to_camera[:3, :3], gt.model_to_camera[:3, 3]
+
+
+def test_a_box_turned_half_way_about_its_vertical_axis_scores_worse(table):
+    frame, models = table
+    model = _textured(models, "003_cracker_box")
+    gt, R, t = _truth(frame, "003_cracker_box")
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    # The box's half turn about the world's vertical through its centre: the same depth image.
+    up = frame.camera_to_world[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    turn = Rotation.from_rotvec(np.pi * up).as_matrix()
+    c = R @ model.centroid + t
+    R2, t2 = turn @ R, turn @ (t - c) + c
+    assert metrics.add(R2, t2, R, t, model.points) > 0.05  # a different pose
+    true, turned = score(model, obs, R, t, ScoreConfig()), score(model, obs, R2, t2, ScoreConfig())
+    assert true.colour > turned.colour + 0.3
+    assert true.total > turned.total
+
+
+def test_an_occluded_part_does_not_count_against_the_pose(table):
+    frame, models = table
+    model = _textured(models, "025_mug")
+    gt, R, t = _truth(frame, "025_mug")
+    mask = gt.mask_visible.copy()
+    depth = frame.depth.copy()
+    # An occluder in front of the left half of the mug: nearer depth, and not the mug's mask.
+    cols = np.nonzero(mask.any(axis=0))[0]
+    cover = np.zeros_like(mask)
+    cover[:, cols[0] : (cols[0] + cols[-1]) // 2] = True
+    cover &= mask
+    depth[cover] -= 0.1
+    mask &= ~cover
+    cfg = ScoreConfig()
+    full = score(
+        model,
+        Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K),
+        R,
+        t,
+        ScoreConfig(),
+    )
+    half = score(
+        model, Observation.from_frame(frame.rgb, depth, mask, frame.K), R, t, ScoreConfig()
+    )
+    assert half.silhouette > full.silhouette - 0.05 and half.total > 0.9 * full.total
+    assert half.colour > 0.5
+    # Were that half not hidden but missing (the table seen far behind), it would count.
+    gone = frame.depth.copy()
+    gone[cover] += 0.3
+    missing = score(model, Observation.from_frame(frame.rgb, gone, mask, frame.K), R, t, cfg)
+    assert missing.silhouette < half.silhouette - 0.2
+
+
+def test_nan_and_infinite_depth_are_missing_not_a_nan_pose(table):
+    frame, models = table
+    verifier = ModelVerifier(_textured(models, "006_mustard_bottle"))
+    gt, R, t = _truth(frame, "006_mustard_bottle")
+    depth = frame.depth.copy()
+    ys, xs = np.nonzero(gt.mask_visible)
+    depth[ys[::7], xs[::7]] = np.nan
+    depth[ys[3::7], xs[3::7]] = np.inf
+    obs = Observation.from_frame(frame.rgb, depth, gt.mask_visible, frame.K)
+    assert np.isfinite(obs.points).all()
+    v = verifier.verify(obs, [])
+    assert np.isfinite(v.R).all() and np.isfinite(v.t).all()
+    assert metrics.add(v.R, v.t, R, t, verifier.model.points) < 0.01
+
+
+def test_the_estimator_gives_no_nan_pose_for_nan_or_infinite_depth(table):
+    from perception.estimator import PoseEstimator
+
+    frame, _ = table
+    gt, _, _ = _truth(frame, "006_mustard_bottle")
+    depth = frame.depth.copy()
+    ys, xs = np.nonzero(gt.mask_visible)
+    depth[ys[::5], xs[::5]] = np.inf
+    depth[ys[2::5], xs[2::5]] = np.nan
+    est = PoseEstimator.from_checkpoint()
+    for verify in (False, True):
+        pose = est.estimate(frame.rgb, depth, frame.K, {gt.name: gt.mask_visible}, verify=verify)
+        assert np.isfinite(pose[gt.name].R).all() and np.isfinite(pose[gt.name].t).all()
+
+
+def test_a_textureless_can_is_ambiguous_and_the_textured_one_is_found(table):
+    frame, models = table
+    textured = _textured(models, "005_tomato_soup_can")
+    plain = replace(textured, colours=np.full_like(textured.colours, 0.6))
+    gt, R, t = _truth(frame, "005_tomato_soup_can")
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    v = ModelVerifier(plain).verify(obs, [])
+    assert not plain.textured and not v.confident
+    # Its geometry still fits: the pose is right up to the turn about the can's axis.
+    assert metrics.adds(v.R, v.t, R, t, plain.points) < 0.005
+
+
+def test_near_symmetries_of_a_box_and_a_can(table):
+    _, models = table
+    box = _textured(models, "003_cracker_box")
+    can = _textured(models, "005_tomato_soup_can")
+    box_turns = near_symmetries(box.points, box.surface)
+    can_turns = near_symmetries(can.points, can.surface)
+    # A box: its three half turns. A can: every 15-degree step about its axis (23), and the
+    # half turns that swap its ends.
+    assert len(box_turns) == 3
+    assert all(np.allclose(T[:3, :3] @ T[:3, :3], np.eye(3), atol=1e-9) for T in box_turns)
+    assert len(can_turns) >= 23
