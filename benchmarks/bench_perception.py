@@ -122,6 +122,32 @@ def _refiner_train_rate(args, n_obj: int) -> float:
     return 16 / (_median_ms(ref_step, 10, 2) / 1000)
 
 
+def _verification_ms(repeats: int) -> dict[str, float]:
+    """Verification per object on a rendered ycb_table frame (seed 0, 6 objects, oracle masks):
+    its ICP and scoring from the network's refined pose and ICP's coarse starts, models
+    prepared beforehand (once per object and process)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from perception.estimator import PoseEstimator
+    from scenes import build_scene
+
+    with build_scene("ycb_table", seed=0, n_objects=6) as scene:
+        frame = scene.render()
+    masks = {o.name: o.mask_visible for o in frame.objects}
+    est = PoseEstimator.from_checkpoint(device="cpu")
+    starts = est.estimate(frame.rgb, frame.depth, frame.K, masks, verify=False)
+    times = []
+    for name, mask in masks.items():
+        if name not in starts:
+            continue
+        args = (name, frame.rgb, frame.depth, frame.K, mask, [starts[name][:2]])
+        est.verifier.verify(*args)  # prepares the model (symmetries, look-up table)
+        for _ in range(max(3, repeats // 6)):
+            t = time.perf_counter()
+            est.verifier.verify(*args)
+            times.append(time.perf_counter() - t)
+    return {"median": 1000 * float(np.median(times)), "max": 1000 * float(np.max(times))}
+
+
 def _print(result: dict) -> None:
     rows, training = result["latency_batch1"], result["training_samples_per_s"]
     print(f"machine: {result['machine']}, {result['threads']} threads")
@@ -141,6 +167,11 @@ def _print(result: dict) -> None:
     )
     unrefined = result["segmentation_ms_per_640x480_frame_unrefined"]
     print(f"{'  without the guided filter':38s} {unrefined:10.1f} ms")
+    ver = result["verification_ms_per_object"]
+    print(
+        f"{'verification per object':38s} {ver['median']:10.1f} ms median, {ver['max']:.1f} max "
+        "(hypotheses, ICP, scores)"
+    )
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -166,6 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
         "segmentation_bf16_16_windows_160x160": _segmentation_train_rate(16, (160, 160)),
     }
     seg_ms = _segmentation_ms(args.repeats)
+    ver_ms = _verification_ms(args.repeats)
     result = {
         "benchmark": "perception",
         "threads": args.threads,
@@ -182,6 +214,7 @@ def main(argv: list[str] | None = None) -> dict:
         "training_samples_per_s": training,
         "segmentation_ms_per_640x480_frame": seg_ms["guided_filter"],
         "segmentation_ms_per_640x480_frame_unrefined": seg_ms["unrefined"],
+        "verification_ms_per_object": ver_ms,
     }
     _print(result)
     write_json(args.out, result)

@@ -196,7 +196,9 @@ def _choose_objects(
     n = config.n_objects
     if config.randomization.object_count is not None:
         lo, hi = config.randomization.object_count
-        n = int(rng.integers(lo, hi + 1))
+        # A smaller object set than the range's top (five scanned objects) caps the draw; the
+        # draws of larger sets are unchanged.
+        n = int(rng.integers(min(lo, len(object_set)), min(hi, len(object_set)) + 1))
     if not 1 <= n <= len(object_set):
         raise SceneError(
             f"n_objects={n}, but the object set has {len(object_set)} objects (at most one of each)"

@@ -361,7 +361,31 @@ def markdown(summary: dict, title: str) -> str:
                 f"| {m} | {mo['adds_under_2cm']:.1f} | "
                 f"{mo['add_s_under_10pct_diameter']:.1f} | {ms} |"
             )
+    lines += confidence_lines(summary)
     return "\n".join(lines) + "\n"
+
+
+def confidence_lines(summary: dict) -> list[str]:
+    """How often the verified methods' confidence flag is right (markdown)."""
+    rows = [(m, v["confidence"]) for m, v in summary["methods"].items() if "confidence" in v]
+    if not rows:
+        return []
+
+    def pct(x: float | None) -> str:
+        return "" if x is None else f"{x:.1f}"
+
+    lines = [
+        "",
+        "| method | flagged confident (%) | confident within 2 cm ADD(S) (%) | "
+        "ambiguous within 2 cm (%) |",
+        "|---|---:|---:|---:|",
+    ]
+    for m, c in rows:
+        lines.append(
+            f"| {m} | {pct(c['confident_share'])} | {pct(c['confident_within_2cm'])} | "
+            f"{pct(c['ambiguous_within_2cm'])} |"
+        )
+    return lines
 
 
 def plots(run: dict, summary: dict, out: Path) -> None:

@@ -20,6 +20,7 @@ from perception.verification.models import from_bop
 from perception.verification.verifier import PoseVerifier
 
 ICP_VERIFIED = "ICP (coarse start) + verification"
+MARGINS = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5)
 
 
 def _methods(cfg, estimator) -> list[str]:
@@ -164,9 +165,16 @@ def confidence_summary(rows: list[dict], threshold: float = 0.02) -> dict:
     def ok(rs: list[dict]) -> float | None:
         return 100 * float(np.mean([r["add_s"] < threshold for r in rs])) if rs else None
 
+    margins = np.array([np.inf if r["margin"] is None else r["margin"] for r in rows])
+    found = np.array([r["margin"] is not None for r in rows])
+    by_margin = {}
+    for m in MARGINS:  # what other confidence thresholds would give (choose on validation)
+        sel = [r for r, g, f in zip(rows, margins, found, strict=True) if f and g > m]
+        by_margin[f"{m:g}"] = {"confident_share": 100 * len(sel) / len(rows), "within_2cm": ok(sel)}
     return {
         "instances": len(rows),
         "confident_share": 100 * len(conf) / len(rows) if rows else None,
         "confident_within_2cm": ok(conf),
         "ambiguous_within_2cm": ok(amb),
+        "by_margin": by_margin,
     }

@@ -33,6 +33,15 @@ class TexturedModel:
         return cKDTree(self.points)
 
     @cached_property
+    def detail(self) -> np.ndarray:
+        """(M, 3) each sample's colour less the mean colour of the samples within 12 mm: the
+        texture's fine print, as `Observation.detail` is the image's (shading and broad bands
+        cancel in both)."""
+        neighbours = self.tree.query_ball_point(self.points, r=0.012)
+        mean = np.array([self.colours[n].mean(axis=0) for n in neighbours])
+        return self.colours - mean
+
+    @cached_property
     def textured(self) -> bool:
         """Whether the colours vary at all: a uniform model's orientation shows only in shape."""
         return bool(self.colours.std(axis=0).max() > 0.02)

@@ -13,13 +13,19 @@ camera when (R n) . p < 0, at pixel pi(p). With d the observed depth there:
   the scene's lighting gain and offset per channel);
 - fitness = the share of observed points within `inlier` of the model.
 
-score = colour_weight * colour + silhouette_weight * silhouette + fitness_weight * fitness.
+- distinct = the same correlation between the fine print of the texture (each sample's colour
+  less the mean within 12 mm) and of the image (less its Gaussian blur, sigma 8 px): shading
+  across a curved surface and broad colour bands, alike in look-alike poses, cancel;
+
+score = colour_weight * colour + distinct_weight * distinct + silhouette_weight * silhouette
+        + fitness_weight * fitness.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from perception.verification.appearance import TexturedModel
@@ -30,6 +36,9 @@ class ScoreConfig:
     tolerance: float = 0.01  # metres between the model's and the observed depth
     inlier: float = 0.005  # metres from an observed point to the model
     colour_weight: float = 1.0
+    # The texture's fine print against the image's (each less its local mean): what tells a
+    # can's turns apart when broad bands and shading dominate its colours.
+    distinct_weight: float = 1.0
     silhouette_weight: float = 0.5
     fitness_weight: float = 0.5
     min_samples: int = 30  # fewer explained samples: no colour evidence (colour 0)
@@ -45,6 +54,8 @@ class Observation:
     mask: np.ndarray
     K: np.ndarray
     points: np.ndarray
+    detail: np.ndarray  # the image less its Gaussian blur (sigma 8 px) around the object
+    detail_origin: tuple[int, int]  # (row, column) of detail's first pixel in the image
 
     @classmethod
     def from_frame(
@@ -54,11 +65,25 @@ class Observation:
         with depth: enough to fix a rigid pose."""
         depth = np.where(np.isfinite(depth), depth, 0.0)  # NaN or infinite: missing
         vs, us = np.nonzero(mask & (depth > 0))
+        image = rgb.astype(np.float32) / 255.0
+        detail, origin = _detail(image, mask)
         keep = np.random.default_rng(0).permutation(len(vs))[:points]
         vs, us = vs[keep], us[keep]
         z = depth[vs, us].astype(np.float64)
         pts = np.stack([(us - K[0, 2]) / K[0, 0] * z, (vs - K[1, 2]) / K[1, 1] * z, z], 1)
-        return cls(rgb.astype(np.float32) / 255.0, depth, mask.astype(bool), K, pts)
+        return cls(image, depth, mask.astype(bool), K, pts, detail, origin)
+
+
+def _detail(image: np.ndarray, mask: np.ndarray, sigma: float = 8.0, pad: int = 24):
+    """The image less its Gaussian blur, over the mask's box grown by `pad` pixels: fine
+    print without the shading across a curved surface."""
+    ys, xs = np.nonzero(mask)
+    if len(ys) == 0:
+        return np.zeros((1, 1, 3), np.float32), (0, 0)
+    y0, x0 = max(0, ys.min() - pad), max(0, xs.min() - pad)
+    y1, x1 = min(image.shape[0], ys.max() + pad + 1), min(image.shape[1], xs.max() + pad + 1)
+    crop = image[y0:y1, x0:x1]
+    return crop - cv2.GaussianBlur(crop, (0, 0), sigma), (int(y0), int(x0))
 
 
 @dataclass(frozen=True)
@@ -67,6 +92,7 @@ class Score:
     colour: float
     silhouette: float
     fitness: float
+    distinct: float = 0.0
 
 
 def ncc(a: np.ndarray, b: np.ndarray) -> float:
@@ -85,9 +111,11 @@ def score(
     t: np.ndarray,
     cfg: ScoreConfig,
     nearest=None,
+    distinct: np.ndarray | None = None,
 ) -> Score:
     """`nearest` (a KD-tree or `NearestGrid` over the model's points) finds each observed
-    point's model point; the model's own KD-tree by default."""
+    point's model point; the model's own KD-tree by default. `distinct`: (M, 3) each sample's
+    colour less its mean over the model's near-symmetric twins, correlated with the image too."""
     p = model.points @ R.T + t
     facing = np.einsum("ij,ij->i", model.normals @ R.T, p) < 0
     z = p[:, 2]
@@ -103,15 +131,19 @@ def score(
     counted = (d > 0) & (d >= zi - cfg.tolerance)
     explained = counted & (np.abs(d - zi) <= cfg.tolerance) & obs.mask[vi, ui]
     silhouette = float(explained.sum() / counted.sum()) if counted.any() else 0.0
-    colour = 0.0
+    colour = dist_colour = 0.0
     if explained.sum() >= cfg.min_samples:
         seen = obs.rgb[vi[explained], ui[explained]]
         colour = ncc(model.colours[inside][explained], seen)
+        oy, ox = obs.detail_origin
+        fine = obs.detail[vi[explained] - oy, ui[explained] - ox]
+        dist_colour = ncc(model.detail[inside][explained], fine)
     dist, _ = (nearest or model.tree).query((obs.points - t) @ R)
     fitness = float((dist < cfg.inlier).mean()) if len(dist) else 0.0
     total = (
         cfg.colour_weight * colour
+        + cfg.distinct_weight * dist_colour
         + cfg.silhouette_weight * silhouette
         + cfg.fitness_weight * fitness
     )
-    return Score(total, colour, silhouette, fitness)
+    return Score(total, colour, silhouette, fitness, dist_colour)

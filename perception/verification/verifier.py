@@ -27,7 +27,7 @@ class VerifierConfig:
     score: ScoreConfig = field(default_factory=ScoreConfig)
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
     coarse: bool = True  # add ICP's coarse starts to the hypotheses
-    coarse_keep: int = 5  # the best coarse starts kept after screening
+    coarse_keep: int = 10  # the best coarse starts kept after screening
     coarse_iterations: int = 4  # ICP steps of each coarse start before screening
     twins: int = 24  # near-symmetric twins tried, of the best polished hypotheses first
     polished: int = 3  # the best scored hypotheses polished again and rescored
@@ -38,7 +38,9 @@ class VerifierConfig:
     coarse_points: int = 80  # observed points for screening the coarse starts
     grid: float = 0.004  # metres: cells of the nearest-point table used while polishing
     distinct: float = 0.02  # metres: hypotheses further apart than this are other poses
-    margin: float = 0.05  # score margin above which a pose is confident
+    # Score margin above which a pose is confident: chosen on the validation split, where 0.3
+    # gave 98.9% of the confident poses within 2 cm ADD(S) (docs/verification.md).
+    margin: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,8 @@ class ModelVerifier:
         self.fast = PointToPlaneIcp(model.points, model.normals, grid=cfg.grid)
         self.symmetries = near_symmetries(model.points, model.surface, cfg.symmetry)
         self._model_axes = principal_axes(model.surface)
+        self.distinct = self._distinct_colours()
+        _ = model.detail  # prepared with the rest, not on the first score
         rng = np.random.default_rng(0)
         self._metric_points = model.points[rng.permutation(len(model.points))[:500]]
 
@@ -100,14 +104,25 @@ class ModelVerifier:
         best = np.argsort(-fitness, kind="stable")[: self.cfg.coarse_keep]
         return [(Rs[k], ts[k]) for k in best]
 
+    def _distinct_colours(self) -> np.ndarray | None:
+        """Each sample's colour less its mean over the near-symmetric twins: the colour at the
+        sample nearest to where each twin puts it. None without near-symmetries."""
+        if not self.symmetries:
+            return None
+        m = self.model
+        orbit = [m.colours]
+        for S in self.symmetries:
+            _, idx = m.tree.query(m.points @ S[:3, :3].T + S[:3, 3])
+            orbit.append(m.colours[idx])
+        return m.colours - np.mean(orbit, axis=0)
+
     def _distance(self, a: Hypothesis, b: Hypothesis) -> float:
         fn = metrics.adds if self.model.symmetric else metrics.add
         return fn(a.R, a.t, b.R, b.t, self._metric_points)
 
     def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
-        return Hypothesis(
-            R, t, score(self.model, obs, R, t, self.cfg.score, self.fast.tree), origin
-        )
+        s = score(self.model, obs, R, t, self.cfg.score, self.fast.tree, self.distinct)
+        return Hypothesis(R, t, s, origin)
 
     def _twins(self, obs: Observation, ranked: list[Hypothesis]) -> list[Hypothesis]:
         """The best hypotheses turned by the near-symmetries: they fit the depth as well (so
