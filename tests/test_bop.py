@@ -60,3 +60,21 @@ def test_resume_renders_only_what_is_missing(dataset, tmp_path):
 def test_other_settings_never_mix_into_a_dataset(dataset):
     with pytest.raises(GenerationMismatch, match="same arguments"):
         generate(GenerationConfig(dataset, frames=3, seed=6, workers=1, progress=False))
+
+
+@pytest.mark.slow
+def test_models_carry_their_texture_for_verification(tmp_path):
+    from perception.verification.models import from_bop, from_object_set
+    from scenes import ObjectSet
+
+    objects = ObjectSet.load(None)
+    names = ["003_cracker_box", "025_mug"]
+    bop.write_models(tmp_path, [objects.get(n) for n in names])
+    assert (tmp_path / "models" / "obj_000002.png").exists()
+    read = {m.name: m for m in from_bop(tmp_path).values()}
+    direct = from_object_set(None, names)
+    for n in names:
+        # The same samples with the same texture colours, from the PLY and PNG in millimetres.
+        assert np.allclose(read[n].points, direct[n].points, atol=1e-6)
+        assert np.allclose(read[n].colours, direct[n].colours, atol=1e-6)
+        assert read[n].textured

@@ -50,6 +50,7 @@ def test_a_box_turned_half_way_about_its_vertical_axis_scores_worse(table):
     assert true.total > turned.total
 
 
+@pytest.mark.slow
 def test_an_occluded_part_does_not_count_against_the_pose(table):
     frame, models = table
     model = _textured(models, "025_mug")
@@ -83,6 +84,7 @@ def test_an_occluded_part_does_not_count_against_the_pose(table):
     assert missing.silhouette < half.silhouette - 0.2
 
 
+@pytest.mark.slow
 def test_nan_and_infinite_depth_are_missing_not_a_nan_pose(table):
     frame, models = table
     verifier = ModelVerifier(_textured(models, "006_mustard_bottle"))
@@ -98,6 +100,7 @@ def test_nan_and_infinite_depth_are_missing_not_a_nan_pose(table):
     assert metrics.add(v.R, v.t, R, t, verifier.model.points) < 0.01
 
 
+@pytest.mark.slow
 def test_the_estimator_gives_no_nan_pose_for_nan_or_infinite_depth(table):
     from perception.estimator import PoseEstimator
 
@@ -113,6 +116,7 @@ def test_the_estimator_gives_no_nan_pose_for_nan_or_infinite_depth(table):
         assert np.isfinite(pose[gt.name].R).all() and np.isfinite(pose[gt.name].t).all()
 
 
+@pytest.mark.slow
 def test_a_textureless_can_is_ambiguous_and_the_textured_one_is_found(table):
     frame, models = table
     textured = _textured(models, "005_tomato_soup_can")

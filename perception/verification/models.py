@@ -12,18 +12,33 @@ import trimesh
 from perception.verification.appearance import TexturedModel
 
 
-def from_object_set(models: Path | None = None, names: list[str] | None = None):
-    """name -> TexturedModel of the embedded objects, or of a YCB-Video-layout folder."""
+class _OnFirstUse(dict):
+    """name -> TexturedModel, each made when first asked for (building all 21 costs seconds)."""
+
+    def __init__(self, objects, names: list[str]):
+        super().__init__()
+        self.objects, self.names = objects, set(names)
+
+    def __contains__(self, name) -> bool:
+        return name in self.names
+
+    def __missing__(self, name: str) -> TexturedModel:
+        if name not in self.names:
+            raise KeyError(name)
+        m = self.objects.get(name)
+        self[name] = TexturedModel.from_mesh(
+            name, m.trimesh(), seed=m.info.id, symmetric=m.info.symmetric
+        )
+        return self[name]
+
+
+def from_object_set(models: Path | None = None, names: list[str] | None = None) -> dict:
+    """name -> TexturedModel of the embedded objects, or of a YCB-Video-layout folder (made on
+    first use)."""
     from scenes import ObjectSet
 
     objects = ObjectSet.load(models)
-    out = {}
-    for name in names or objects.names:
-        m = objects.get(name)
-        out[name] = TexturedModel.from_mesh(
-            name, m.trimesh(), seed=m.info.id, symmetric=m.info.symmetric
-        )
-    return out
+    return _OnFirstUse(objects, list(names or objects.names))
 
 
 def from_bop(root: Path) -> dict[int, TexturedModel]:
