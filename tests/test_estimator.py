@@ -87,7 +87,8 @@ def test_the_shipped_weights_load_without_a_path_and_locate_objects(tiny_bop):
     for sid, iid in split.images:
         insts = [i for i in split.instances_of(sid, iid) if i.visib_fract > 0.5]
         masks = {i.obj_id: split.mask_visib(i) for i in insts}
-        poses = est.estimate(split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid), masks)
+        rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
+        poses = est.estimate(rgb, depth, K, masks, verify=False)  # the network itself
         for i in insts:
             name = est.object_names[est.by_id[i.obj_id]]
             if name in poses:
