@@ -44,10 +44,10 @@ def test_estimate_returns_a_rigid_pose_per_object(trained, frame):
     rgb, depth, K, masks = frame
     poses = est.estimate(rgb, depth, K, masks, iterations=2)
     assert len(poses) + len(poses.skipped) == len(masks)
-    for name, (R, t, score) in poses.items():
+    for name, (R, t, score, confident) in poses.items():
         assert name in est.object_names
         assert np.allclose(R @ R.T, np.eye(3), atol=1e-5) and t.shape == (3,)
-        assert 0.3 < t[2] < 2.0 and score > 0
+        assert 0.3 < t[2] < 2.0 and score > 0 and isinstance(confident, bool)
     again = est.estimate(rgb, depth, K, masks, iterations=2)
     for name in poses:
         assert np.array_equal(poses[name].R, again[name].R)

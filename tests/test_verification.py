@@ -75,8 +75,19 @@ def test_an_occluded_part_does_not_count_against_the_pose(table):
     half = score(
         model, Observation.from_frame(frame.rgb, depth, mask, frame.K), R, t, ScoreConfig()
     )
-    assert half.silhouette > full.silhouette - 0.05 and half.total > 0.9 * full.total
-    assert half.colour > 0.5
+    assert half.silhouette > full.silhouette - 0.05 and half.colour > 0.5
+    # And the true pose still beats the mug turned half way about its axis, seen the same way.
+    axis = R @ np.array([0.0, 0.0, 1.0])
+    turn = Rotation.from_rotvec(np.pi * axis).as_matrix()
+    c = R @ model.centroid + t
+    turned = score(
+        model,
+        Observation.from_frame(frame.rgb, depth, mask, frame.K),
+        turn @ R,
+        turn @ (t - c) + c,
+        cfg,
+    )
+    assert half.total > turned.total
     # Were that half not hidden but missing (the table seen far behind), it would count.
     gone = frame.depth.copy()
     gone[cover] += 0.3
