@@ -42,3 +42,13 @@ def tiny_bop(tmp_path_factory) -> Path:
     generate(GenerationConfig(root, frames=10, seed=0, split="train", workers=2, progress=False))
     generate(GenerationConfig(root, frames=3, seed=1, split="val", workers=2, progress=False))
     return root
+
+
+RENDERED_DATA = {"tiny_bop", "dataset"}  # fixtures that render data sets: seconds per frame
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests on rendered data sets are slow: `pytest -m "not slow"` leaves them out."""
+    for item in items:
+        if RENDERED_DATA & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
