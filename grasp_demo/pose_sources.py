@@ -83,17 +83,10 @@ class PoseSource:
         self._estimator = None
         self._verifier = None
         if kind.endswith("verify"):
-            from perception.verification.appearance import TexturedModel
+            from perception.verification.models import textured
             from perception.verification.verifier import PoseVerifier
 
-            self._verifier = PoseVerifier(
-                {
-                    o.name: TexturedModel.from_mesh(
-                        o.name, o.model.trimesh(), seed=o.obj_id, symmetric=o.model.info.symmetric
-                    )
-                    for o in scene.objects
-                }
-            )
+            self._verifier = PoseVerifier({o.name: textured(o.model) for o in scene.objects})
         if kind.startswith("wposenet"):
             from perception.estimator import PoseEstimator
 

@@ -210,7 +210,9 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
         for j in range(len(batch["obj"])):
             info = _instance_meta(batch, j)
             model = ds.models[info["obj_id"]]
-            solver = icps.setdefault(info["obj_id"], PointToPlaneIcp(model.points, model.normals))
+            if info["obj_id"] not in icps:  # one solver (and KD-tree) per object
+                icps[info["obj_id"]] = PointToPlaneIcp(model.points, model.normals)
+            solver = icps[info["obj_id"]]
             _icp_poses(nets, cfg, methods, poses, solver, pts[j], j, records, times)
             for m, (R, t) in poses.items():
                 records[m].append((R[j], t[j]))

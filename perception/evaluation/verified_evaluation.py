@@ -56,7 +56,8 @@ def _row(obj_id: int, model, R, t, inst, v=None) -> dict:
     }
 
 
-def _masks(cfg, segmenter, split: BopSplit, sid: int, iid: int, rgb, depth, insts) -> dict:
+def _masks(segmenter, split: BopSplit, rgb, depth, insts) -> dict:
+    """obj_id -> mask: the dataset's, or the segmentation network's."""
     if segmenter is None:
         return {i.obj_id: split.mask_visib(i) for i in insts}
     return segmenter.object_masks(rgb, depth)
@@ -80,7 +81,7 @@ def _image(cfg, ctx: dict, sid: int, iid: int, records: dict, times: dict) -> No
     if not insts:
         return
     rgb, depth, K = _frame(cfg, split, sid, iid)
-    masks = _masks(cfg, ctx["seg"], split, sid, iid, rgb, depth, insts)
+    masks = _masks(ctx["seg"], split, rgb, depth, insts)
     usable = {}
     for inst in insts:
         m = masks.get(inst.obj_id)
@@ -102,7 +103,8 @@ def _image(cfg, ctx: dict, sid: int, iid: int, records: dict, times: dict) -> No
             R = t = v = None
             if inst.obj_id in usable:
                 t0 = time.perf_counter()
-                v = verifier.verify(inst.obj_id, rgb, depth, K, usable[inst.obj_id])
+                name = models[inst.obj_id].name
+                v = verifier.verify(name, rgb, depth, K, usable[inst.obj_id])
                 times[ICP_VERIFIED].append(time.perf_counter() - t0)
                 R, t = v.R, v.t
             records[ICP_VERIFIED].append(_row(inst.obj_id, models[inst.obj_id], R, t, inst, v))
@@ -115,13 +117,14 @@ def run_verified(cfg, device: torch.device) -> dict:
 
     split = BopSplit(cfg.data, cfg.split)
     models = read_models(cfg.data)
-    textured = from_bop(cfg.data)
+    # One verifier for both methods: each object's symmetries and look-up table made once.
+    verifier = PoseVerifier({m.name: m for m in from_bop(cfg.data).values()})
     estimator = None
     if cfg.checkpoint is not None:
         from perception.estimator import PoseEstimator
 
         estimator = PoseEstimator.from_checkpoint(cfg.checkpoint, cfg.refiner, str(device))
-        estimator.use_verifier(PoseVerifier({m.name: m for m in textured.values()}))
+        estimator.use_verifier(verifier)
     objects = estimator.objects if estimator is not None else None
     ids = [o["id"] for o in objects] if objects else sorted(models)
     seg = None
@@ -133,7 +136,7 @@ def run_verified(cfg, device: torch.device) -> dict:
     ctx = {
         "split": split,
         "est": estimator,
-        "ver": PoseVerifier(textured),
+        "ver": verifier,
         "models": models,
         "ids": set(ids),
         "seg": seg,

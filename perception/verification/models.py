@@ -12,6 +12,13 @@ import trimesh
 from perception.verification.appearance import TexturedModel
 
 
+def textured(model) -> TexturedModel:
+    """The verification model of a `scenes` ObjectModel (samples seeded by its id)."""
+    return TexturedModel.from_mesh(
+        model.name, model.trimesh(), seed=model.info.id, symmetric=model.info.symmetric
+    )
+
+
 class _OnFirstUse(dict):
     """name -> TexturedModel, each made when first asked for (building all 21 costs seconds)."""
 
@@ -25,10 +32,7 @@ class _OnFirstUse(dict):
     def __missing__(self, name: str) -> TexturedModel:
         if name not in self.names:
             raise KeyError(name)
-        m = self.objects.get(name)
-        self[name] = TexturedModel.from_mesh(
-            name, m.trimesh(), seed=m.info.id, symmetric=m.info.symmetric
-        )
+        self[name] = textured(self.objects.get(name))
         return self[name]
 
 

@@ -13,11 +13,11 @@ camera when (R n) . p < 0, at pixel pi(p). With d the observed depth there:
   the scene's lighting gain and offset per channel);
 - fitness = the share of observed points within `inlier` of the model.
 
-- distinct = the same correlation between the fine print of the texture (each sample's colour
+- fine = the same correlation between the fine print of the texture (each sample's colour
   less the mean within 12 mm) and of the image (less its Gaussian blur, sigma 8 px): shading
   across a curved surface and broad colour bands, alike in look-alike poses, cancel;
 
-score = colour_weight * colour + distinct_weight * distinct + silhouette_weight * silhouette
+score = colour_weight * colour + fine_weight * fine + silhouette_weight * silhouette
         + fitness_weight * fitness.
 """
 
@@ -38,7 +38,7 @@ class ScoreConfig:
     colour_weight: float = 1.0
     # The texture's fine print against the image's (each less its local mean): what tells a
     # can's turns apart when broad bands and shading dominate its colours.
-    distinct_weight: float = 1.0
+    fine_weight: float = 1.0
     silhouette_weight: float = 0.5
     fitness_weight: float = 0.5
     min_samples: int = 30  # fewer explained samples: no colour evidence (colour 0)
@@ -92,7 +92,7 @@ class Score:
     colour: float
     silhouette: float
     fitness: float
-    distinct: float = 0.0
+    fine: float = 0.0
 
 
 def ncc(a: np.ndarray, b: np.ndarray) -> float:
@@ -111,11 +111,9 @@ def score(
     t: np.ndarray,
     cfg: ScoreConfig,
     nearest=None,
-    distinct: np.ndarray | None = None,
 ) -> Score:
     """`nearest` (a KD-tree or `NearestGrid` over the model's points) finds each observed
-    point's model point; the model's own KD-tree by default. `distinct`: (M, 3) each sample's
-    colour less its mean over the model's near-symmetric twins, correlated with the image too."""
+    point's model point; the model's own KD-tree by default."""
     p = model.points @ R.T + t
     facing = np.einsum("ij,ij->i", model.normals @ R.T, p) < 0
     z = p[:, 2]
@@ -131,19 +129,19 @@ def score(
     counted = (d > 0) & (d >= zi - cfg.tolerance)
     explained = counted & (np.abs(d - zi) <= cfg.tolerance) & obs.mask[vi, ui]
     silhouette = float(explained.sum() / counted.sum()) if counted.any() else 0.0
-    colour = dist_colour = 0.0
+    colour = fine_colour = 0.0
     if explained.sum() >= cfg.min_samples:
         seen = obs.rgb[vi[explained], ui[explained]]
         colour = ncc(model.colours[inside][explained], seen)
         oy, ox = obs.detail_origin
-        fine = obs.detail[vi[explained] - oy, ui[explained] - ox]
-        dist_colour = ncc(model.detail[inside][explained], fine)
+        seen_fine = obs.detail[vi[explained] - oy, ui[explained] - ox]
+        fine_colour = ncc(model.detail[inside][explained], seen_fine)
     dist, _ = (nearest or model.tree).query((obs.points - t) @ R)
     fitness = float((dist < cfg.inlier).mean()) if len(dist) else 0.0
     total = (
         cfg.colour_weight * colour
-        + cfg.distinct_weight * dist_colour
+        + cfg.fine_weight * fine_colour
         + cfg.silhouette_weight * silhouette
         + cfg.fitness_weight * fitness
     )
-    return Score(total, colour, silhouette, fitness, dist_colour)
+    return Score(total, colour, silhouette, fitness, fine_colour)

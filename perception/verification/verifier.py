@@ -70,7 +70,6 @@ class ModelVerifier:
         self.fast = PointToPlaneIcp(model.points, model.normals, grid=cfg.grid)
         self.symmetries = near_symmetries(model.points, model.surface, cfg.symmetry)
         self._model_axes = principal_axes(model.surface)
-        self.distinct = self._distinct_colours()
         _ = model.detail  # prepared with the rest, not on the first score
         rng = np.random.default_rng(0)
         self._metric_points = model.points[rng.permutation(len(model.points))[:500]]
@@ -104,24 +103,12 @@ class ModelVerifier:
         best = np.argsort(-fitness, kind="stable")[: self.cfg.coarse_keep]
         return [(Rs[k], ts[k]) for k in best]
 
-    def _distinct_colours(self) -> np.ndarray | None:
-        """Each sample's colour less its mean over the near-symmetric twins: the colour at the
-        sample nearest to where each twin puts it. None without near-symmetries."""
-        if not self.symmetries:
-            return None
-        m = self.model
-        orbit = [m.colours]
-        for S in self.symmetries:
-            _, idx = m.tree.query(m.points @ S[:3, :3].T + S[:3, 3])
-            orbit.append(m.colours[idx])
-        return m.colours - np.mean(orbit, axis=0)
-
     def _distance(self, a: Hypothesis, b: Hypothesis) -> float:
         fn = metrics.adds if self.model.symmetric else metrics.add
         return fn(a.R, a.t, b.R, b.t, self._metric_points)
 
     def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
-        s = score(self.model, obs, R, t, self.cfg.score, self.fast.tree, self.distinct)
+        s = score(self.model, obs, R, t, self.cfg.score, self.fast.tree)
         return Hypothesis(R, t, s, origin)
 
     def _twins(self, obs: Observation, ranked: list[Hypothesis]) -> list[Hypothesis]:
