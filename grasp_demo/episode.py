@@ -16,9 +16,10 @@ import numpy as np
 
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
 from grasp_demo.grasps import cached_grasps
+from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
-from grasp_demo.recording import Recorder
+from grasp_demo.recording import Recorder, RecordingOptions
 from perception.geometry import metrics
 from scenes import build_scene
 from scenes.robot import names
@@ -41,7 +42,8 @@ class EpisodeConfig:
     refiner: Path | None = None
     refine_iterations: int = 2
     segmentation: Path | None = None  # segmentation checkpoint (default: the shipped weights)
-    record: Path | None = None
+    record: RecordingOptions | Path | None = None  # a Path: an .rrd file
+    viewer: bool = False  # MuJoCo's passive viewer beside the episode (needs a display)
     success_height: float = 0.10
     hold_time: float = 2.0
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -56,6 +58,8 @@ class PickRecord:
     pose_error: float | None = None  # ADD(S) of the estimated pose, metres
     translation_error: float | None = None
     rotation_error_deg: float | None = None
+    score: float | None = None  # verified pose sources: the pose's verification score
+    confident: bool | None = None  # verified pose sources: False when the pose is ambiguous
     lift: float | None = None  # how far the object rose, metres
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
     sim_seconds: float = 0.0
@@ -73,6 +77,15 @@ class EpisodeResult:
             "seconds": self.seconds,
             "picks": [asdict(p) for p in self.picks],
         }
+
+
+def _plain(value):
+    """A configuration value as JSON has it (paths as strings, nested options as dicts)."""
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
 
 
 def _body_geoms(model: mujoco.MjModel, body: str) -> list[int]:
@@ -109,8 +122,9 @@ class Episode:
         )
         if config.target != "all":
             self.scene.object(config.target)  # fails early, naming what the scene holds
-        self.recorder = Recorder(config.record)
         m, d = self.scene.model, self.scene.data
+        self.viewer = LiveViewer(m, d) if config.viewer else None
+        self.recorder = Recorder(config.record)
         self.ctl = ArmController(m, d, config.controller, on_tick=self._on_tick)
         self.planner = GraspPlanner(m, self.scene.table_top_z, config.planner)
         self.pose_source = PoseSource(
@@ -123,23 +137,30 @@ class Episode:
         self.masks = Masks(config.masks, config.segmentation)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
-        table = m.geom("table_top")
-        self.recorder.table(d.geom(table.id).xpos, table.size)
-        self.recorder.object_models({o.name: o.model.points for o in self.scene.objects})
+        self._rest_z = 0.0  # the current target's height at rest, for the recorded lift
+        self.recorder.world(m, d, {o.name: (o.obj_id, o.model) for o in self.scene.objects})
+        self.recorder.set_time(d.time)
+        self.recorder.robot_poses(d)
+        self.recorder.object_poses(
+            {o.name: self.scene.object_pose(o.name) for o in self.scene.objects}
+        )
 
     def _on_tick(self, data: mujoco.MjData) -> None:
-        rec = self.recorder
-        if not rec.enabled:
+        if self.viewer is not None:
+            self.viewer.sync()
+        if not self.recorder.enabled:
             return
-        rec.robot(self.scene.model, data)
-        if rec.step % 5 == 0:  # 10 Hz is plenty to watch an object rise
-            rec.object_poses({o.name: self.scene.object_pose(o.name) for o in self.scene.objects})
-        rec.scalar("gripper_opening", self.ctl.finger_opening())
+        objects = self.scene.objects
+        lifts = {}
         if self._current is not None:
-            rec.scalar(
-                f"object_height/{self._current}",
-                data.body(self.scene.object(self._current).names.body).xpos[2],
-            )
+            z = data.body(self.scene.object(self._current).names.body).xpos[2]
+            lifts[self._current] = z - self._rest_z
+        self.recorder.tick(
+            data,
+            {o.name: self.scene.object_pose(o.name) for o in objects},
+            self.ctl.finger_opening(),
+            lifts,
+        )
 
     def _obstacle_geoms(self, exclude: str | None) -> list[int]:
         m = self.scene.model
@@ -200,7 +221,6 @@ class Episode:
         )
         record.translation_error = metrics.translation_error(est[:3, 3], true[:3, 3])
         record.rotation_error_deg = metrics.rotation_error_deg(est[:3, :3], true[:3, :3])
-        self.recorder.scalar(f"pose_error/{record.object}", record.pose_error)
 
     def pick(self, name: str) -> PickRecord:
         start, sim0 = time.perf_counter(), self.scene.data.time
@@ -211,12 +231,15 @@ class Episode:
         observed, result, unseen = self._perceive(frame)
         true = self.scene.object_pose(name)
         est = result.poses.get(name)
-        self.recorder.poses(name, obj.model.points, true, est)
+        self.recorder.estimates(result.poses, result.verification, frame.camera_to_world)
         why = result.skipped.get(name) or unseen.get(name) or "not found in the image"
         record = PickRecord(name, "not perceived", why)
         if est is None:
             return self._finish(record, start, sim0)
         self._score(record, obj, est, true)
+        if name in result.verification:
+            record.score = float(result.verification[name].score)
+            record.confident = bool(result.confident[name])
         grasps = cached_grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         plan, why = self.planner.plan(grasps, est, obstacles, self.scene.data.qpos.copy())
@@ -235,7 +258,7 @@ class Episode:
         """Approach, close, lift and hold; the outcome and its reason go into `record`."""
         m, d, name = self.scene.model, self.scene.data, record.object
         self._current = name
-        z_rest = d.body(obj.names.body).xpos[2]
+        z_rest = self._rest_z = d.body(obj.names.body).xpos[2]
         phase = "to the pre-grasp"
         try:
             self.ctl.avoid(self._obstacle_geoms(exclude=None))
@@ -304,12 +327,12 @@ class Episode:
             if self._in_workspace(name):
                 picks.append(self.pick(name))
         cfg = {
-            k: (str(v) if isinstance(v, Path) else v)
-            for k, v in asdict(self.cfg).items()
-            if k not in ("controller", "planner")
+            k: _plain(v) for k, v in asdict(self.cfg).items() if k not in ("controller", "planner")
         }
         result = EpisodeResult(cfg, picks, time.perf_counter() - start)
         self.recorder.summary(result.summary())
         self.recorder.close()
+        if self.viewer is not None:
+            self.viewer.close()
         self.scene.close()
         return result

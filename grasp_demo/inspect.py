@@ -1,4 +1,5 @@
-"""Read a grasping recording back with rerun's own API and say what it holds.
+"""Read a grasping recording back with rerun's own reader and say what it holds: its entities
+over time, its static meshes, the layout it opens in, and the episode's outcome.
 
 python -m grasp_demo.inspect FILE.rrd
 """
@@ -6,43 +7,10 @@ python -m grasp_demo.inspect FILE.rrd
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
-
-@dataclass
-class RecordingContents:
-    entities: dict[str, dict[str, int]] = field(default_factory=dict)  # path -> timeline -> rows
-    static: set[str] = field(default_factory=set)
-    summary: dict | None = None
-
-    def frames(self, entity: str, timeline: str = "step") -> int:
-        return self.entities.get(entity, {}).get(timeline, 0)
-
-
-def read_recording(path: Path) -> RecordingContents:
-    import rerun.chunk as rc
-
-    if not Path(path).exists():
-        raise FileNotFoundError(f"{path} does not exist")
-    out = RecordingContents()
-    for chunk in rc.RrdReader(str(path)).stream():
-        entity = chunk.entity_path
-        if entity.startswith("/__"):
-            continue  # rerun's own properties
-        if chunk.is_static:
-            out.static.add(entity)
-            if entity == "/episode/summary_json":
-                batch = chunk.to_record_batch()
-                text = batch.column("TextDocument:text").to_pylist()[-1]
-                out.summary = json.loads(text[0] if isinstance(text, list) else text)
-            continue
-        per = out.entities.setdefault(entity, {})
-        for timeline in chunk.timeline_names:
-            per[timeline] = per.get(timeline, 0) + chunk.num_rows
-    return out
+from grasp_demo.recording.reader import read_recording
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,12 +25,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: cannot read {args.recording}: {exc}", file=sys.stderr)
         return 2
     print(f"{args.recording}: {len(rec.entities)} entities over time, {len(rec.static)} static")
-    print(f"{'entity':48s} {'sim_time':>9s} {'step':>7s}")
+    print(f"{'entity':52s} {'sim_time':>9s} {'step':>7s}")
     for entity in sorted(rec.entities):
         t = rec.entities[entity]
-        print(f"{entity:48s} {t.get('sim_time', 0):9d} {t.get('step', 0):7d}")
-    for entity in sorted(rec.static):
-        print(f"{entity:48s} {'static':>9s}")
+        print(f"{entity:52s} {t.get('sim_time', 0):9d} {t.get('step', 0):7d}")
+    textured = sum(m["textured"] for m in rec.meshes.values())
+    print(f"\nmeshes: {len(rec.meshes)} static ({textured} textured)")
+    for entity in sorted(rec.meshes):
+        m = rec.meshes[entity]
+        print(f"  {entity:50s} {m['vertices']:6d} vertices{'  textured' if m['textured'] else ''}")
+    print(f"\nlayout: {', '.join(rec.views) if rec.views else 'none (the viewer chooses one)'}")
     if rec.summary:
         print("\nper object:")
         for pick in rec.summary["picks"]:

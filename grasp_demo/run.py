@@ -2,8 +2,12 @@
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
-    [--masks learned|oracle]
-    [--robot embedded|menagerie] [--models DIR] [--record FILE.rrd]
+    [--masks learned|oracle] [--robot embedded|menagerie] [--models DIR]
+    [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer]
+
+The recording goes to recordings/<scene>_seed<S>.rrd unless --save names another file;
+--spawn and --connect stream it to a rerun viewer as well (rerun's own script options).
+--viewer opens MuJoCo's passive viewer (needs a display).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import sys
 from pathlib import Path
 
 from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
+from grasp_demo.recording import sinks
 
 
 def parser() -> argparse.ArgumentParser:
@@ -52,20 +57,15 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--robot", default="embedded", help="embedded or menagerie")
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
-    p.add_argument(
-        "--record",
-        type=Path,
-        default=None,
-        help="rerun recording (default: recordings/<scene>_seed<S>.rrd)",
-    )
-    p.add_argument("--no-record", action="store_true")
+    sinks.add_arguments(p)
+    p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")
     p.add_argument("--json", type=Path, help="also write the outcome as JSON")
     return p
 
 
 def default_recording(scene: str, seed: int, folder: Path = Path("recordings")) -> Path:
     """folder/<scene>_seed<S>.rrd, or the first free <scene>_seed<S>_<k>.rrd: running the demo
-    again keeps the earlier recording and does not refuse (an explicit --record that exists
+    again keeps the earlier recording and does not refuse (an explicit --save that exists
     does)."""
     path = folder / f"{scene}_seed{seed}.rrd"
     k = 2
@@ -81,10 +81,14 @@ def main(argv: list[str] | None = None) -> int:
     from perception.nn.checkpoint import CheckpointError
     from scenes import SceneError
 
-    record = None if args.no_record else (args.record or default_recording(args.scene, args.seed))
-    if record is not None and record.exists():
+    try:
+        record = sinks.options_from(args, default_recording(args.scene, args.seed))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if record.save is not None and record.save.exists():
         print(
-            f"error: {record} exists; pass another --record (recordings are never overwritten)",
+            f"error: {record.save} exists; pass another --save (recordings are never overwritten)",
             file=sys.stderr,
         )
         return 2
@@ -101,10 +105,11 @@ def main(argv: list[str] | None = None) -> int:
         refiner=args.refiner,
         segmentation=args.segmentation,
         record=record,
+        viewer=args.viewer,
     )
     try:
         result = Episode(cfg).run()
-    except (SceneError, CheckpointError, ValueError, KeyError) as exc:
+    except (SceneError, CheckpointError, ValueError, KeyError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(
@@ -118,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     ok = sum(p.outcome == "success" for p in result.picks)
     print(
         f"{ok} of {len(result.picks)} picked in {result.seconds:.1f} s"
-        + (f"; recording: {record}" if record else "")
+        + (f"; recording: {record.save}" if record.save else "")
     )
     if args.json:
         args.json.write_text(json.dumps(result.summary(), indent=1))

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from grasp_demo.episode import Episode, EpisodeConfig
-from grasp_demo.inspect import read_recording
 from grasp_demo.pose_sources import PoseResult
+from grasp_demo.recording import read_recording
 from scenes import build_scene
 
 BOX = ("004_sugar_box",)
@@ -81,17 +81,24 @@ def test_a_recording_is_written_and_read_back(tmp_path):
         "/world/camera/image/depth",
         "/world/camera/image/segmentation",
         f"/world/observed/{BOX[0]}",
-        f"/world/poses/{BOX[0]}/true",
-        f"/world/poses/{BOX[0]}/estimated",
+        f"/world/estimates/{BOX[0]}",
         f"/world/grasps/{BOX[0]}/chosen",
-        "/world/robot/links",
+        "/world/robot/hand",
         "/plots/gripper_opening",
+        f"/plots/object_lift/{BOX[0]}",
         f"/world/objects/{BOX[0]}",
     ):
         assert entity in rec.entities, entity
-    assert rec.frames("/world/robot/links") > 100
-    assert rec.frames("/world/robot/links", "sim_time") == rec.frames("/world/robot/links")
+    assert rec.frames("/world/robot/hand") > 100
+    assert rec.frames("/world/robot/hand", "sim_time") == rec.frames("/world/robot/hand")
     assert rec.summary["picks"][0]["outcome"] == "success"
+
+
+def test_viewer_without_a_display_is_refused_by_name(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(RuntimeError, match="needs a display"):
+        Episode(EpisodeConfig(target=BOX[0], viewer=True), scene=_box_scene())
 
 
 @pytest.mark.slow

@@ -18,7 +18,8 @@ def test_run_prints_outcomes_and_writes_a_recording(tmp_path, capsys):
     assert outcome in ("success", "failed") and error_mm < 20.0
     assert run_main(["--seed", "3", "--record", str(rec)]) == 2  # never overwritten
     assert inspect_main([str(rec)]) == 0
-    assert "/world/robot/links" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "/world/robot/hand" in out and "textured" in out and "layout: " in out
 
 
 def test_bad_input_is_named(tmp_path, capsys):
