@@ -157,7 +157,7 @@ class Episode:
             lifts[self._current] = z - self._rest_z
         self.recorder.tick(
             data,
-            {o.name: self.scene.object_pose(o.name) for o in objects},
+            lambda: {o.name: self.scene.object_pose(o.name) for o in objects},
             self.ctl.finger_opening(),
             lifts,
         )

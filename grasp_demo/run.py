@@ -63,6 +63,25 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def recording_options(args: argparse.Namespace, default_file: Path) -> sinks.RecordingOptions:
+    """The command's options as RecordingOptions. Without --save the recording still goes to
+    `default_file` (this project runs mostly on machines without a display, where rerun's own
+    default, spawning a viewer, would fail); --headless only rules out --spawn."""
+    if args.serve or args.stdout:
+        raise ValueError(
+            "--serve and --stdout are not supported by this command; use --spawn, --connect "
+            "[--url URL] or --save FILE.rrd"
+        )
+    if args.headless and args.spawn:
+        raise ValueError("--headless and --spawn contradict each other; pass one")
+    if args.no_record:
+        if args.save or args.spawn or args.connect:
+            raise ValueError("--no-record contradicts --save/--spawn/--connect; pass one")
+        return sinks.RecordingOptions()
+    connect = (args.url or "") if args.connect or args.url else None
+    return sinks.RecordingOptions(Path(args.save or default_file), args.spawn, connect)
+
+
 def default_recording(scene: str, seed: int, folder: Path = Path("recordings")) -> Path:
     """folder/<scene>_seed<S>.rrd, or the first free <scene>_seed<S>_<k>.rrd: running the demo
     again keeps the earlier recording and does not refuse (an explicit --save that exists
@@ -82,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     from scenes import SceneError
 
     try:
-        record = sinks.options_from(args, default_recording(args.scene, args.seed))
+        record = recording_options(args, default_recording(args.scene, args.seed))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -5,6 +5,7 @@ through the logged pinhole and camera pose, lands on the logged meshes)."""
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from grasp_demo.episode import Episode, EpisodeConfig
 from grasp_demo.recording import read_recording
@@ -34,10 +35,15 @@ def _mat(values) -> np.ndarray:
 def _pose(path, entity, step=None) -> np.ndarray:
     """The entity's transform as logged last at or before `step` (static when it has no time)."""
     rows = component(path, entity, "Transform3D:translation")
-    mats = component(path, entity, "Transform3D:mat3x3")
+    mats = component(path, entity, "Transform3D:mat3x3")  # or, for series, quaternions (xyzw)
+    quats = component(path, entity, "Transform3D:quaternion")
     k = max(i for i, (t, _) in enumerate(rows) if step is None or t.get("step", 0) <= step)
     T = np.eye(4)
-    T[:3, :3], T[:3, 3] = _mat(mats[k][1][0]), np.asarray(rows[k][1][0])
+    T[:3, 3] = rows[k][1][0]
+    if mats:
+        T[:3, :3] = _mat(mats[k][1][0])
+    else:
+        T[:3, :3] = Rotation.from_quat(quats[k][1][0]).as_matrix()
     return T
 
 

@@ -7,12 +7,13 @@ from pathlib import Path
 import pytest
 
 from grasp_demo.recording import sinks
+from grasp_demo.run import recording_options
 
 
 def _options(argv, default=Path("recordings/x.rrd")):
     p = argparse.ArgumentParser()
     sinks.add_arguments(p)
-    return sinks.options_from(p.parse_args(argv), default)
+    return recording_options(p.parse_args(argv), default)
 
 
 def test_rerun_script_options():

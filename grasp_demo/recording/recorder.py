@@ -21,6 +21,7 @@ Timelines: `sim_time` (seconds of simulated time) and `step` (control ticks).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -29,6 +30,7 @@ import numpy as np
 import rerun as rr
 import trimesh
 
+from grasp_demo.recording.columns import ColumnBuffer
 from grasp_demo.recording.layout import blueprint
 from grasp_demo.recording.sinks import RecordingOptions, open_stream
 from scenes.frame import Frame
@@ -41,7 +43,8 @@ TEXTURE_SIDE = 512  # textures are logged at most this large: a 5-object recordi
 WIREFRAME_EDGES = 3000  # the estimate's wireframe keeps at most this many (the sharpest) edges
 HYPOTHESES_SHOWN = 3
 OBSERVED_SHOWN = 600  # observed points per object
-OBJECT_EVERY = 2  # object poses every other control tick (25 Hz); the robot every tick
+POSES_EVERY = 2  # link and object poses every other control tick (25 Hz); scalars every tick
+FLUSH_EVERY = 1000  # ticks of series kept before they are sent (20 s of simulated time)
 ROBOT_BODIES = names.LINKS + (names.HAND,) + names.FINGERS
 
 
@@ -99,12 +102,16 @@ class Recorder:
         self.step = 0
         self._models: dict[str, ObjectModel] = {}
         self._estimated: set[str] = set()
+        self._robot_ids: list[int] | None = None
         if self.enabled:
             self.rec = open_stream(options, application)
             self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            self.series = ColumnBuffer(self.rec)
+            self.sim_time = 0.0
 
     def set_time(self, sim_time: float) -> None:
         if self.enabled:
+            self.sim_time = float(sim_time)
             self.rec.set_time("sim_time", duration=float(sim_time))
             self.rec.set_time("step", sequence=self.step)
 
@@ -135,36 +142,44 @@ class Recorder:
     def tick(
         self,
         data: mujoco.MjData,
-        object_poses: dict[str, np.ndarray],
+        object_poses: Callable[[], dict[str, np.ndarray]],
         gripper_opening: float,
         lifts: dict[str, float],
     ) -> None:
-        """The robot's links every tick; the objects' poses every OBJECT_EVERY ticks."""
+        """The robot's links and the objects' poses every POSES_EVERY ticks; the series every
+        tick."""
         if not self.enabled:
             return
         self.step += 1
-        self.set_time(data.time)
-        self.robot_poses(data)
-        if self.step % OBJECT_EVERY == 1 or self.step == 1:
-            self.object_poses(object_poses)
-        self.rec.log("plots/gripper_opening", rr.Scalars(float(gripper_opening)))
+        self.sim_time = float(data.time)
+        if self.step % POSES_EVERY == 1 or POSES_EVERY == 1:
+            self.robot_poses(data)
+            self.object_poses(object_poses())
+        self.series.scalar("plots/gripper_opening", self.step, self.sim_time, gripper_opening)
         for name, dz in lifts.items():  # metres above its rest, on the gripper's scale
-            self.rec.log(f"plots/object_lift/{name}", rr.Scalars(float(dz)))
+            self.series.scalar(f"plots/object_lift/{name}", self.step, self.sim_time, dz)
+        if len(self.series) >= FLUSH_EVERY:
+            self.series.flush()
 
     def robot_poses(self, data: mujoco.MjData) -> None:
         if self.enabled:
-            for body in ROBOT_BODIES:
-                self.rec.log(f"world/robot/{body}", _transform(_body_pose(data, body)))
+            if self._robot_ids is None:
+                self._robot_ids = [data.model.body(b).id for b in ROBOT_BODIES]
+            ids = self._robot_ids
+            entities = [f"world/robot/{b}" for b in ROBOT_BODIES]
+            self.series.poses(entities, self.step, self.sim_time, data.xpos[ids], data.xmat[ids])
 
     def object_poses(self, poses: dict[str, np.ndarray]) -> None:
-        if self.enabled:
-            for name, T in poses.items():
-                self.rec.log(f"world/objects/{name}", _transform(T))
+        if self.enabled and poses:
+            T = np.array(list(poses.values()))
+            entities = [f"world/objects/{name}" for name in poses]
+            self.series.poses(entities, self.step, self.sim_time, T[:, :3, 3], T[:, :3, :3])
 
     # --- at each perception ---------------------------------------------------------------
     def camera(self, frame: Frame) -> None:
         if not self.enabled:
             return
+        self.series.flush()  # a live viewer is up to date at every perception
         self.rec.log("world/camera", _transform(frame.camera_to_world))
         intr = frame.intrinsics
         self.rec.log(
@@ -295,6 +310,7 @@ class Recorder:
 
     def close(self) -> None:
         if self.enabled:
+            self.series.flush()
             self.rec.flush()
             self.rec.disconnect()
 

@@ -32,25 +32,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true", help="write no recording at all")
 
 
-def options_from(args: argparse.Namespace, default_file: Path) -> RecordingOptions:
-    """The command's options as RecordingOptions. Without --save the recording still goes to
-    `default_file` (this project runs mostly on machines without a display, where rerun's own
-    default, spawning a viewer, would fail); --headless only rules out --spawn."""
-    if args.serve or args.stdout:
-        raise ValueError(
-            "--serve and --stdout are not supported by this command; use --spawn, --connect "
-            "[--url URL] or --save FILE.rrd"
-        )
-    if args.headless and args.spawn:
-        raise ValueError("--headless and --spawn contradict each other; pass one")
-    if args.no_record:
-        if args.save or args.spawn or args.connect:
-            raise ValueError("--no-record contradicts --save/--spawn/--connect; pass one")
-        return RecordingOptions()
-    connect = (args.url or "") if args.connect or args.url else None
-    return RecordingOptions(Path(args.save or default_file), args.spawn, connect)
-
-
 def open_stream(options: RecordingOptions, application: str) -> rr.RecordingStream:
     """A recording stream writing to every sink the options name."""
     if options.save is not None and Path(options.save).exists():
