@@ -33,6 +33,7 @@ class EpisodeConfig:
     scene: str = "ycb_table"
     seed: int = 0
     n_objects: int = 5
+    placement: str = "drop"  # drop | upright (the scene's objects; perception is unchanged)
     target: str = "all"  # an object's name, or "all"
     pose_source: str = "oracle"
     masks: str = "oracle"
@@ -46,6 +47,7 @@ class EpisodeConfig:
     viewer: bool = False  # MuJoCo's passive viewer beside the episode (needs a display)
     success_height: float = 0.10
     hold_time: float = 2.0
+    max_attempts: int = 3  # per object: after a failed attempt, perceive again, try the next plan
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
@@ -61,6 +63,10 @@ class PickRecord:
     score: float | None = None  # verified pose sources: the pose's verification score
     confident: bool | None = None  # verified pose sources: False when the pose is ambiguous
     lift: float | None = None  # how far the object rose, metres
+    attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
+    first_attempt: str = ""  # the outcome of the first attempt
+    grasp: int | None = None  # the executed candidate's index in the object's GraspSet
+    earlier: list[str] = field(default_factory=list)  # the outcomes of the attempts before
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
     sim_seconds: float = 0.0
 
@@ -70,11 +76,19 @@ class EpisodeResult:
     config: dict
     picks: list[PickRecord]
     seconds: float
+    on_table: list[str] = field(default_factory=list)  # the objects on the table at the start
+
+    @property
+    def cleared(self) -> int:
+        """Objects on the table at the start that were picked (lifted and held)."""
+        return sum(p.outcome == "success" for p in self.picks)
 
     def summary(self) -> dict:
         return {
             "config": self.config,
             "seconds": self.seconds,
+            "on_table": self.on_table,
+            "cleared": self.cleared,
             "picks": [asdict(p) for p in self.picks],
         }
 
@@ -119,6 +133,7 @@ class Episode:
             models=config.models,
             n_objects=config.n_objects,
             robot=config.robot,
+            placement=config.placement,
         )
         if config.target != "all":
             self.scene.object(config.target)  # fails early, naming what the scene holds
@@ -171,7 +186,20 @@ class Episode:
         return geoms
 
     def _in_workspace(self, name: str) -> bool:
-        return self.scene.object_pose(name)[2, 3] > self.scene.table_top_z - 0.05
+        """On the table (or above it), and not in the hand: an object the hand carries moves with
+        it, so it is neither a pick target nor an obstacle to the hand."""
+        above = self.scene.object_pose(name)[2, 3] > self.scene.table_top_z - 0.05
+        return above and not self._in_hand(name)
+
+    def _in_hand(self, name: str) -> bool:
+        m, d = self.scene.model, self.scene.data
+        obj = m.body(self.scene.object(name).names.body).id
+        hand = {m.body(b).id for b in (names.HAND,) + names.FINGERS}
+        for c in d.contact[: d.ncon]:
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if (b1 == obj and b2 in hand) or (b2 == obj and b1 in hand):
+                return True
+        return False
 
     def _order(self) -> list[str]:
         if self.cfg.target != "all":
@@ -222,7 +250,8 @@ class Episode:
         record.translation_error = metrics.translation_error(est[:3, 3], true[:3, 3])
         record.rotation_error_deg = metrics.rotation_error_deg(est[:3, :3], true[:3, :3])
 
-    def pick(self, name: str) -> PickRecord:
+    def pick(self, name: str, exclude: frozenset[int] = frozenset()) -> PickRecord:
+        """One attempt: perceive, plan (leaving out the candidates in `exclude`), execute."""
         start, sim0 = time.perf_counter(), self.scene.data.time
         obj = self.scene.object(name)
         self.recorder.set_time(self.scene.data.time)
@@ -242,7 +271,9 @@ class Episode:
             record.confident = bool(result.confident[name])
         grasps = cached_grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
-        plan, why = self.planner.plan(grasps, est, obstacles, self.scene.data.qpos.copy())
+        plan, why = self.planner.plan(
+            grasps, est, obstacles, self.scene.data.qpos.copy(), exclude=exclude
+        )
         self.recorder.grasps(
             name,
             candidates_in_world(grasps, est) if grasps.feasible else np.zeros((0, 4, 4)),
@@ -251,8 +282,35 @@ class Episode:
         if plan is None:
             record.outcome, record.reason = "no grasp", why
             return self._finish(record, start, sim0)
+        record.grasp = plan.index
         self._execute(record, obj, plan)
         return self._finish(record, start, sim0)
+
+    def pick_with_retries(self, name: str) -> PickRecord:
+        """Attempts until one succeeds, the object leaves the table, no other plan is left, or
+        `max_attempts` were made; the record of the last attempt that was made, with counts."""
+        tried: set[int] = set()
+        record = None
+        for attempt in range(1, self.cfg.max_attempts + 1):
+            this = self.pick(name, exclude=frozenset(tried))
+            if record is not None and this.outcome in ("no grasp", "not perceived"):
+                record.reason += f"; attempt {attempt}: {this.outcome} ({this.reason})"
+                record.seconds += this.seconds
+                record.sim_seconds += this.sim_seconds
+                return record
+            if record is not None:
+                this.seconds += record.seconds
+                this.sim_seconds += record.sim_seconds
+                this.earlier = record.earlier + [f"{record.outcome}: {record.reason}"]
+            this.attempts, this.first_attempt = (
+                attempt,
+                record.first_attempt if record else this.outcome,
+            )
+            record = this
+            if this.outcome != "failed" or not self._in_workspace(name):
+                return record
+            tried.add(this.grasp)
+        return record
 
     def _execute(self, record: PickRecord, obj, plan) -> None:
         """Approach, close, lift and hold; the outcome and its reason go into `record`."""
@@ -296,12 +354,35 @@ class Episode:
     def _clear_hand(self, holding: bool) -> None:
         """Drop what the hand holds beside the table, then return home."""
         if holding:
-            drop = self.home.copy()
-            drop[:3, 3] = DROP_POSITION
-            self.ctl.avoid([])
-            self.ctl.move_to(drop)
+            self._to_drop()
         self.ctl.gripper(close=False)
+        self._shake_off()
         self.ctl.move_joints(names.HOME_ARM_QPOS)
+
+    def _to_drop(self) -> None:
+        drop = self.home.copy()
+        drop[:3, 3] = DROP_POSITION
+        self.ctl.avoid([])
+        try:
+            self.ctl.move_to(drop)
+        except ControlFailure:
+            pass  # where the arm stopped is beside the table or above it; the shake follows
+
+    def _shake_off(self) -> None:
+        """An object still touching the open hand (wedged between the fingers after a failed
+        attempt) is carried beside the table and shaken off by turning the wrist: left in the
+        hand, it would be in every later approach's way."""
+        held = [o.name for o in self.scene.objects if self._in_hand(o.name)]
+        if not held:
+            return
+        self._to_drop()
+        q = self.scene.data.qpos[self.ctl.arm_qpos].copy()
+        for turn in (np.pi / 2, -np.pi / 2, 0.0):
+            wrist = q.copy()
+            wrist[6] = np.clip(q[6] + turn, -2.8, 2.8)
+            self.ctl.move_joints(wrist, speed=2.0)
+            if not any(self._in_hand(n) for n in held):
+                return
 
     def _recover(self) -> None:
         """After a failure: open, back off along the approach if the arm can, and go home."""
@@ -313,6 +394,7 @@ class Episode:
             self.ctl.move_to(back)
         except ControlFailure:
             pass  # the joint-space move home below needs no IK
+        self._shake_off()
         self.ctl.move_joints(names.HOME_ARM_QPOS)
 
     def _finish(self, record: PickRecord, start: float, sim0: float) -> PickRecord:
@@ -323,13 +405,16 @@ class Episode:
     def run(self) -> EpisodeResult:
         start = time.perf_counter()
         picks = []
-        for name in self._order():
+        on_table = [n for n in self._order() if self._in_workspace(n)]
+        for name in on_table:
             if self._in_workspace(name):
-                picks.append(self.pick(name))
+                picks.append(self.pick_with_retries(name))
+            else:  # knocked off the table, or carried away, by an earlier pick
+                picks.append(PickRecord(name, "left the table", "moved by an earlier pick"))
         cfg = {
             k: _plain(v) for k, v in asdict(self.cfg).items() if k not in ("controller", "planner")
         }
-        result = EpisodeResult(cfg, picks, time.perf_counter() - start)
+        result = EpisodeResult(cfg, picks, time.perf_counter() - start, on_table)
         self.recorder.summary(result.summary())
         self.recorder.close()
         if self.viewer is not None:

@@ -1,7 +1,8 @@
 """Grasp success over many seeded episodes, for several pose sources side by side.
 
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
-        --pose-source oracle [icp wposenet] [--masks learned|oracle] [--workers 2] [--out DIR]
+        --pose-source oracle [icp wposenet] [--masks learned|oracle] [--models DIR] \\
+        [--placement drop|upright] [--max-attempts 3] [--workers 2] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
 PNG plot (`grasp_demo.evaluation`).
@@ -37,6 +38,9 @@ def parser() -> argparse.ArgumentParser:
         choices=("learned", "oracle"),
         help="the shipped segmentation network (default) or the renderer's (oracle)",
     )
+    p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
+    p.add_argument("--placement", default="drop", choices=("drop", "upright"))
+    p.add_argument("--max-attempts", type=int, default=3, help="grasps tried per object")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
     p.add_argument("--force", action="store_true")
@@ -60,8 +64,11 @@ def main(argv: list[str] | None = None) -> int:
             pose_sources=tuple(args.pose_source),
             scene=args.scene,
             n_objects=args.n_objects,
+            placement=args.placement,
             robot=args.robot,
             masks=args.masks,
+            models=args.models,
+            max_attempts=args.max_attempts,
             checkpoint=args.checkpoint,
             refiner=args.refiner,
             workers=args.workers,

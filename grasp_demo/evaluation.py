@@ -2,9 +2,10 @@
 is `python -m grasp_demo.evaluate`).
 
 Episode k uses scene seed S + k for every pose source, so all sources face the same
-scenes. Success rates count attempts (objects for which a collision-free, reachable
-grasp was found and executed); objects without a feasible grasp and objects that were
-not perceived are counted separately. Writes grasp_results.md, .json and a PNG plot.
+scenes. The headline is clearance: the share of the objects on the table at the start that
+end up picked (lifted and held). Beside it: success per attempted object at the first attempt
+and within the episode's attempts (a failure is followed by the next plan), objects without
+any feasible grasp, and objects not perceived. Writes grasp_results.md, .json and a PNG plot.
 """
 
 from __future__ import annotations
@@ -44,10 +45,13 @@ class EvaluationConfig:
     pose_sources: tuple[str, ...] = ("oracle",)
     scene: str = "ycb_table"
     n_objects: int = 5
+    placement: str = "drop"
     robot: str = "embedded"
     masks: str = "learned"
+    models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None
     refiner: Path | None = None
+    max_attempts: int = 3
     workers: int = 1
     progress: bool = True
 
@@ -58,10 +62,13 @@ class EvaluationConfig:
                 seed=self.seed + k,
                 pose_source=source,
                 n_objects=self.n_objects,
+                placement=self.placement,
                 robot=self.robot,
                 checkpoint=self.checkpoint,
                 refiner=self.refiner,
                 masks=self.masks,
+                models=self.models,
+                max_attempts=self.max_attempts,
             )
             for source in self.pose_sources
             for k in range(self.episodes)
@@ -102,55 +109,72 @@ def run_episodes(cfg: EvaluationConfig) -> list[dict]:
     return episodes
 
 
+def _rate(successes: int, n: int) -> dict:
+    lo, hi = wilson_interval(successes, n)
+    return {"n": n, "successes": successes, "rate": successes / n if n else None, "ci95": [lo, hi]}
+
+
+def _why(pick: dict) -> str:
+    # Group by kind: drop the counts in brackets and the distances.
+    why = re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", pick["reason"].split(" (")[0].split(";")[0])
+    return f"{pick['outcome']}: {why}"
+
+
+def _object_row(picks: list[dict], errors: list[float]) -> dict:
+    c = Counter(p["outcome"] for p in picks)
+    attempted = [p for p in picks if p["outcome"] in ("success", "failed")]
+    first = sum(p.get("first_attempt", p["outcome"]) == "success" for p in attempted)
+    return {
+        "on_table": len(picks),
+        "clearance": _rate(c["success"], len(picks)),
+        "attempted": len(attempted),
+        "first_attempt": _rate(first, len(attempted)),
+        "within_attempts": _rate(c["success"], len(attempted)),
+        "no_grasp": c["no grasp"],
+        "not_perceived": c["not perceived"],
+        "left_the_table": c["left the table"],
+        "mean_pose_error_mm": 1000 * float(np.mean(errors)) if errors else None,
+    }
+
+
 def aggregate(episodes: list[dict]) -> dict:
     by_source: dict[str, list[dict]] = defaultdict(list)
     for ep in episodes:
         by_source[ep["config"]["pose_source"]].append(ep)
     out = {}
     for source, eps in by_source.items():
-        per_obj: dict[str, Counter] = defaultdict(Counter)
+        per_obj: dict[str, list[dict]] = defaultdict(list)
         errors: dict[str, list[float]] = defaultdict(list)
         reasons: Counter = Counter()
         for ep in eps:
             for p in ep["picks"]:
-                per_obj[p["object"]][p["outcome"]] += 1
+                per_obj[p["object"]].append(p)
                 if p["outcome"] in ("success", "failed") and p["pose_error"] is not None:
                     errors[p["object"]].append(p["pose_error"])
                 if p["outcome"] != "success":
-                    # Group by kind: drop the counts in brackets and the distances.
-                    why = re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", p["reason"].split(" (")[0])
-                    reasons[f"{p['outcome']}: {why}"] += 1
-        rows = {}
-        total_s = total_n = 0
-        for obj, c in sorted(per_obj.items()):
-            n = c["success"] + c["failed"]
-            total_s, total_n = total_s + c["success"], total_n + n
-            lo, hi = wilson_interval(c["success"], n)
-            rows[obj] = {
-                "attempts": n,
-                "successes": c["success"],
-                "success_rate": c["success"] / n if n else None,
-                "ci95": [lo, hi],
-                "no_grasp": c["no grasp"],
-                "not_perceived": c["not perceived"],
-                "mean_pose_error_mm": 1000 * float(np.mean(errors[obj])) if errors[obj] else None,
-            }
-        lo, hi = wilson_interval(total_s, total_n)
+                    reasons[_why(p)] += 1
+        every = [p for ep in eps for p in ep["picks"]]
         out[source] = {
             "episodes": len(eps),
-            "per_object": rows,
-            "overall": {
-                "attempts": total_n,
-                "successes": total_s,
-                "success_rate": total_s / total_n if total_n else None,
-                "ci95": [lo, hi],
-                "no_grasp": sum(r["no_grasp"] for r in rows.values()),
-                "not_perceived": sum(r["not_perceived"] for r in rows.values()),
-            },
+            "per_object": {o: _object_row(ps, errors[o]) for o, ps in sorted(per_obj.items())},
+            "overall": _object_row(every, [e for v in errors.values() for e in v]),
             "failure_reasons": dict(reasons.most_common()),
             "seconds_per_episode": float(np.mean([e["wall_seconds"] for e in eps])),
         }
     return out
+
+
+def _cell(r: dict) -> str:
+    if not r["n"]:
+        return "-"
+    return f"{100 * r['rate']:.0f}% ({r['successes']}/{r['n']})"
+
+
+def _interval(r: dict) -> str:
+    if not r["n"]:
+        return "-"
+    lo, hi = r["ci95"]
+    return f"**{100 * r['rate']:.1f}%** [{100 * lo:.1f}, {100 * hi:.1f}] ({r['successes']}/{r['n']})"
 
 
 def markdown(results: dict, title: str) -> str:
@@ -158,8 +182,25 @@ def markdown(results: dict, title: str) -> str:
     lines = [
         f"# {title}",
         "",
-        "Success rate of attempted grasps, with 95% Wilson intervals; "
-        "objects without a feasible grasp are counted apart.",
+        "Clearance: the share of the objects on the table at the start that end up picked, "
+        "with 95% Wilson intervals. Per attempted object: success at the first attempt and "
+        "within the attempts allowed; objects without a feasible grasp and not perceived are "
+        "counted apart.",
+        "",
+        "| pose source | clearance | first attempt | within attempts | no grasp | "
+        "not perceived | left the table | episodes | s per episode |",
+        "|---|---|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for s in sources:
+        r, o = results[s], results[s]["overall"]
+        lines.append(
+            f"| {s} | {_interval(o['clearance'])} | {_interval(o['first_attempt'])} | "
+            f"{_interval(o['within_attempts'])} | {o['no_grasp']} | {o['not_perceived']} | "
+            f"{o['left_the_table']} | {r['episodes']} | {r['seconds_per_episode']:.1f} |"
+        )
+    lines += [
+        "",
+        "Clearance per object (picked / on the table; in brackets: no feasible grasp):",
         "",
         "| object | " + " | ".join(sources) + " |",
         "|---|" + "---:|" * len(sources),
@@ -169,36 +210,10 @@ def markdown(results: dict, title: str) -> str:
         cells = []
         for s in sources:
             r = results[s]["per_object"].get(obj)
-            if r is None or not r["attempts"]:
-                cells.append(f"- (no grasp {r['no_grasp'] if r else 0})")
-            else:
-                cells.append(
-                    f"{100 * r['success_rate']:.0f}% ({r['successes']}/{r['attempts']}"
-                    f", no grasp {r['no_grasp']})"
-                )
+            cells.append("-" if r is None else f"{_cell(r['clearance'])} [{r['no_grasp']}]")
         lines.append(f"| {obj} | " + " | ".join(cells) + " |")
-    cells = []
     for s in sources:
-        o = results[s]["overall"]
-        rate = f"{100 * o['success_rate']:.1f}%" if o["success_rate"] is not None else "-"
-        cells.append(
-            f"**{rate}** [{100 * o['ci95'][0]:.1f}, {100 * o['ci95'][1]:.1f}] "
-            f"({o['successes']}/{o['attempts']})"
-        )
-    lines.append("| **all attempts** | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "| pose source | episodes | no feasible grasp | not perceived | s per episode |",
-        "|---|---:|---:|---:|---:|",
-    ]
-    for s in sources:
-        r = results[s]
-        lines.append(
-            f"| {s} | {r['episodes']} | {r['overall']['no_grasp']} | "
-            f"{r['overall']['not_perceived']} | {r['seconds_per_episode']:.1f} |"
-        )
-    for s in sources:
-        lines += ["", f"Failure reasons ({s}):", ""]
+        lines += ["", f"Why objects were not picked ({s}):", ""]
         lines += [f"- {k}: {v}" for k, v in results[s]["failure_reasons"].items()] or ["- none"]
     return "\n".join(lines) + "\n"
 
@@ -216,16 +231,17 @@ def plot(results: dict, path: Path) -> None:
         rates, lo, hi = [], [], []
         for o in objects:
             row = r["per_object"].get(o)
-            rate = row["success_rate"] if row and row["attempts"] else np.nan
+            c = row["clearance"] if row else {"n": 0}
+            rate = c["rate"] if c["n"] else np.nan
             rates.append(100 * rate)
             # Clipped at 0: at a rate of 1 the interval's top equals it up to rounding.
-            lo.append(max(0.0, 100 * (rate - row["ci95"][0])) if row and row["attempts"] else 0)
-            hi.append(max(0.0, 100 * (row["ci95"][1] - rate)) if row and row["attempts"] else 0)
+            lo.append(max(0.0, 100 * (rate - c["ci95"][0])) if c["n"] else 0)
+            hi.append(max(0.0, 100 * (c["ci95"][1] - rate)) if c["n"] else 0)
         ax.bar(np.arange(len(objects)) + k * w, rates, w, yerr=[lo, hi], capsize=2, label=source)
     ax.set_xticks(
         np.arange(len(objects)) + 0.4 - w / 2, objects, rotation=60, ha="right", fontsize=8
     )
-    ax.set(ylabel="grasp success (%)", ylim=(0, 105), title="success of attempted grasps (95% CI)")
+    ax.set(ylabel="picked (%)", ylim=(0, 105), title="clearance per object (95% CI)")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -127,8 +127,10 @@ class GraspPlanner:
         object_pose: np.ndarray,
         obstacles: list[Obstacle],
         q_start: np.ndarray,
+        exclude: frozenset[int] = frozenset(),
     ) -> tuple[GraspPlan | None, str]:
-        """The best feasible plan, or None and the reason none was found."""
+        """The best feasible plan, or None and the reason none was found; candidates in
+        `exclude` (indices in `grasps`: those that already failed) are not planned again."""
         if not grasps.feasible:
             return None, "no feasible grasp for this object"
         world = candidates_in_world(grasps, object_pose)
@@ -141,6 +143,11 @@ class GraspPlanner:
         on_table = ok & (lowest < self.table_z + self.cfg.table_clearance)
         reasons["table"] = int(on_table.sum())
         ok &= ~on_table
+        if exclude:
+            tried = np.zeros(len(ok), bool)
+            tried[list(exclude)] = True
+            reasons["tried before"] = int((ok & tried).sum())
+            ok &= ~tried
         rank = grasps.scores * (0.5 + 0.5 * np.clip(down, 0, 1))
         checked = 0
         obstacle_points = [

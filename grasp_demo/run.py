@@ -28,6 +28,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-objects", type=int, default=5)
+    p.add_argument("--placement", default="drop", choices=("drop", "upright"))
     p.add_argument("--target", default="all", help="an object's name, or all (each in turn)")
     p.add_argument(
         "--pose-source",
@@ -115,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         scene=args.scene,
         seed=args.seed,
         n_objects=args.n_objects,
+        placement=args.placement,
         target=args.target,
         pose_source=args.pose_source,
         masks=args.masks,

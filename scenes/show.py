@@ -38,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="folder of object models in the YCB-Video layout (default: embedded)",
     )
+    p.add_argument("--placement", default="drop", choices=("drop", "upright"))
     p.add_argument("--noise", action="store_true", help="apply the depth noise model")
     p.add_argument("--randomize", action="store_true", help="randomise lighting, table, camera")
     p.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
@@ -67,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             n_objects=args.n_objects,
             robot=args.robot,
             randomization=rand,
+            placement=args.placement,
         )
     except SceneError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -45,6 +45,9 @@ class YcbTableConfig:
     still_moving: float = 0.03  # faster than this after settle_max_time: the scene is redrawn
     max_attempts: int = 8  # fresh draws before the scene is declared impossible
     max_penetration: float = 0.003  # metres
+    # "drop": random orientations; "upright": each object standing in its model frame's upright
+    # pose (z up, as the YCB-Video models are built) with a random yaw, as in YCB-Video's scenes
+    placement: str = "drop"
 
 
 # --- the static world --------------------------------------------------------------
@@ -206,10 +209,24 @@ def _choose_objects(
     return [str(s) for s in rng.choice(object_set.names, size=n, replace=False)]
 
 
+PLACEMENTS = ("drop", "upright")
+
+
+def _orientation(rng: np.random.Generator, placement: str) -> Rotation:
+    if placement == "upright":
+        return Rotation.from_euler("z", rng.uniform(0.0, 2 * np.pi))
+    return Rotation.random(random_state=rng)
+
+
 def _drop_poses(
-    object_set: ObjectSet, chosen: list[str], rng: np.random.Generator, clutter: float
+    object_set: ObjectSet,
+    chosen: list[str],
+    rng: np.random.Generator,
+    clutter: float,
+    placement: str = "drop",
 ) -> list[Placement] | None:
-    """Random orientations over non-overlapping footprints, lowest point 5 mm above the table."""
+    """Orientations (random, or upright with a random yaw) over non-overlapping footprints,
+    lowest point 5 mm above the table."""
     shrink = 1.0 - 0.5 * clutter  # clutter packs the drop region towards its centre
     cx, cy = np.mean(WORKSPACE_X), np.mean(WORKSPACE_Y)
     hx, hy = np.ptp(WORKSPACE_X) / 2 * shrink, np.ptp(WORKSPACE_Y) / 2 * shrink
@@ -218,7 +235,7 @@ def _drop_poses(
     for name in chosen:
         hull = np.vstack(object_set.get(name).collision)
         for _ in range(200):
-            rot = Rotation.random(random_state=rng)
+            rot = _orientation(rng, placement)
             pts = rot.apply(hull)
             xy = np.array([rng.uniform(cx - hx, cx + hx), rng.uniform(cy - hy, cy + hy)])
             lo = pts.min(axis=0)
@@ -350,11 +367,17 @@ def build_ycb_table(
     seed: int = 0, object_set: ObjectSet | None = None, config: YcbTableConfig = YcbTableConfig()
 ) -> Scene:
     object_set = object_set or ObjectSet.embedded()
+    if config.placement not in PLACEMENTS:
+        raise SceneError(
+            f"unknown placement {config.placement!r}; choose one of {', '.join(PLACEMENTS)}"
+        )
     rng = np.random.default_rng(seed)
     problems: list[str] = []
     for _attempt in range(config.max_attempts):
         chosen = _choose_objects(object_set, config, rng)
-        placements = _drop_poses(object_set, chosen, rng, config.randomization.clutter)
+        placements = _drop_poses(
+            object_set, chosen, rng, config.randomization.clutter, config.placement
+        )
         if placements is None:
             problems = [f"{len(chosen)} objects ({', '.join(chosen)}) do not fit on the workspace"]
             continue

@@ -41,6 +41,8 @@ def test_a_pick_of_a_box_succeeds_with_oracle_poses(robot):
 class _Shifted:
     """The oracle's poses moved 5 cm sideways: what a badly wrong estimator would report."""
 
+    shift = (0.0, 0.05, 0.0)
+
     def __init__(self, inner):
         self.inner = inner
 
@@ -49,17 +51,58 @@ class _Shifted:
         moved = {}
         for k, T in res.poses.items():
             T = T.copy()
-            T[:3, 3] += [0.0, 0.05, 0.0]
+            T[:3, 3] += self.shift
             moved[k] = T
         return PoseResult(moved, res.skipped)
 
 
+class _WrongOnce(_Shifted):
+    """25 cm aside on the first perception only: a first attempt that closes on nothing, away
+    from the box (which stays standing), then a good pose."""
+
+    shift = (0.0, 0.25, 0.0)
+    calls = 0
+
+    def estimate(self, frame, masks):
+        self.calls += 1
+        return (
+            super().estimate(frame, masks) if self.calls == 1 else self.inner.estimate(frame, masks)
+        )
+
+
 def test_a_wrong_pose_is_a_detected_failure_not_a_success():
-    ep = Episode(EpisodeConfig(target=BOX[0]), scene=_box_scene())
+    ep = Episode(EpisodeConfig(target=BOX[0], max_attempts=1), scene=_box_scene())
     ep.pose_source = _Shifted(ep.pose_source)
     (pick,) = ep.run().picks
     assert pick.outcome == "failed", pick  # the hand closed where the box was not
     assert pick.pose_error == pytest.approx(0.05, abs=1e-6)
+
+
+def test_a_retry_follows_a_failed_first_attempt():
+    ep = Episode(EpisodeConfig(target=BOX[0]), scene=_box_scene())
+    ep.pose_source = _WrongOnce(ep.pose_source)
+    result = ep.run()
+    (pick,) = result.picks
+    assert pick.first_attempt == "failed" and pick.outcome == "success", pick
+    assert pick.attempts == 2 and pick.earlier[0].startswith("failed")
+    assert pick.pose_error == 0.0  # the pose the successful attempt was planned from
+    assert result.cleared == 1 and result.on_table == [BOX[0]]
+
+
+def test_attempts_stop_at_the_limit_with_a_new_plan_each_time():
+    ep = Episode(EpisodeConfig(target=BOX[0]), scene=_box_scene())
+    ep.pose_source = _Shifted(ep.pose_source)
+    plans = []
+    pick = ep.pick
+
+    def recorded(name, exclude=frozenset()):
+        plans.append(set(exclude))
+        return pick(name, exclude)
+
+    ep.pick = recorded
+    (result,) = ep.run().picks
+    assert result.outcome == "failed" and result.attempts <= len(plans) <= 3  # grasps tried
+    assert plans[0] == set() and all(a < b for a, b in zip(plans, plans[1:]))  # grows
 
 
 def test_an_unreachable_object_is_reported_not_attempted_forever():
@@ -131,27 +174,37 @@ def test_unknown_target_is_named():
 
 
 def test_evaluation_statistics():
-    from grasp_demo.evaluation import aggregate, wilson_interval
+    from grasp_demo.evaluation import aggregate, markdown, wilson_interval
 
     lo, hi = wilson_interval(19, 20)
     assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)
+
+    def pick(obj, outcome, first=None, error=0.0):
+        return {
+            "object": obj,
+            "outcome": outcome,
+            "first_attempt": first or outcome,
+            "reason": "slipped" if outcome == "failed" else "",
+            "pose_error": error,
+        }
+
     episodes = [
         {
             "config": {"pose_source": "oracle"},
             "wall_seconds": 2.0,
             "picks": [
-                {"object": "a", "outcome": "success", "reason": "", "pose_error": 0.0},
-                {"object": "a", "outcome": "failed", "reason": "slipped", "pose_error": 0.01},
-                {
-                    "object": "b",
-                    "outcome": "no grasp",
-                    "reason": "no feasible grasp",
-                    "pose_error": 0.0,
-                },
+                pick("a", "success"),
+                pick("a", "failed", error=0.01),
+                pick("a", "success", first="failed"),  # picked at its second attempt
+                pick("b", "no grasp"),
             ],
         }
     ]
     r = aggregate(episodes)["oracle"]
-    assert r["overall"]["attempts"] == 2 and r["overall"]["no_grasp"] == 1
-    assert r["per_object"]["a"]["success_rate"] == 0.5
-    assert np.isclose(r["per_object"]["a"]["mean_pose_error_mm"], 5.0)
+    o = r["overall"]
+    assert o["clearance"]["successes"] == 2 and o["clearance"]["n"] == 4  # 2 of 4 on the table
+    assert o["attempted"] == 3 and o["no_grasp"] == 1
+    assert o["first_attempt"]["successes"] == 1 and o["within_attempts"]["successes"] == 2
+    assert r["per_object"]["a"]["clearance"]["rate"] == pytest.approx(2 / 3)
+    assert np.isclose(r["per_object"]["a"]["mean_pose_error_mm"], 10 / 3)
+    assert "**50.0%**" in markdown({"oracle": r}, "t")  # the clearance, with its interval

@@ -181,3 +181,23 @@ def test_models_folder_with_a_missing_file(tmp_path):
     (tmp_path / "models/025_mug/texture_map.png").unlink()
     with pytest.raises(SceneError, match="texture_map.png"):
         build_scene("ycb_table", seed=0, models=tmp_path, n_objects=1)
+
+
+def test_upright_placement_stands_objects_on_their_base():
+    from scenes import build_scene
+
+    upright = ("007_tuna_fish_can", "004_sugar_box", "006_mustard_bottle")
+    scene = build_scene("ycb_table", seed=4, objects=upright, placement="upright")
+    yaws = []
+    for name in upright:
+        R = scene.object_pose(name)[:3, :3]
+        assert R[2, 2] > np.cos(np.radians(10)), name  # its model's z axis still points up
+        yaws.append(np.arctan2(R[1, 0], R[0, 0]))
+    assert np.ptp(yaws) > np.radians(5)  # a random yaw each, not one orientation
+
+
+def test_an_unknown_placement_is_named():
+    from scenes import SceneError, build_scene
+
+    with pytest.raises(SceneError, match="unknown placement 'stacked'; choose one of drop, upright"):
+        build_scene("ycb_table", seed=0, placement="stacked")
