@@ -174,7 +174,9 @@ def _interval(r: dict) -> str:
     if not r["n"]:
         return "-"
     lo, hi = r["ci95"]
-    return f"**{100 * r['rate']:.1f}%** [{100 * lo:.1f}, {100 * hi:.1f}] ({r['successes']}/{r['n']})"
+    return (
+        f"**{100 * r['rate']:.1f}%** [{100 * lo:.1f}, {100 * hi:.1f}] ({r['successes']}/{r['n']})"
+    )
 
 
 def markdown(results: dict, title: str) -> str:

@@ -102,7 +102,8 @@ def test_attempts_stop_at_the_limit_with_a_new_plan_each_time():
     ep.pick = recorded
     (result,) = ep.run().picks
     assert result.outcome == "failed" and result.attempts <= len(plans) <= 3  # grasps tried
-    assert plans[0] == set() and all(a < b for a, b in zip(plans, plans[1:]))  # grows
+    assert plans[0] == set()
+    assert all(a < b for a, b in zip(plans, plans[1:], strict=False))  # each excludes more
 
 
 def test_an_unreachable_object_is_reported_not_attempted_forever():

@@ -199,5 +199,7 @@ def test_upright_placement_stands_objects_on_their_base():
 def test_an_unknown_placement_is_named():
     from scenes import SceneError, build_scene
 
-    with pytest.raises(SceneError, match="unknown placement 'stacked'; choose one of drop, upright"):
+    with pytest.raises(
+        SceneError, match="unknown placement 'stacked'; choose one of drop, upright"
+    ):
         build_scene("ycb_table", seed=0, placement="stacked")
