@@ -14,6 +14,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from grasp_demo import ambiguity
+from grasp_demo.ambiguity import AmbiguityConfig
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
 from grasp_demo.grasps import cached_grasps
 from grasp_demo.live_viewer import LiveViewer
@@ -48,6 +50,7 @@ class EpisodeConfig:
     success_height: float = 0.10
     hold_time: float = 2.0
     max_attempts: int = 3  # per object: after a failed attempt, perceive again, try the next plan
+    ambiguity: AmbiguityConfig = field(default_factory=AmbiguityConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
@@ -67,6 +70,7 @@ class PickRecord:
     first_attempt: str = ""  # the outcome of the first attempt
     grasp: int | None = None  # the executed candidate's index in the object's GraspSet
     earlier: list[str] = field(default_factory=list)  # the outcomes of the attempts before
+    rivals: int = 0  # an ambiguous pose: the other hypotheses every grasp had to suit
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
     sim_seconds: float = 0.0
 
@@ -271,8 +275,18 @@ class Episode:
             record.confident = bool(result.confident[name])
         grasps = cached_grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
+        allowed = None
+        if result.confident.get(name) is False:
+            others = ambiguity.rivals(
+                result.verification[name],
+                frame.camera_to_world,
+                obj.model.points,
+                self.cfg.ambiguity,
+            )
+            allowed = ambiguity.robust(grasps, est, others, self.cfg.ambiguity)
+            record.rivals = len(others)
         plan, why = self.planner.plan(
-            grasps, est, obstacles, self.scene.data.qpos.copy(), exclude=exclude
+            grasps, est, obstacles, self.scene.data.qpos.copy(), exclude=exclude, allowed=allowed
         )
         self.recorder.grasps(
             name,
@@ -412,7 +426,9 @@ class Episode:
             else:  # knocked off the table, or carried away, by an earlier pick
                 picks.append(PickRecord(name, "left the table", "moved by an earlier pick"))
         cfg = {
-            k: _plain(v) for k, v in asdict(self.cfg).items() if k not in ("controller", "planner")
+            k: _plain(v)
+            for k, v in asdict(self.cfg).items()
+            if k not in ("controller", "planner", "ambiguity")
         }
         result = EpisodeResult(cfg, picks, time.perf_counter() - start, on_table)
         self.recorder.summary(result.summary())

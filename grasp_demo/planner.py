@@ -128,9 +128,12 @@ class GraspPlanner:
         obstacles: list[Obstacle],
         q_start: np.ndarray,
         exclude: frozenset[int] = frozenset(),
+        allowed: np.ndarray | None = None,
     ) -> tuple[GraspPlan | None, str]:
         """The best feasible plan, or None and the reason none was found; candidates in
-        `exclude` (indices in `grasps`: those that already failed) are not planned again."""
+        `exclude` (indices in `grasps`: those that already failed) are not planned again, and
+        where `allowed` (K,) is given only those it marks are (the grasps that hold whichever
+        pose hypothesis is right)."""
         if not grasps.feasible:
             return None, "no feasible grasp for this object"
         world = candidates_in_world(grasps, object_pose)
@@ -143,6 +146,9 @@ class GraspPlanner:
         on_table = ok & (lowest < self.table_z + self.cfg.table_clearance)
         reasons["table"] = int(on_table.sum())
         ok &= ~on_table
+        if allowed is not None:
+            reasons["depends on which pose is right"] = int((ok & ~allowed).sum())
+            ok &= allowed
         if exclude:
             tried = np.zeros(len(ok), bool)
             tried[list(exclude)] = True

@@ -135,7 +135,7 @@ def test_a_large_mesh_is_drawn_by_its_sharpest_edges():
         box = box.subdivide()  # 4608 edges, 192 of them on the box's 12 creases
     model = type("M", (), {"vertices": box.vertices, "faces": box.faces})()
     edges = wireframe(model)
-    assert edges.shape[1:] == (2, 3) and len(edges) == 3000
+    assert edges.shape[1:] == (2, 3) and len(edges) == 12 * 16  # the creases, nothing flat
     # every crease edge is kept: both its ends lie on the same two faces of the box
     on_face = np.isclose(edges, [0.05, 0.1, 0.15], atol=1e-9).astype(int)
     on_face -= np.isclose(edges, [-0.05, -0.1, -0.15], atol=1e-9)  # +1 / -1: which face

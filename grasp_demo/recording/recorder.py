@@ -40,7 +40,9 @@ from scenes.robot import names
 
 RED, GREY, GOLD, BLUE = (230, 50, 40), (150, 150, 150), (250, 190, 20), (90, 140, 230)
 TEXTURE_SIDE = 512  # textures are logged at most this large: a 5-object recording stays small
-WIREFRAME_EDGES = 3000  # the estimate's wireframe keeps at most this many (the sharpest) edges
+WIREFRAME_EDGES = 1500  # the estimate's wireframe: at most this many edges,
+WIREFRAME_ANGLE = 10.0  # those where the faces meet at more than this many degrees,
+WIREFRAME_MIN = 150  # or at least this many of the sharpest
 HYPOTHESES_SHOWN = 3
 OBSERVED_SHOWN = 600  # observed points per object
 POSES_EVERY = 2  # link and object poses every other control tick (25 Hz); scalars every tick
@@ -79,12 +81,14 @@ def textured_mesh(model: ObjectModel) -> rr.Mesh3D:
 
 
 def wireframe(model: ObjectModel) -> np.ndarray:
-    """(E, 2, 3) edges of the model: all of a small mesh's, else its sharpest creases."""
+    """(E, 2, 3) edges of the model that outline it: its creases (faces meeting at more than
+    WIREFRAME_ANGLE), or its WIREFRAME_MIN sharpest edges where it is smooth all over, at most
+    WIREFRAME_EDGES. Every edge of a dense mesh would hide the textured model beside it."""
     mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
-    edges = mesh.edges_unique
-    if len(edges) > WIREFRAME_EDGES:
-        order = np.argsort(-mesh.face_adjacency_angles)[:WIREFRAME_EDGES]
-        edges = mesh.face_adjacency_edges[order]
+    angles = mesh.face_adjacency_angles
+    order = np.argsort(-angles)
+    keep = max(int((angles > np.radians(WIREFRAME_ANGLE)).sum()), WIREFRAME_MIN)
+    edges = mesh.face_adjacency_edges[order[: min(keep, WIREFRAME_EDGES)]]
     return mesh.vertices[edges]
 
 
