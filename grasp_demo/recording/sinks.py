@@ -44,7 +44,7 @@ def open_stream(options: RecordingOptions, application: str) -> rr.RecordingStre
         Path(options.save).parent.mkdir(parents=True, exist_ok=True)
         sinks.append(rr.FileSink(str(options.save)))
     if options.spawn:
-        rr.spawn(connect=False)
+        rr.spawn(connect=False, recording=stream)  # starts the viewer; the sink below streams
         sinks.append(rr.GrpcSink())
     if options.connect is not None:
         sinks.append(rr.GrpcSink(options.connect) if options.connect else rr.GrpcSink())
