@@ -20,7 +20,7 @@ from perception.verification.models import from_bop
 from perception.verification.verifier import PoseVerifier
 
 ICP_VERIFIED = "ICP (coarse start) + verification"
-MARGINS = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5)
+MARGINS = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6)
 
 
 def _methods(cfg, estimator) -> list[str]:
