@@ -43,7 +43,7 @@ TEXTURE_SIDE = 512  # textures are logged at most this large: a 5-object recordi
 WIREFRAME_EDGES = 1500  # the estimate's wireframe: at most this many edges,
 WIREFRAME_ANGLE = 10.0  # those where the faces meet at more than this many degrees,
 WIREFRAME_MIN = 150  # or at least this many of the sharpest
-HYPOTHESES_SHOWN = 3
+HYPOTHESES_SHOWN = 2
 OBSERVED_SHOWN = 600  # observed points per object
 POSES_EVERY = 2  # link and object poses every other control tick (25 Hz); scalars every tick
 FLUSH_EVERY = 1000  # ticks of series kept before they are sent (20 s of simulated time)
@@ -228,7 +228,7 @@ class Recorder:
         path = f"world/estimates/{name}"
         self.rec.log(path, _transform(estimated))
         self.rec.log(
-            path, rr.LineStrips3D(wireframe(self._models[name]), colors=[RED], radii=0.0007)
+            path, rr.LineStrips3D(wireframe(self._models[name]), colors=[RED], radii=0.0012)
         )
 
     def hypotheses(self, name: str, verification, camera_to_world: np.ndarray) -> None:
@@ -268,7 +268,7 @@ class Recorder:
         if others:
             self.rec.log(
                 f"world/hypotheses/{name}/others",
-                boxes([(h.R, h.t) for h in others], colors=[BLUE], radii=0.0006,
+                boxes([(h.R, h.t) for h in others], colors=[BLUE], radii=0.0004,
                       labels=[f"{h.score.total:.2f} ({h.origin})" for h in others],
                       show_labels=False),
             )  # fmt: skip
