@@ -115,17 +115,19 @@ def _body_geoms(model: mujoco.MjModel, body: str) -> list[int]:
     ]
 
 
-def _touches_both_fingers(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> bool:
+def _touching(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> set[str]:
+    """The names of the bodies in contact with `body` now."""
     obj = model.body(body).id
-    fingers = {model.body(f).id for f in names.FINGERS}
     touched = set()
     for c in data.contact[: data.ncon]:
         b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
-        if b1 == obj and b2 in fingers:
-            touched.add(b2)
-        elif b2 == obj and b1 in fingers:
-            touched.add(b1)
-    return touched == fingers
+        if obj in (b1, b2):
+            touched.add(model.body(b2 if b1 == obj else b1).name)
+    return touched
+
+
+def _touches_both_fingers(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> bool:
+    return set(names.FINGERS) <= _touching(model, data, body)
 
 
 class Episode:
@@ -196,14 +198,9 @@ class Episode:
         return above and not self._in_hand(name)
 
     def _in_hand(self, name: str) -> bool:
-        m, d = self.scene.model, self.scene.data
-        obj = m.body(self.scene.object(name).names.body).id
-        hand = {m.body(b).id for b in (names.HAND,) + names.FINGERS}
-        for c in d.contact[: d.ncon]:
-            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
-            if (b1 == obj and b2 in hand) or (b2 == obj and b1 in hand):
-                return True
-        return False
+        body = self.scene.object(name).names.body
+        hand = {names.HAND, *names.FINGERS}
+        return bool(hand & _touching(self.scene.model, self.scene.data, body))
 
     def _order(self) -> list[str]:
         if self.cfg.target != "all":

@@ -105,6 +105,7 @@ class Recorder:
         self.enabled = options.enabled
         self.step = 0
         self._models: dict[str, ObjectModel] = {}
+        self._wireframes: dict[str, np.ndarray] = {}  # made once: every perception draws them
         self._estimated: set[str] = set()
         self._robot_ids: list[int] | None = None
         if self.enabled:
@@ -138,6 +139,7 @@ class Recorder:
         palette = _palette(len(objects))
         for (name, (obj_id, obj_model)), colour in zip(objects.items(), palette, strict=True):
             self._models[name] = obj_model
+            self._wireframes[name] = wireframe(obj_model)
             self.rec.log(f"world/objects/{name}/mesh", textured_mesh(obj_model), static=True)
             labels.append(rr.AnnotationInfo(id=obj_id, label=name, color=colour))
         self.rec.log("world/camera/image", rr.AnnotationContext(labels), static=True)
@@ -227,9 +229,7 @@ class Recorder:
             return
         path = f"world/estimates/{name}"
         self.rec.log(path, _transform(estimated))
-        self.rec.log(
-            path, rr.LineStrips3D(wireframe(self._models[name]), colors=[RED], radii=0.0012)
-        )
+        self.rec.log(path, rr.LineStrips3D(self._wireframes[name], colors=[RED], radii=0.0012))
 
     def hypotheses(self, name: str, verification, camera_to_world: np.ndarray) -> None:
         """The chosen pose and up to HYPOTHESES_SHOWN other distinct poses verification weighed
@@ -356,6 +356,8 @@ def _body_pose(data: mujoco.MjData, body: str) -> np.ndarray:
 
 
 def _quat_xyzw(R: np.ndarray) -> np.ndarray:
+    # MuJoCo's conversion, not scipy's: it accepts the hypotheses whose matrices are not quite
+    # rotations (scipy refuses a negative determinant).
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
     return np.array([q[1], q[2], q[3], q[0]])
