@@ -36,6 +36,15 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--pair-encoding", choices=("lrbp", "els", "con"), default="lrbp")
     p.add_argument("--no-dcm", action="store_true", help="train without the DCM loss")
     p.add_argument("--lambda-dcm", type=float, default=1.0)
+    p.add_argument(
+        "--dcm-first", type=int, default=0, help="steps that train the DCM head alone first"
+    )
+    p.add_argument(
+        "--rotation", choices=("quaternion", "6d"), default="quaternion", help="W-PoseNet's output"
+    )
+    p.add_argument(
+        "--allocentric", action="store_true", help="rotation relative to the viewing ray"
+    )
     p.add_argument("--width", type=float, default=0.5, help="ResNet-18 width multiplier")
     p.add_argument("--crop", type=int, default=96)
     p.add_argument("--points", type=int, default=500)
@@ -61,6 +70,9 @@ def config(args: argparse.Namespace) -> PoseTrainConfig:
         pair_encoding=args.pair_encoding,
         dcm=not args.no_dcm,
         lambda_dcm=args.lambda_dcm,
+        dcm_first=args.dcm_first,
+        rotation=args.rotation,
+        allocentric=args.allocentric,
         width=args.width,
         crop=args.crop,
         points=args.points,

@@ -30,6 +30,7 @@ REACH = (0.25, 0.78)  # horizontal distance from the robot base the arm can pick
 CAMERA_EYE = (1.30, 0.0, TABLE_TOP + 0.62)
 CAMERA_TARGET = (0.52, 0.0, TABLE_TOP)
 CAMERA_NAME = "rgbd"
+KEY_LIGHT = "key"
 TIMESTEP = 0.002
 
 
@@ -140,9 +141,16 @@ def _add_table(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomizatio
         )
 
 
-def _add_lighting(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomization) -> None:
-    """One directional key light and the headlight's ambient, drawn from `rng` when
-    randomised."""
+@dataclass(frozen=True)
+class Lighting:
+    """The key light's direction (pointing from the light) and intensity, the ambient level."""
+
+    direction: np.ndarray
+    diffuse: float
+    ambient: float
+
+
+def draw_lighting(rng: np.random.Generator, rand: Randomization) -> Lighting:
     if rand.lighting:
         azimuth, elevation = rng.uniform(-np.pi, np.pi), rng.uniform(np.radians(35), np.radians(85))
         diffuse, ambient = rng.uniform(0.35, 0.9), rng.uniform(0.1, 0.45)
@@ -155,21 +163,28 @@ def _add_lighting(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomiza
             np.sin(elevation),
         ]
     )
+    return Lighting(direction, float(diffuse), float(ambient))
+
+
+def _add_lighting(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomization) -> None:
+    """One directional key light and the headlight's ambient, drawn from `rng` when
+    randomised."""
+    light = draw_lighting(rng, rand)
     spec.worldbody.add_light(
-        name="key",
+        name=KEY_LIGHT,
         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
         pos=[0.5, 0, 3],
-        dir=direction.tolist(),
-        diffuse=[diffuse] * 3,
+        dir=light.direction.tolist(),
+        diffuse=[light.diffuse] * 3,
         specular=[0.2] * 3,
         castshadow=False,
     )
-    spec.visual.headlight.ambient = [ambient] * 3
+    spec.visual.headlight.ambient = [light.ambient] * 3
     spec.visual.headlight.diffuse = [0.25] * 3
     spec.visual.headlight.specular = [0.0] * 3
 
 
-def _camera_pose(rng: np.random.Generator, rand: Randomization) -> np.ndarray:
+def camera_pose(rng: np.random.Generator, rand: Randomization) -> np.ndarray:
     eye = np.asarray(CAMERA_EYE)
     if rand.camera_jitter > 0:
         eye = eye + rng.normal(0.0, rand.camera_jitter, 3)
@@ -218,7 +233,7 @@ def _orientation(rng: np.random.Generator, placement: str) -> Rotation:
     return Rotation.random(random_state=rng)
 
 
-def _drop_poses(
+def drop_poses(
     object_set: ObjectSet,
     chosen: list[str],
     rng: np.random.Generator,
@@ -255,7 +270,7 @@ def _drop_poses(
 # --- build, settle, check --------------------------------------------------------------
 
 
-def _compile(
+def compile_scene(
     object_set: ObjectSet,
     config: YcbTableConfig,
     placements: list[Placement],
@@ -271,7 +286,7 @@ def _compile(
     for key in list(spec.keys):
         spec.delete(key)  # its qpos lacks the objects; the home pose is set by name instead
     _add_world(spec, rng, rand)
-    cam_pose = _camera_pose(rng, rand)
+    cam_pose = camera_pose(rng, rand)
     cam = spec.worldbody.add_camera(
         name=CAMERA_NAME, pos=cam_pose[:3, 3].tolist(), quat=mujoco_camera_quat(cam_pose).tolist()
     )
@@ -288,7 +303,7 @@ def _compile(
     return compiled, objects, base
 
 
-def _set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+def set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     for joint, q in zip(names.ARM_JOINTS, names.HOME_ARM_QPOS, strict=True):
         data.joint(joint).qpos = q
         data.actuator(names.ARM_ACTUATORS[names.ARM_JOINTS.index(joint)]).ctrl = q
@@ -375,15 +390,15 @@ def build_ycb_table(
     problems: list[str] = []
     for _attempt in range(config.max_attempts):
         chosen = _choose_objects(object_set, config, rng)
-        placements = _drop_poses(
+        placements = drop_poses(
             object_set, chosen, rng, config.randomization.clutter, config.placement
         )
         if placements is None:
             problems = [f"{len(chosen)} objects ({', '.join(chosen)}) do not fit on the workspace"]
             continue
-        model, objects, base = _compile(object_set, config, placements, rng)
+        model, objects, base = compile_scene(object_set, config, placements, rng)
         data = mujoco.MjData(model)
-        _set_home(model, data)
+        set_home(model, data)
         mujoco.mj_forward(model, data)
         settle_time = _settle(model, data, objects, config)
         data.time = 0.0

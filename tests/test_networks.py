@@ -27,6 +27,50 @@ def test_quaternions_give_rotations():
     assert torch.allclose(torch.linalg.det(R), torch.ones(10), atol=1e-5)
 
 
+def test_6d_gives_rotations_and_keeps_a_rotation_unchanged():
+    from perception.nn.rotation import sixd_to_matrix
+
+    R = sixd_to_matrix(torch.randn(10, 6))
+    eye = torch.eye(3).expand(10, -1, -1)
+    assert torch.allclose(R @ R.transpose(1, 2), eye, atol=1e-5)
+    assert torch.allclose(torch.linalg.det(R), torch.ones(10), atol=1e-5)
+    Q = quaternion_to_matrix(torch.randn(10, 4))
+    # The first two columns of a rotation are its 6D representation.
+    six = torch.cat([Q[..., 0], Q[..., 1]], dim=-1)
+    assert torch.allclose(sixd_to_matrix(six), Q, atol=1e-5)
+
+
+def test_ray_rotation_turns_the_optical_axis_onto_the_ray():
+    from perception.nn.rotation import ray_rotation
+
+    centres = torch.tensor([[0.0, 0.0, 1.0], [0.3, -0.2, 0.8], [-0.5, 0.4, 0.6]])
+    R = ray_rotation(centres)
+    rays = centres / centres.norm(dim=-1, keepdim=True)
+    assert torch.allclose(R[:, :, 2], rays, atol=1e-6)
+    assert torch.allclose(R[0], torch.eye(3), atol=1e-6)
+    assert torch.allclose(R @ R.transpose(1, 2), torch.eye(3).expand(3, -1, -1), atol=1e-5)
+    assert torch.allclose(torch.linalg.det(R), torch.ones(3), atol=1e-5)
+
+
+@pytest.mark.parametrize("rotation,allocentric", [("6d", False), ("quaternion", True)])
+def test_wposenet_rotation_options_give_rotations(rotation, allocentric):
+    from perception.nn.encoder import EncoderConfig
+
+    enc = EncoderConfig(width=0.125, crop=32, n_points=200)
+    cfg = WPoseNetConfig(n_objects=3, encoder=enc, rotation=rotation, allocentric=allocentric)
+    R = WPoseNet(cfg).eval()(*_inputs())[0]
+    assert R.shape == (2, 3, 3)
+    assert torch.allclose(R @ R.transpose(1, 2), torch.eye(3).expand(2, -1, -1), atol=1e-4)
+
+
+def test_wposenet_refuses_an_unknown_rotation_representation():
+    from perception.nn.encoder import EncoderConfig
+
+    enc = EncoderConfig(width=0.125, crop=32, n_points=200)
+    with pytest.raises(ValueError, match="rotation representation 'euler'"):
+        WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc, rotation="euler"))
+
+
 def test_farthest_point_sampling_spreads_out():
     xyz = torch.rand(1, 400, 3)
     idx = farthest_point_sample(xyz, 32)
@@ -97,8 +141,8 @@ def test_wposenet_outputs_and_dcm_switch():
     with_dcm = WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc))
     without = WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc, dcm=False))
     rgb, pts, choose, obj = _inputs()
-    q, t, canon, emb = with_dcm(rgb, pts, choose, obj)
-    assert q.shape == (2, 4) and t.shape == (2, 3) and canon.shape == (2, 200, 3)
+    R, t, canon, emb = with_dcm(rgb, pts, choose, obj)
+    assert R.shape == (2, 3, 3) and t.shape == (2, 3) and canon.shape == (2, 200, 3)
     assert emb.shape == (2, 32, 200)
     assert without(rgb, pts, choose, obj)[2] is None
 

@@ -100,6 +100,22 @@ class CropCache:
     def __len__(self) -> int:
         return len(self.arrays["count"])
 
+    @classmethod
+    def write(cls, folder: Path, arrays: dict[str, np.ndarray], meta: dict) -> CropCache:
+        """A complete cache from arrays in memory, written beside `folder` and renamed into
+        place, so that a stop never leaves a partial one."""
+        folder = Path(folder)
+        tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        for name in cls.FILES:
+            np.save(tmp / f"{name}.npy", arrays[name])
+        (tmp / "meta.json").write_text(json.dumps({**meta, "instances": len(arrays["count"])}))
+        if folder.exists():
+            shutil.rmtree(folder)  # an incomplete leftover: complete ones are never rewritten
+        os.replace(tmp, folder)
+        return cls(folder)
+
     @staticmethod
     def key(
         split: BopSplit, cfg: CropConfig, masks: str = "oracle", depth_noise: bool = False

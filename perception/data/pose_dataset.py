@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import ConcatDataset, Dataset
 
 from perception.data.bop import BopModel, BopSplit, read_models
 from perception.data.crops import DEFAULT_CROP, CropCache, CropConfig, MaskPredictor
 from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
+from perception.data.views import chunk_folders, is_views_split
 
 
 @dataclass(frozen=True)
@@ -68,18 +69,37 @@ class PoseDataset(Dataset):
         cache_root: Path | None = None,
         progress: bool = True,
     ):
-        self.split = BopSplit(root, split)
         self.models: dict[int, BopModel] = read_models(root)
         missing = [o for o in objects if o not in self.models]
         if missing:
             raise ValueError(f"objects {missing} have no model in {root}/models")
         self.objects = list(objects)
         self.class_of = {o: k for k, o in enumerate(self.objects)}
-        self.cache = CropCache.build(
-            self.split, sample.crop, cache_root, progress, masks, depth_noise
-        )
-        obj_ids = np.asarray(self.cache.arrays["obj_id"])
-        self.indices = np.nonzero(np.isin(obj_ids, self.objects))[0]
+        if is_views_split(Path(root) / split):
+            # Crops cut when the views were rendered (perception.generate_views).
+            if masks is not None or depth_noise:
+                raise ValueError(
+                    f"{root}/{split} holds rendered views: their crops use the true masks and "
+                    "clean depth; evaluate on a split of frames instead"
+                )
+            self.split = None
+            self.caches = [CropCache(f) for f in chunk_folders(Path(root) / split)]
+            if not self.caches:
+                raise ValueError(f"{root}/{split} has no complete chunk of views yet")
+        else:
+            self.split = BopSplit(root, split)
+            self.cache = CropCache.build(
+                self.split, sample.crop, cache_root, progress, masks, depth_noise
+            )
+            self.caches = [self.cache]
+        rows = [
+            (c, k)
+            for c, cache in enumerate(self.caches)
+            for k in np.nonzero(np.isin(np.asarray(cache.arrays["obj_id"]), self.objects))[0]
+        ]
+        self.indices = np.asarray(rows, dtype=np.int64).reshape(-1, 2)
+        # Each instance's number over all caches: with the epoch, it seeds its augmentation.
+        self.offsets = np.cumsum([0] + [len(cache) for cache in self.caches])
         self.sample, self.cfg = sample, sample.crop
         self.n_points, self.n_model_points = sample.n_points, sample.n_model_points
         self.aug, self.seed, self.epoch = sample.augmentation, sample.seed, 0
@@ -91,9 +111,9 @@ class PoseDataset(Dataset):
         self.epoch = epoch
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        k = int(self.indices[i])
-        a = self.cache.arrays
-        rng = np.random.default_rng((self.seed, self.epoch, k))
+        c, k = (int(x) for x in self.indices[i])
+        a = self.caches[c].arrays
+        rng = np.random.default_rng((self.seed, self.epoch, int(self.offsets[c]) + k))
         crop = np.array(a["rgb"][k], dtype=np.float32) / 255.0
         count = int(a["count"][k])
         pts, choose = np.array(a["points"][k, :count]), np.array(a["choose"][k, :count])
@@ -147,3 +167,11 @@ class PoseDataset(Dataset):
             "symmetric": torch.tensor(model.symmetric),
             "visib_fract": torch.tensor(float(a["visib_fract"][k])),
         }
+
+
+class JoinedDataset(ConcatDataset):
+    """Several splits' samples as one (frames and views), each seeded by its own epoch."""
+
+    def set_epoch(self, epoch: int) -> None:
+        for d in self.datasets:
+            d.set_epoch(epoch)

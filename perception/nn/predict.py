@@ -15,11 +15,10 @@ def estimate(net: torch.nn.Module, batch: dict) -> tuple[torch.Tensor, ...]:
     out = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
     if isinstance(net, DenseFusion) or getattr(net, "architecture", "") == "densefusion":
         quat, trans, conf = DenseFusion.vote(*out[:3])
-        score = conf
-    else:
-        quat, trans = out[0], out[1]
-        score = torch.ones(quat.shape[0], device=quat.device)
-    return quaternion_to_matrix(quat.float()), trans.float(), score.float(), out[3]
+        return quaternion_to_matrix(quat.float()), trans.float(), conf.float(), out[3]
+    R, trans = out[0], out[1]  # W-PoseNet gives its rotation as a matrix
+    score = torch.ones(R.shape[0], device=R.device)
+    return R.float(), trans.float(), score, out[3]
 
 
 def refine(

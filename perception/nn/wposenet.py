@@ -13,6 +13,7 @@ from perception.nn.encoder import EncoderConfig, PixelEncoder
 from perception.nn.init import he_init_
 from perception.nn.pair_encoding import PairEncoding, pair_partners
 from perception.nn.pointnet2 import FeaturePropagation, SetAbstraction
+from perception.nn.rotation import REPRESENTATIONS, ray_rotation, to_matrix
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,10 @@ class WPoseNetConfig:
     sa_points: tuple[int, int] = (128, 32)
     k: int = 16
     dcm: bool = True
+    rotation: str = "quaternion"  # or "6d" (perception.nn.rotation.REPRESENTATIONS)
+    # Regress the rotation relative to the ray through the points' centre (as seen looking
+    # straight at the object), so that one appearance has one target anywhere in the image.
+    allocentric: bool = False
 
 
 def _mlp(*dims: int) -> nn.Sequential:
@@ -56,18 +61,24 @@ class WPoseNet(nn.Module):
             nn.Linear(512, 256),
             nn.ReLU(inplace=True),
         )
-        self.quat = nn.Linear(256, 4 * n)
+        if cfg.rotation not in REPRESENTATIONS:
+            raise ValueError(
+                f"unknown rotation representation {cfg.rotation!r}; "
+                f"choose one of {', '.join(REPRESENTATIONS)}"
+            )
+        self.rotation = nn.Linear(256, REPRESENTATIONS[cfg.rotation] * n)
         self.trans = nn.Linear(256, 3 * n)
         self.dcm = nn.Sequential(_mlp(d, d, 64), nn.Conv1d(64, 3 * n, 1)) if cfg.dcm else None
-        outputs = [self.quat, self.trans] + ([self.dcm[-1]] if self.dcm is not None else [])
+        outputs = [self.rotation, self.trans] + ([self.dcm[-1]] if self.dcm is not None else [])
         he_init_(self, skip=[self.encoder.cnn, *outputs])
+        self._register_load_state_dict_pre_hook(_rename_legacy)
 
     def forward(self, rgb, points, choose, obj, generator: torch.Generator | None = None):
         """One pose per instance.
 
         rgb (B, 3, H, W); points (B, N, 3) camera frame, metres; choose (B, N); obj (B,) class
-        indices. Returns quaternion (B, 4), translation (B, 3), canonical coordinates (B, N, 3)
-        or None, and the colour features (B, d_rgb, N) for the refiner.
+        indices. Returns the rotation (B, 3, 3, camera frame), translation (B, 3), canonical
+        coordinates (B, N, 3) or None, and the colour features (B, d_rgb, N) for the refiner.
         """
         centre = points.mean(dim=1, keepdim=True)
         local = points - centre  # centring makes the features translation invariant
@@ -86,9 +97,18 @@ class WPoseNet(nn.Module):
         g = self.pairs(x, xb).max(dim=2).values  # (B, d_pair)
         h = self.head(g)
         sel = torch.arange(b, device=x.device)
-        quat = self.quat(h).view(b, -1, 4)[sel, obj]
+        k = REPRESENTATIONS[self.cfg.rotation]
+        R = to_matrix(self.rotation(h).view(b, -1, k)[sel, obj].float(), self.cfg.rotation)
+        if self.cfg.allocentric:
+            R = ray_rotation(centre.squeeze(1).float()) @ R
         trans = self.trans(h).view(b, -1, 3)[sel, obj] + centre.squeeze(1)
         canon = None
         if self.dcm is not None:
             canon = self.dcm(x).view(b, -1, 3, n)[sel, obj].transpose(1, 2)
-        return quat, trans, canon, emb
+        return R, trans, canon, emb
+
+
+def _rename_legacy(state_dict: dict, prefix: str, *args) -> None:
+    """Checkpoints from before the 6D option call the rotation head `quat`."""
+    for key in [k for k in state_dict if k.startswith(prefix + "quat.")]:
+        state_dict[prefix + "rotation." + key[len(prefix) + 5 :]] = state_dict.pop(key)

@@ -101,6 +101,10 @@ class TrainingTask(ABC):
     @abstractmethod
     def loss(self, model: torch.nn.Module, batch) -> tuple[torch.Tensor, dict[str, float]]: ...
 
+    def begin_step(self, step: int) -> None:  # noqa: B027
+        """Called before each step's loss with the number of steps already taken (a loss that
+        changes over training reads it here)."""
+
     def same_run(self, state: dict, run: dict) -> bool:
         return (state["architecture"], state["config"], state["objects"]) == (
             run["architecture"],
@@ -285,6 +289,7 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
             num_workers=cfg.workers,
         )
         for batch in loader:
+            task.begin_step(st.step)
             with autocast:
                 loss, parts = task.loss(model, to_device(batch, device))
             st.opt.zero_grad(set_to_none=True)

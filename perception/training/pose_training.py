@@ -12,7 +12,13 @@ from torch.utils.data import DataLoader
 
 from perception.data.bop import object_entries
 from perception.data.crops import CropConfig
-from perception.data.pose_dataset import EVALUATION, Augmentation, PoseDataset, SampleConfig
+from perception.data.pose_dataset import (
+    EVALUATION,
+    Augmentation,
+    JoinedDataset,
+    PoseDataset,
+    SampleConfig,
+)
 from perception.geometry import metrics
 from perception.nn import predict, registry
 from perception.nn.encoder import EncoderConfig
@@ -29,7 +35,7 @@ class PoseTrainConfig:
 
     data: Path
     loop: LoopConfig
-    split: str = "train"
+    split: str = "train"  # or several joined by "+": "train+views"
     val_split: str = "val"  # chooses best.pt ("" for none)
     stage: str = "estimator"  # or "refiner" (on the frozen `estimator`)
     model: str = "wposenet"  # or "densefusion"
@@ -37,6 +43,11 @@ class PoseTrainConfig:
     pair_encoding: str = "lrbp"  # or "els", "con"
     dcm: bool = True
     lambda_dcm: float = 1.0
+    # Steps at the start that train the DCM head alone (no pose loss): the per-pixel model
+    # coordinates, a dense and local signal, learn first.
+    dcm_first: int = 0
+    rotation: str = "quaternion"  # or "6d" (W-PoseNet)
+    allocentric: bool = False  # W-PoseNet regresses the rotation relative to the viewing ray
     width: float = 0.5  # ResNet-18 width multiplier
     crop: int = 96
     points: int = 500
@@ -48,6 +59,8 @@ class PoseTrainConfig:
     augmentation: Augmentation = field(default_factory=Augmentation)
 
     def __post_init__(self) -> None:
+        if self.dcm_first and not (self.dcm and self.model == "wposenet"):
+            raise TrainingError("dcm_first needs W-PoseNet with its DCM head")
         if self.crop % 8:
             raise TrainingError(f"the crop must be a multiple of 8, got {self.crop}")
         if self.stage not in ("estimator", "refiner"):
@@ -70,7 +83,14 @@ def network_config(cfg: PoseTrainConfig, n_objects: int):
     if cfg.architecture == "refiner":
         return cls(n_objects=n_objects, d_rgb=enc.d_rgb)
     if cfg.architecture == "wposenet":
-        return cls(n_objects=n_objects, encoder=enc, pair_encoding=cfg.pair_encoding, dcm=cfg.dcm)
+        return cls(
+            n_objects=n_objects,
+            encoder=enc,
+            pair_encoding=cfg.pair_encoding,
+            dcm=cfg.dcm,
+            rotation=cfg.rotation,
+            allocentric=cfg.allocentric,
+        )
     return cls(n_objects=n_objects, encoder=enc)
 
 
@@ -81,6 +101,7 @@ def run_config(cfg: PoseTrainConfig, objects: list[dict]) -> dict:
         "config": registry.config_to_dict(network_config(cfg, len(objects))),
         "train": {
             "lambda_dcm": cfg.lambda_dcm,
+            "dcm_first": cfg.dcm_first,
             "lr": loop.lr,
             "batch": loop.batch,
             "steps": loop.steps,
@@ -99,16 +120,17 @@ def run_config(cfg: PoseTrainConfig, objects: list[dict]) -> dict:
 
 
 def pose_loss(
-    arch: str, net, batch: dict, train_cfg: dict, estimator=None
+    arch: str, net, batch: dict, train_cfg: dict, estimator=None, step: int | None = None
 ) -> tuple[torch.Tensor, dict]:
-    """The training loss of one batch and its parts: L_PR (+ lambda L_DCM) for W-PoseNet,
-    DenseFusion's confidence-weighted loss, or the refiner's loss summed over its iterations."""
+    """The training loss of one batch and its parts: L_PR (+ lambda L_DCM) for W-PoseNet (L_DCM
+    alone for its first `dcm_first` steps), DenseFusion's confidence-weighted loss, or the
+    refiner's loss summed over its iterations."""
     sym = batch["symmetric"]
     if arch == "wposenet":
-        quat, trans, canon, _ = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
-        R = quaternion_to_matrix(quat.float())
+        R, trans, canon, _ = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
         pr = losses.point_matching(R, trans.float(), batch["model_points"], batch["target"], sym)
-        loss, parts = pr.mean(), {"pr": float(pr.mean().detach())}
+        pose_weight = 0.0 if step is not None and step < train_cfg.get("dcm_first", 0) else 1.0
+        loss, parts = pose_weight * pr.mean(), {"pr": float(pr.mean().detach())}
         if canon is not None:
             d = losses.dcm(canon.float(), batch["canonical"])
             loss = loss + train_cfg["lambda_dcm"] * d.mean()
@@ -143,28 +165,58 @@ def _refiner_loss(net, batch: dict, train_cfg: dict, estimator) -> tuple[torch.T
 def validate(
     arch: str, net, loader, device, train_cfg: dict, estimator=None, max_samples: int = 400
 ) -> dict:
-    """ADD(S) AUC and share under 2 cm on up to max_samples validation instances."""
+    """On up to max_samples validation instances: ADD(S) AUC, the share under 2 cm, the median
+    rotation error of the non-symmetric objects, and for W-PoseNet's DCM head its per-pixel
+    error against the best constant (each object's mean model coordinate), both in metres."""
     was_training = net.training
     net.eval()
-    errors = []
+    errors, rot, dcm_err, dcm_obj, canon_gt = [], [], [], [], []
     for batch in loader:
         batch = {k: v.to(device) for k, v in batch.items()}
+        canon = None
         if arch == "refiner":
             R, t, _, emb = predict.estimate(estimator, batch)
             R, t = predict.refine(net, batch, emb, R, t, train_cfg["refine_iterations"])
+        elif arch == "wposenet":
+            R, t, canon, _ = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
+            R, t = R.float(), t.float()
         else:
             R, t, _, _ = predict.estimate(net, batch)
         e = losses.point_matching(R, t, batch["model_points"], batch["target"], batch["symmetric"])
         errors.extend(e.cpu().numpy().tolist())
+        cos = ((R @ batch["R"].transpose(1, 2)).diagonal(dim1=1, dim2=2).sum(-1) - 1) / 2
+        angle = torch.rad2deg(torch.arccos(cos.clamp(-1, 1)))
+        rot.extend(angle[~batch["symmetric"]].cpu().numpy().tolist())
+        if canon is not None:
+            dcm_err.extend(losses.dcm(canon.float(), batch["canonical"]).cpu().numpy().tolist())
+            dcm_obj.extend(batch["obj_id"].cpu().numpy().tolist())
+            canon_gt.extend(batch["canonical"].cpu().numpy())
         if len(errors) >= max_samples:
             break
     net.train(was_training)
     errors = np.asarray(errors)
-    return {
+    out = {
         "add_s_auc": 100 * metrics.auc(errors),
         "under_2cm": 100 * metrics.share_below(errors, 0.02),
+        "rotation_median": float(np.median(rot)) if rot else float("nan"),
         "n": len(errors),
     }
+    if dcm_err:
+        out.update(dcm_against_constant(np.asarray(dcm_err), np.asarray(dcm_obj), canon_gt))
+    return out
+
+
+def dcm_against_constant(err: np.ndarray, obj: np.ndarray, gt: list[np.ndarray]) -> dict:
+    """Mean per-pixel DCM error and what predicting each object's mean model coordinate for
+    every pixel would score on the same instances (the level a head that learned nothing
+    reaches), in metres."""
+    const = np.zeros(len(err))
+    for o in np.unique(obj):
+        idx = np.nonzero(obj == o)[0]
+        centre = np.concatenate([gt[i] for i in idx]).mean(axis=0)
+        for i in idx:
+            const[i] = np.linalg.norm(gt[i] - centre, axis=1).mean()
+    return {"dcm_error": float(err.mean()), "dcm_constant": float(const.mean())}
 
 
 def plot_curves(history: list[dict], path: Path) -> None:
@@ -213,10 +265,10 @@ class PoseTask(TrainingTask):
         ids = [o["id"] for o in self.objects]
         return PoseDataset(c.data, split, ids, sample, cache_root=c.cache, progress=progress)
 
-    def train_data(self, rank: int) -> PoseDataset:
-        ds = self._data(
-            self.cfg.split, self.cfg.augmentation, rank == 0 and not self.cfg.loop.quiet
-        )
+    def train_data(self, rank: int) -> PoseDataset | JoinedDataset:
+        progress = rank == 0 and not self.cfg.loop.quiet
+        parts = [self._data(s, self.cfg.augmentation, progress) for s in self.cfg.split.split("+")]
+        ds = parts[0] if len(parts) == 1 else JoinedDataset(parts)
         self.val_loader = None
         val = self.cfg.val_split
         if val and (self.cfg.data / val).is_dir() and rank == 0:
@@ -224,8 +276,12 @@ class PoseTask(TrainingTask):
             self.val_loader = DataLoader(val_ds, batch_size=self.cfg.loop.batch, shuffle=False)
         return ds
 
+    def begin_step(self, step: int) -> None:
+        self.step = step
+
     def loss(self, model, batch) -> tuple[torch.Tensor, dict[str, float]]:
-        return pose_loss(self.run["architecture"], model, batch, self.run["train"], self.estimator)
+        arch, train_cfg = self.run["architecture"], self.run["train"]
+        return pose_loss(arch, model, batch, train_cfg, self.estimator, getattr(self, "step", None))
 
     def validate(self, net, device) -> tuple[dict, float] | None:
         if self.val_loader is None:
@@ -242,9 +298,15 @@ class PoseTask(TrainingTask):
         return v, v["add_s_auc"]
 
     def describe(self, step: int, v: dict) -> str:
+        dcm = (
+            f", DCM {100 * v['dcm_error']:.1f} cm (constant {100 * v['dcm_constant']:.1f})"
+            if "dcm_error" in v
+            else ""
+        )
         return (
             f"validation at step {step}: ADD(S) AUC {v['add_s_auc']:.1f}, "
-            f"< 2 cm {v['under_2cm']:.1f}% ({v['n']} instances)"
+            f"< 2 cm {v['under_2cm']:.1f}%, rotation {v['rotation_median']:.0f} deg "
+            f"(median, non-symmetric){dcm} ({v['n']} instances)"
         )
 
     def plot(self, history: list[dict], path: Path) -> None:

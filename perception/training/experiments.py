@@ -1,0 +1,181 @@
+"""Short training experiments on one fixed budget, to find what keeps W-PoseNet from learning
+orientation (the command is `python -m perception.experiments`).
+
+Each experiment is an ordinary pose training run in RUNS/<name>, that differs from the shipped
+recipe (`baseline`) only by the options it names; its validation history is the result. The
+report reads every run's log, so runs trained side by side (one process per core) or resumed
+later land in one table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from perception.training.ablation import DEFAULT_OBJECTS
+from perception.training.loop import LoopConfig
+from perception.training.pose_training import PoseTrainConfig
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    question: str
+    options: dict = field(default_factory=dict)  # PoseTrainConfig fields that differ
+
+
+EXPERIMENTS = (
+    Experiment("baseline", "the shipped recipe: scene frames, quaternion, egocentric, lambda 1"),
+    Experiment(
+        "views",
+        "cheap views (objects re-posed in one compiled world) instead of scene frames",
+        {"split": "views"},
+    ),
+    Experiment("6d", "the continuous 6D rotation instead of quaternions", {"rotation": "6d"}),
+    Experiment(
+        "allocentric",
+        "the rotation relative to the viewing ray",
+        {"allocentric": True},
+    ),
+    Experiment(
+        "views_6d_allo",
+        "views, 6D and allocentric together",
+        {"split": "views", "rotation": "6d", "allocentric": True},
+    ),
+    Experiment(
+        "views_dcm10",
+        "views with the DCM loss weighted 10x: the per-pixel coordinates as the main signal",
+        {"split": "views", "lambda_dcm": 10.0},
+    ),
+)
+BY_NAME = {e.name: e for e in EXPERIMENTS}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    data: Path
+    runs: Path
+    steps: int = 2000
+    batch: int = 16
+    objects: tuple[int, ...] = DEFAULT_OBJECTS
+    seed: int = 0
+    bf16: bool = False
+    threads: int | None = 1
+
+    def train_config(self, e: Experiment) -> PoseTrainConfig:
+        unknown = set(e.options) - {f.name for f in dataclasses.fields(PoseTrainConfig)}
+        if unknown:
+            raise ValueError(f"experiment {e.name} sets unknown options {sorted(unknown)}")
+        loop = LoopConfig(
+            out=self.runs / e.name,
+            steps=self.steps,
+            batch=self.batch,
+            lr=1e-3,
+            seed=self.seed,
+            eval_every=max(1, self.steps // 8),
+            bf16=self.bf16,
+            threads=self.threads,
+        )
+        return PoseTrainConfig(data=self.data, loop=loop, objects=self.objects, **e.options)
+
+
+def run(cfg: ExperimentConfig, names: list[str]) -> None:
+    from perception.training.pose_training import train
+
+    for name in names:
+        train(cfg.train_config(BY_NAME[name]))
+
+
+def summarise(folder: Path, batch: int) -> dict | None:
+    """A run's validation history and its best and last validation, from RUN/log.jsonl."""
+    log = folder / "log.jsonl"
+    if not log.exists():
+        return None
+    entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    val = [e for e in entries if e["kind"] == "val"]
+    train = [e for e in entries if e["kind"] == "train"]
+    if not val:
+        return None
+    best = max(val, key=lambda e: e["add_s_auc"])
+    rate = float(np.median([e["samples_per_s"] for e in train])) if train else None
+    return {
+        "steps": val[-1]["step"],
+        "samples": val[-1]["step"] * batch,
+        "samples_per_s": rate,
+        "best": best,
+        "last": val[-1],
+        "history": [{k: e[k] for k in e if k != "kind"} for e in val],
+    }
+
+
+def report(cfg: ExperimentConfig, out: Path) -> dict:
+    """Write OUT/experiments.md, .json and .png from every experiment run found."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = {}
+    for e in EXPERIMENTS:
+        s = summarise(cfg.runs / e.name, cfg.batch)
+        if s is not None:
+            rows[e.name] = {"question": e.question, "options": e.options, **s}
+    (out / "experiments.json").write_text(
+        json.dumps({"objects": list(cfg.objects), "batch": cfg.batch, "runs": rows}, indent=1)
+    )
+    (out / "experiments.md").write_text(_markdown(cfg, rows))
+    _plot(rows, out / "experiments.png")
+    return rows
+
+
+def _fmt(v, spec: str) -> str:
+    return "" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def _markdown(cfg: ExperimentConfig, rows: dict) -> str:
+    lines = [
+        "| experiment | what changes | samples | ADD(S) AUC (best) | ADD(S) AUC (last) | "
+        "rotation error, median (last) | DCM error / constant (last) | samples/s |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, r in rows.items():
+        last = r["last"]
+        dcm = (
+            f"{100 * last['dcm_error']:.1f} / {100 * last['dcm_constant']:.1f} cm"
+            if "dcm_error" in last
+            else ""
+        )
+        lines.append(
+            f"| {name} | {r['question']} | {r['samples']:,} | {r['best']['add_s_auc']:.1f} | "
+            f"{last['add_s_auc']:.1f} | {_fmt(last.get('rotation_median'), '.0f')} deg | {dcm} | "
+            f"{_fmt(r['samples_per_s'], '.1f')} |"
+        )
+    return (
+        f"Objects {list(cfg.objects)}, batch {cfg.batch}, validation split `val` "
+        "(oracle masks); the rotation error over the non-symmetric objects.\n\n"
+        + "\n".join(lines)
+        + "\n"
+    )
+
+
+def _plot(rows: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for name, r in rows.items():
+        samples = [h["step"] * r["samples"] / max(1, r["steps"]) for h in r["history"]]
+        ax[0].plot(samples, [h["add_s_auc"] for h in r["history"]], "o-", label=name)
+        ax[1].plot(samples, [h.get("rotation_median", np.nan) for h in r["history"]], "o-")
+    ax[0].set(xlabel="training samples seen", ylabel="validation ADD(S) AUC")
+    ax[1].set(xlabel="training samples seen", ylabel="median rotation error (deg)")
+    ax[0].legend(fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
