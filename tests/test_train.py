@@ -12,7 +12,8 @@ from perception.data.pose_dataset import EVALUATION, PoseDataset
 from perception.nn import checkpoint, registry
 from perception.train import config, parser
 from perception.training.loop import TrainingError
-from perception.training.pose_training import pose_loss, train
+from perception.data.bop import object_entries
+from perception.training.pose_training import pose_loss, run_config, train
 
 
 def train_args(argv):
@@ -138,3 +139,33 @@ def test_checkpoints_are_data_not_code(tmp_path):
         checkpoint.load(path)
     with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
         checkpoint.load(tmp_path / "missing.pt")
+
+
+@pytest.mark.slow
+def test_dcm_first_trains_the_dcm_head_alone_then_both(tiny_bop):
+    batch = _fixed_batch(tiny_bop)
+    cfg = config(parser().parse_args(["--data", str(tiny_bop), "--out", "x", "--dcm-first", "3"]))
+    run = run_config(cfg, object_entries(tiny_bop))
+    net = registry.build(run["architecture"], run["config"]).eval()
+    with torch.no_grad():
+        early, parts = pose_loss("wposenet", net, batch, run["train"], step=2)
+        late, _ = pose_loss("wposenet", net, batch, run["train"], step=3)
+    assert float(early) == pytest.approx(parts["dcm"], rel=1e-5)
+    assert float(late) == pytest.approx(parts["dcm"] + parts["pr"], rel=1e-5)
+    with pytest.raises(TrainingError, match="DCM head"):
+        config(parser().parse_args(["--data", ".", "--out", "x", "--dcm-first", "3", "--no-dcm"]))
+
+
+@pytest.mark.slow
+def test_an_experiment_trains_its_run_and_is_reported(tiny_bop, tmp_path):
+    from perception.training.experiments import BY_NAME, ExperimentConfig, report, run
+
+    cfg = ExperimentConfig(tiny_bop, tmp_path / "runs", steps=4, batch=4, objects=(2, 3, 5))
+    assert cfg.train_config(BY_NAME["6d"]).rotation == "6d"
+    run(cfg, ["6d"])
+    rows = report(cfg, tmp_path / "report")
+    assert list(rows) == ["6d"] and rows["6d"]["samples"] == 16
+    assert 0 <= rows["6d"]["best"]["add_s_auc"] <= 100
+    table = (tmp_path / "report" / "experiments.md").read_text()
+    assert "| 6d | the continuous 6D rotation" in table
+    assert (tmp_path / "report" / "experiments.png").stat().st_size > 1000
