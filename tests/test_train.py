@@ -8,11 +8,11 @@ import time
 import pytest
 import torch
 
+from perception.data.bop import object_entries
 from perception.data.pose_dataset import EVALUATION, PoseDataset
 from perception.nn import checkpoint, registry
 from perception.train import config, parser
 from perception.training.loop import TrainingError
-from perception.data.bop import object_entries
 from perception.training.pose_training import pose_loss, run_config, train
 
 
