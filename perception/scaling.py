@@ -1,0 +1,63 @@
+"""Validation ADD(S) AUC against samples seen, on a log scale, and the samples the trend of one
+run would need to reach the paper's accuracy.
+
+    python -m perception.scaling RUN [RUN ...] --out docs/scaling.png [--target 87.1]
+
+The trend is fitted to the first RUN (the later half of its validations); the JSON beside the
+PNG holds the curves, the trend and the estimate (`perception.training.scaling`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from perception.training.scaling import PAPER_ADDS_AUC, curve, fit, plot
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m perception.scaling", description=__doc__.split("\n")[0]
+    )
+    p.add_argument("runs", type=Path, nargs="+", help="training run folders (the first is fitted)")
+    p.add_argument("--out", type=Path, required=True, help="the PNG (a .json is written beside)")
+    p.add_argument("--target", type=float, default=PAPER_ADDS_AUC)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        curves = {r.name: curve(r) for r in args.runs}
+        trend = fit(*curves[args.runs[0].name])
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    plot(curves, trend, args.target, args.out)
+    need = trend.samples_for(args.target)
+    summary = {
+        "runs": {
+            k: {"samples": s.tolist(), "add_s_auc": a.tolist()} for k, (s, a) in curves.items()
+        },
+        "trend": {
+            "slope_per_decade": trend.slope,
+            "intercept": trend.intercept,
+            "fitted_from_samples": trend.fitted_from,
+            "run": args.runs[0].name,
+        },
+        "target": args.target,
+        "samples_for_target": need,
+    }
+    args.out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
+    print(
+        f"{args.runs[0].name}: {trend.slope:.1f} ADD(S) AUC points per tenfold samples; "
+        f"{args.target} at about {need:.2g} samples on that trend"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

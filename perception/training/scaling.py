@@ -1,0 +1,85 @@
+"""How validation accuracy grows with the samples a run has seen: the curve on a log scale, a
+straight-line trend in log(samples) fitted to its later points, and the samples that trend
+would need to reach a target (the paper's 87 ADD(S) AUC).
+
+A log-linear trend is the simplest honest extrapolation of a learning curve that has not yet
+bent over; a curve that saturates reaches the target later than it says, or never, so the
+estimate is a lower bound on the cost.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+PAPER_ADDS_AUC = 87.1  # W-PoseNet on YCB-Video (the paper's Table I)
+
+
+@dataclass(frozen=True)
+class Trend:
+    slope: float  # AUC points per tenfold samples
+    intercept: float  # AUC at 1 sample (log10(samples) = 0)
+    fitted_from: int  # samples of the first point of the fit
+
+    def at(self, samples: np.ndarray | float) -> np.ndarray | float:
+        return self.intercept + self.slope * np.log10(samples)
+
+    def samples_for(self, auc: float) -> float:
+        """Samples at which the trend reaches `auc`; inf when it does not rise."""
+        if self.slope <= 0:
+            return float("inf")
+        return float(10 ** ((auc - self.intercept) / self.slope))
+
+
+def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(samples seen, validation ADD(S) AUC) at each validation of RUN, from its log and
+    run.json (the batch; a DDP run's world size multiplies it in the logged rate only)."""
+    cfg = json.loads((run / "run.json").read_text())
+    batch = cfg["train"]["batch"]
+    entries = [json.loads(x) for x in (run / "log.jsonl").read_text().splitlines() if x.strip()]
+    val = [e for e in entries if e["kind"] == "val" and e["step"] > 0]
+    steps = {}
+    for e in val:  # a resumed run may log one step twice; the later entry wins
+        steps[e["step"]] = e["add_s_auc"]
+    s = np.array(sorted(steps), dtype=float)
+    return s * batch, np.array([steps[k] for k in sorted(steps)])
+
+
+def fit(samples: np.ndarray, auc: np.ndarray, later_share: float = 0.5) -> Trend:
+    """Least squares of AUC on log10(samples) over the later `later_share` of the points (the
+    early ones climb from the untrained start); at least two points."""
+    if len(samples) < 2:
+        raise ValueError("a trend needs at least two validations")
+    first = min(len(samples) - 2, int(len(samples) * (1 - later_share)))
+    x, y = np.log10(samples[first:]), auc[first:]
+    slope, intercept = np.polyfit(x, y, 1)
+    return Trend(float(slope), float(intercept), int(samples[first]))
+
+
+def plot(
+    runs: dict[str, tuple[np.ndarray, np.ndarray]], trend: Trend | None, target: float, path: Path
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, (s, a) in runs.items():
+        ax.plot(s, a, "o-", label=name)
+    if trend is not None:
+        hi = min(trend.samples_for(target), 1e12)
+        xs = np.logspace(np.log10(trend.fitted_from), np.log10(max(hi, trend.fitted_from * 10)))
+        ax.plot(xs, trend.at(xs), "k--", lw=1, label=f"trend: {trend.slope:.1f} per x10 samples")
+    ax.axhline(target, color="grey", lw=1, ls=":", label=f"paper: {target}")
+    ax.set(xscale="log", xlabel="training samples seen", ylabel="validation ADD(S) AUC")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)

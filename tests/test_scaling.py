@@ -1,0 +1,31 @@
+import json
+
+import numpy as np
+import pytest
+
+from perception.training.scaling import curve, fit
+
+
+def test_a_log_linear_curve_is_fitted_and_extrapolated():
+    samples = np.array([1e3, 2e3, 4e3, 8e3, 16e3, 32e3])
+    auc = 10 + 15 * np.log10(samples)
+    trend = fit(samples, auc)
+    assert trend.slope == pytest.approx(15) and trend.intercept == pytest.approx(10)
+    assert trend.samples_for(10 + 15 * 6) == pytest.approx(1e6)
+    assert trend.fitted_from == 8e3  # the later half
+    assert fit(samples, -auc).samples_for(90) == float("inf")
+    with pytest.raises(ValueError, match="two validations"):
+        fit(samples[:1], auc[:1])
+
+
+def test_the_curve_is_read_from_a_run_log(tmp_path):
+    (tmp_path / "run.json").write_text(json.dumps({"train": {"batch": 16}}))
+    log = [
+        {"kind": "train", "step": 10, "loss": 1.0},
+        {"kind": "val", "step": 100, "add_s_auc": 20.0},
+        {"kind": "val", "step": 200, "add_s_auc": 25.0},
+        {"kind": "val", "step": 200, "add_s_auc": 26.0},  # logged again after a resume
+    ]
+    (tmp_path / "log.jsonl").write_text("\n".join(json.dumps(e) for e in log))
+    s, a = curve(tmp_path)
+    assert s.tolist() == [1600, 3200] and a.tolist() == [20.0, 26.0]
