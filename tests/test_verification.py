@@ -151,3 +151,21 @@ def test_near_symmetries_of_a_box_and_a_can(table):
     assert len(box_turns) == 3
     assert all(np.allclose(T[:3, :3] @ T[:3, :3], np.eye(3), atol=1e-9) for T in box_turns)
     assert len(can_turns) >= 23
+
+
+def test_hypotheses_scored_together_score_as_they_do_one_by_one(table):
+    from perception.verification.score import score_many
+
+    frame, models = table
+    model = _textured(models, "025_mug")
+    gt, R, t = _truth(frame, "025_mug")
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    rng = np.random.default_rng(0)
+    Rs = np.stack([R] + [Rotation.random(random_state=rng).as_matrix() @ R for _ in range(9)])
+    ts = np.stack([t + rng.normal(0, 0.01, 3) for _ in range(10)])
+    one_by_one = [score(model, obs, a, b, ScoreConfig()) for a, b in zip(Rs, ts, strict=True)]
+    together = score_many(model, obs, Rs, ts, ScoreConfig())
+    for a, b in zip(one_by_one, together, strict=True):
+        for field in ("total", "colour", "fine", "silhouette", "fitness"):
+            assert getattr(b, field) == pytest.approx(getattr(a, field), abs=1e-5)
+    assert together[0].total == max(s.total for s in together)  # the true pose wins

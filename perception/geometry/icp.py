@@ -86,11 +86,13 @@ class PointToPlaneIcp:
             d, idx = self.tree.query(src.reshape(-1, 3))
             w = (d < max_d).reshape(B, N).astype(np.float64)
             m, n = self.points[idx].reshape(B, N, 3), self.normals[idx].reshape(B, N, 3)
-            A = np.concatenate([np.cross(src, n), n], axis=2)
+            A = np.concatenate(
+                [_cross(src.reshape(-1, 3), n.reshape(-1, 3)).reshape(B, N, 3), n], axis=2
+            )
             b = np.einsum("bni,bni->bn", m - src, n)
             Aw = np.transpose(A * w[..., None], (0, 2, 1))
             x = np.linalg.solve(Aw @ A + 1e-9 * np.eye(6), Aw @ b[..., None])[..., 0]
-            dR = np.stack([_rodrigues(v) for v in x[:, :3]])
+            dR = _rodrigues_many(x[:, :3])
             R = R @ np.transpose(dR, (0, 2, 1))
             t = t - (R @ x[:, 3:, None])[..., 0]
             max_d = max(self.inlier * 2, max_d * 0.8)
@@ -145,8 +147,26 @@ def _rodrigues(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
 
 
+def _rodrigues_many(w: np.ndarray) -> np.ndarray:
+    """`_rodrigues` of each (B, 3) rotation vector at once: (B, 3, 3)."""
+    a = np.linalg.norm(w, axis=1)
+    k = w / np.where(a < 1e-12, 1.0, a)[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    s, c = np.sin(a)[:, None, None], (1 - np.cos(a))[:, None, None]
+    out = np.eye(3) + s * K + c * (K @ K)
+    out[a < 1e-12] = np.eye(3)
+    return out
+
+
 def cube_rotations() -> list[np.ndarray]:
-    """The 24 proper rotations that map the axes onto the axes."""
+    """The 24 proper rotations that map the axes onto the axes (a new list of copies: callers
+    may extend it)."""
+    return [M.copy() for M in _CUBE_ROTATIONS]
+
+
+def _cube_rotations() -> tuple[np.ndarray, ...]:
     out = []
     for perm in ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2)):
         for signs in product((1, -1), repeat=3):
@@ -155,4 +175,7 @@ def cube_rotations() -> list[np.ndarray]:
                 M[row, col] = sgn
             if np.isclose(np.linalg.det(M), 1.0):
                 out.append(M)
-    return out
+    return tuple(out)
+
+
+_CUBE_ROTATIONS = _cube_rotations()

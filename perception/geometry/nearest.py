@@ -21,11 +21,14 @@ class NearestGrid:
         centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         _, idx = cKDTree(self.points).query(centres)
         self.table = idx.astype(np.int32).reshape(self.shape)
+        self._flat = self.table.ravel()
+        self._strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1], np.int64)
 
     def query(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(distance to the matched point, its index) for each (N, 3) query point; points
         outside the grid match the point of the nearest border cell."""
         cell = np.floor((q - self.origin) / self.voxel).astype(np.int64)
         np.clip(cell, 0, self.shape - 1, out=cell)
-        idx = self.table[cell[:, 0], cell[:, 1], cell[:, 2]]
-        return np.linalg.norm(q - self.points[idx], axis=1), idx
+        idx = self._flat[cell @ self._strides]
+        diff = q - self.points[idx]
+        return np.sqrt(np.einsum("ij,ij->i", diff, diff)), idx

@@ -145,3 +145,90 @@ def score(
         + cfg.fitness_weight * fitness
     )
     return Score(total, colour, silhouette, fitness, fine_colour)
+
+
+def _masked_ncc(a: np.ndarray, b: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """`ncc` of each hypothesis' masked rows: a (M, 3) model colours shared by all, b (H, M, 3)
+    the image's, m (H, M) bool -> (H,). One pass of sums (float64) instead of centring."""
+    w = m.astype(np.float64)
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n = np.maximum(w.sum(axis=1), 1.0)[:, None]
+    sa, saa = w @ a, w @ (a * a)
+    wb = b * w[..., None]
+    sb, sbb, sab = wb.sum(axis=1), (wb * b).sum(axis=1), np.einsum("hmc,mc->hc", wb, a)
+    cov = sab - sa * sb / n
+    den = np.sqrt(np.maximum(saa - sa * sa / n, 0) * np.maximum(sbb - sb * sb / n, 0))
+    ok = den > 1e-9
+    corr = np.where(ok, cov / np.where(ok, den, 1.0), 0.0)
+    count = ok.sum(axis=1)
+    return np.where(count > 0, corr.sum(axis=1) / np.maximum(count, 1), 0.0)
+
+
+def score_many(
+    model: TexturedModel,
+    obs: Observation,
+    Rs: np.ndarray,
+    ts: np.ndarray,
+    cfg: ScoreConfig,
+    nearest=None,
+) -> list[Score]:
+    """`score` of H hypotheses (H, 3, 3), (H, 3) at once: the same numbers, computed over
+    (H, M) arrays instead of H calls (verification scores dozens per object)."""
+    Rs, ts = np.asarray(Rs, dtype=np.float64), np.asarray(ts, dtype=np.float64)
+    if len(Rs) == 0:
+        return []
+    RT = Rs.transpose(0, 2, 1)
+    p = model.points @ RT + ts[:, None]  # (H, M, 3); matmul, not einsum: 20x faster here
+    facing = ((model.normals @ RT) * p).sum(axis=2) < 0
+    z = p[..., 2]
+    K = obs.K
+    h, w = obs.depth.shape
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.rint(K[0, 0] * p[..., 0] / z + K[0, 2])
+        v = np.rint(K[1, 1] * p[..., 1] / z + K[1, 2])
+        inside = facing & (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    ui = np.where(inside, u, 0).astype(np.intp)
+    vi = np.where(inside, v, 0).astype(np.intp)
+    pixel = vi * w + ui  # flat indices: one gather instead of a 2D fancy index
+    d = obs.depth.reshape(-1)[pixel]
+    counted = inside & (d > 0) & (d >= z - cfg.tolerance)
+    explained = counted & (np.abs(d - z) <= cfg.tolerance) & obs.mask.reshape(-1)[pixel]
+    n_counted, n_explained = counted.sum(axis=1), explained.sum(axis=1)
+    silhouette = np.where(n_counted > 0, n_explained / np.maximum(n_counted, 1), 0.0)
+    enough = n_explained >= cfg.min_samples
+    colour = np.zeros(len(Rs))
+    fine = np.zeros(len(Rs))
+    if enough.any():
+        e = explained[enough]
+        seen = obs.rgb.reshape(-1, 3)[pixel[enough]]
+        colour[enough] = _masked_ncc(model.colours, seen, e)
+        oy, ox = obs.detail_origin
+        dh, dw = obs.detail.shape[:2]
+        # Explained samples lie in the mask, inside the detail crop; the rest are masked out.
+        dy = np.clip(vi[enough] - oy, 0, dh - 1)
+        dx = np.clip(ui[enough] - ox, 0, dw - 1)
+        seen_fine = obs.detail.reshape(-1, 3)[dy * dw + dx]
+        fine[enough] = _masked_ncc(model.detail, seen_fine, e)
+    q = (obs.points[None] - ts[:, None]) @ Rs
+    dist, _ = (nearest or model.tree).query(q.reshape(-1, 3))
+    n_obs = len(obs.points)
+    fitness = (
+        (dist.reshape(len(Rs), n_obs) < cfg.inlier).mean(axis=1) if n_obs else np.zeros(len(Rs))
+    )
+    total = (
+        cfg.colour_weight * colour
+        + cfg.fine_weight * fine
+        + cfg.silhouette_weight * silhouette
+        + cfg.fitness_weight * fitness
+    )
+    return [
+        Score(
+            float(total[k]),
+            float(colour[k]),
+            float(silhouette[k]),
+            float(fitness[k]),
+            float(fine[k]),
+        )
+        for k in range(len(Rs))
+    ]

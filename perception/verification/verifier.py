@@ -18,7 +18,7 @@ import numpy as np
 from perception.geometry import metrics
 from perception.geometry.icp import PointToPlaneIcp, cube_rotations
 from perception.verification.appearance import TexturedModel
-from perception.verification.score import Observation, Score, ScoreConfig, score
+from perception.verification.score import Observation, Score, ScoreConfig, score, score_many
 from perception.verification.symmetries import SymmetryConfig, near_symmetries, principal_axes
 
 
@@ -81,7 +81,7 @@ class ModelVerifier:
         Rs = np.stack([R for R, _ in poses])
         ts = np.stack([t for _, t in poses])
         Rs, ts, _ = self.fast.refine_many(sub, Rs, ts, self.cfg.polish_iterations)
-        return [self._scored(obs, R, t, o) for R, t, o in zip(Rs, ts, origins, strict=True)]
+        return self._scored_many(obs, Rs, ts, origins)
 
     def _coarse_starts(self, sub: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Orientations from two families, each placed so that the model's near side lies at
@@ -103,25 +103,40 @@ class ModelVerifier:
         best = np.argsort(-fitness, kind="stable")[: self.cfg.coarse_keep]
         return [(Rs[k], ts[k]) for k in best]
 
-    def _distance(self, a: Hypothesis, b: Hypothesis) -> float:
-        fn = metrics.adds if self.model.symmetric else metrics.add
-        return fn(a.R, a.t, b.R, b.t, self._metric_points)
+    def _distances(self, a: Hypothesis, others: list[Hypothesis]) -> np.ndarray:
+        """ADD (ADD-S for the objects treated as symmetric) from `a` to each of `others`."""
+        if not others:
+            return np.zeros(0)
+        pts = self._metric_points
+        if self.model.symmetric:
+            return np.array([metrics.adds(a.R, a.t, h.R, h.t, pts) for h in others])
+        Rs = np.stack([h.R for h in others])
+        ts = np.stack([h.t for h in others])
+        moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]
+        return np.linalg.norm(moved - (pts @ a.R.T + a.t), axis=2).mean(axis=1)
 
     def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
         s = score(self.model, obs, R, t, self.cfg.score, self.fast.tree)
         return Hypothesis(R, t, s, origin)
 
+    def _scored_many(self, obs: Observation, Rs, ts, origins: list[str]) -> list[Hypothesis]:
+        scores = score_many(self.model, obs, Rs, ts, self.cfg.score, self.fast.tree)
+        return [Hypothesis(*x) for x in zip(Rs, ts, scores, origins, strict=True)]
+
     def _twins(self, obs: Observation, ranked: list[Hypothesis]) -> list[Hypothesis]:
         """The best hypotheses turned by the near-symmetries: they fit the depth as well (so
         they are scored without polishing) and differ in what the image shows."""
-        out = []
+        poses = []
         for h in ranked:
             for S in self.symmetries:
-                if len(out) >= self.cfg.twins:
-                    return out
+                if len(poses) >= self.cfg.twins:
+                    break
                 # The model turned by S about its centroid, then placed by the hypothesis.
-                out.append(self._scored(obs, h.R @ S[:3, :3], h.R @ S[:3, 3] + h.t, "symmetry"))
-        return out
+                poses.append((h.R @ S[:3, :3], h.R @ S[:3, 3] + h.t))
+        if not poses:
+            return []
+        Rs, ts = np.stack([R for R, _ in poses]), np.stack([t for _, t in poses])
+        return self._scored_many(obs, Rs, ts, ["symmetry"] * len(poses))
 
     def hypotheses(self, obs: Observation, starts: list[tuple[np.ndarray, np.ndarray]]):
         """Every hypothesis, polished on a subsample and scored, best first."""
@@ -154,7 +169,8 @@ class ModelVerifier:
         final = self._scored(obs, res.R, res.t, best.origin)
         if final.score.total < best.score.total:  # the refinement slid off: keep what scored
             final = best
-        others = [h.score.total for h in ranked[1:] if self._distance(final, h) > cfg.distinct]
+        far = self._distances(final, ranked[1:]) > cfg.distinct
+        others = [h.score.total for h, f in zip(ranked[1:], far, strict=True) if f]
         margin = final.score.total - max(others) if others else float("inf")
         return Verification(
             final.R, final.t, final.score.total, margin, margin > cfg.margin, [final, *ranked[1:]]
