@@ -31,6 +31,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--parallel", type=int, default=os.cpu_count() or 1, help="runs at once")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
+    g = p.add_argument_group("the recipe every variant shares (default: the shipped one)")
+    g.add_argument("--split", default="train", help="training split(s), e.g. train+views")
+    g.add_argument("--rotation", choices=("quaternion", "6d"), default="quaternion")
+    g.add_argument("--allocentric", action="store_true")
+    g.add_argument("--crop", type=int, default=96)
+    g.add_argument("--dcm-first", type=int, default=0)
+    g.add_argument("--lambda-dcm", type=float, default=1.0)
     return p
 
 
@@ -45,6 +52,14 @@ def main(argv: list[str] | None = None) -> int:
         parallel=args.parallel,
         seed=args.seed,
         bf16=args.bf16,
+        recipe={
+            "split": args.split,
+            "rotation": args.rotation,
+            "allocentric": args.allocentric,
+            "crop": args.crop,
+            "dcm_first": args.dcm_first,
+            "lambda_dcm": args.lambda_dcm,
+        },
     )
     try:
         outcome = run_ablation(cfg)

@@ -169,3 +169,15 @@ def test_an_experiment_trains_its_run_and_is_reported(tiny_bop, tmp_path):
     table = (tmp_path / "report" / "experiments.md").read_text()
     assert "| 6d | the continuous 6D rotation" in table
     assert (tmp_path / "report" / "experiments.png").stat().st_size > 1000
+
+
+def test_the_ablation_shares_a_recipe_across_its_variants(tmp_path):
+    from perception.training.ablation import AblationConfig, variants
+
+    recipe = {"rotation": "6d", "dcm_first": 10, "split": "train+views"}
+    runs = variants(AblationConfig(tmp_path, tmp_path / "runs", recipe=recipe))
+    assert len(runs) == 6 and {r.rotation for r in runs} == {"6d"}
+    assert {r.split for r in runs} == {"train+views"}
+    assert sorted((r.dcm, r.dcm_first) for r in runs) == [(False, 0)] * 3 + [(True, 10)] * 3
+    with pytest.raises(ValueError, match="unknown options"):
+        variants(AblationConfig(tmp_path, tmp_path / "runs", recipe={"rotaton": "6d"}))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from perception.data.crops import CropConfig
@@ -32,6 +32,9 @@ class AblationConfig:
     parallel: int = 1  # runs at once, each on its share of the cores
     seed: int = 0
     bf16: bool = False
+    # The recipe every variant shares: PoseTrainConfig fields (split, rotation, allocentric,
+    # crop, dcm_first, ...), so that the ablation reruns with what the experiments chose.
+    recipe: dict = field(default_factory=dict)
 
 
 def variant_dir(out: Path, encoding: str, dcm: bool) -> Path:
@@ -41,6 +44,10 @@ def variant_dir(out: Path, encoding: str, dcm: bool) -> Path:
 def variants(cfg: AblationConfig) -> list[PoseTrainConfig]:
     """The six runs, without DCM first."""
     threads = max(1, (os.cpu_count() or 1) // max(1, cfg.parallel))
+    known = {f.name for f in fields(PoseTrainConfig)} - {"data", "loop", "pair_encoding", "dcm"}
+    unknown = set(cfg.recipe) - known
+    if unknown:
+        raise ValueError(f"the ablation's recipe sets unknown options {sorted(unknown)}")
     runs = []
     for dcm in (False, True):
         for enc in ENCODINGS:
@@ -56,7 +63,12 @@ def variants(cfg: AblationConfig) -> list[PoseTrainConfig]:
             )
             runs.append(
                 PoseTrainConfig(
-                    data=cfg.data, loop=loop, pair_encoding=enc, dcm=dcm, objects=cfg.objects
+                    data=cfg.data,
+                    loop=loop,
+                    pair_encoding=enc,
+                    dcm=dcm,
+                    # Without a DCM head there is nothing to train first.
+                    **{"objects": cfg.objects, **cfg.recipe, **({} if dcm else {"dcm_first": 0})},
                 )
             )
     return runs
@@ -77,9 +89,11 @@ def _train(run: PoseTrainConfig) -> str | None:
 def run_ablation(cfg: AblationConfig) -> dict[Path, str | None]:
     """Train (or resume) the six variants; run folder -> None when done, else the error."""
     runs = variants(cfg)
-    for split in ("train", "val"):  # decode the crops once, before the runs start side by side
-        if (cfg.data / split).is_dir():
-            PoseDataset(cfg.data, split, list(cfg.objects), SampleConfig(CropConfig()))
+    crop = CropConfig(crop=runs[0].crop)
+    splits = [*runs[0].split.split("+"), runs[0].val_split]
+    for split in splits:  # decode the crops once, before the runs start side by side
+        if split and (cfg.data / split).is_dir():
+            PoseDataset(cfg.data, split, list(cfg.objects), SampleConfig(crop))
     if cfg.parallel <= 1:
         errors = [_train(r) for r in runs]
     else:
