@@ -10,6 +10,7 @@ results.md, results.json and PNG plots (`perception.evaluation.pose_evaluation`)
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -45,6 +46,12 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="add each method followed by verification against the image (with --icp: ICP + "
         "verification, which needs no network); the split's models must carry their texture",
+    )
+    p.add_argument(
+        "--dcm",
+        action="store_true",
+        help="also write dcm.md/dcm.json: a W-PoseNet checkpoint's DCM error per object against "
+        "the best constant",
     )
     p.add_argument("--max-images", type=int, help="verified methods: the first images only")
     p.add_argument("--max-instances", type=int)
@@ -93,7 +100,8 @@ def configs(args: argparse.Namespace) -> list[EvalConfig]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    if refuse_overwrite(args.out, OUTPUTS, args.force):
+    outputs = OUTPUTS + (("dcm.md", "dcm.json") if args.dcm else ())
+    if refuse_overwrite(args.out, outputs, args.force):
         return 2
     torch.set_flush_denormal(True)
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -105,6 +113,21 @@ def main(argv: list[str] | None = None) -> int:
     summary["command"] = " ".join(sys.argv)
     md = write_outputs(run, summary, args.out, f"Pose accuracy on {args.data}/{args.split}")
     print(md)
+    if args.dcm:
+        from perception.evaluation.dcm_evaluation import dcm_errors, dcm_markdown
+
+        ckpt = configs(args)[0].checkpoint
+        if ckpt is None:
+            print("error: --dcm needs a W-PoseNet checkpoint", file=sys.stderr)
+            return 2
+        try:
+            dcm = dcm_errors(ckpt, args.data, args.split, args.max_instances, args.cache, device)
+        except (PerceptionError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        (args.out / "dcm.json").write_text(json.dumps(dcm, indent=1))
+        (args.out / "dcm.md").write_text(dcm_markdown(dcm))
+        print(dcm_markdown(dcm))
     print(f"wrote {', '.join(OUTPUTS)} to {args.out}")
     return 0
 

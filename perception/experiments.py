@@ -32,6 +32,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--bf16", action="store_true")
     p.add_argument("--threads", type=int, default=1, help="CPU threads per run")
+    p.add_argument("--crop", type=int, default=96, help="every experiment's crop (unless its own)")
     p.add_argument("--report", type=Path, default=Path("docs/training_experiments"))
     p.add_argument("--report-only", action="store_true", help="train nothing; write the report")
     p.add_argument("--list", action="store_true", help="name the experiments and exit")
@@ -56,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         bf16=args.bf16,
         threads=args.threads,
+        crop=args.crop,
     )
     try:
         if not args.report_only:

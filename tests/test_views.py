@@ -1,9 +1,12 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
+import torch
 from scipy.spatial import cKDTree
 
+from perception.data.crops import CropConfig
 from perception.data.pose_dataset import EVALUATION, PoseDataset
 from perception.data.views import ViewsConfig, ViewsMismatch, chunk_folders, generate_views
 from scenes import ObjectSet
@@ -63,5 +66,13 @@ def test_views_split_is_written_by_chunks_resumed_and_read(tmp_path):
         assert np.abs(s["canonical"].numpy() @ R.T + t - s["points"].numpy()).max() < 1e-5
         dist, _ = cKDTree(ds.models[int(s["obj_id"])].points).query(s["canonical"].numpy())
         assert np.median(dist) < 0.004
+    # Read at another crop size, the crops are resized and their pixel indices move with them.
+    small = PoseDataset(
+        tmp_path, "views", list(range(1, 22)), replace(EVALUATION, crop=CropConfig(crop=48))
+    )
+    a, b = ds[0], small[0]
+    assert b["rgb"].shape == (3, 48, 48) and torch.equal(a["points"], b["points"])
+    rows, cols = a["choose"] // 96, a["choose"] % 96
+    assert torch.equal(b["choose"], (rows * 48 // 96) * 48 + cols * 48 // 96)
     with pytest.raises(ValueError, match="rendered views"):
         PoseDataset(tmp_path, "views", [1], EVALUATION, depth_noise=True, progress=False)

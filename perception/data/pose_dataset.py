@@ -111,9 +111,9 @@ class PoseDataset(Dataset):
         self.epoch = epoch
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        c, k = (int(x) for x in self.indices[i])
-        a = self.caches[c].arrays
-        rng = np.random.default_rng((self.seed, self.epoch, int(self.offsets[c]) + k))
+        ci, k = (int(x) for x in self.indices[i])
+        a = self.caches[ci].arrays
+        rng = np.random.default_rng((self.seed, self.epoch, int(self.offsets[ci]) + k))
         crop = np.array(a["rgb"][k], dtype=np.float32) / 255.0
         count = int(a["count"][k])
         pts, choose = np.array(a["points"][k, :count]), np.array(a["choose"][k, :count])
@@ -122,6 +122,8 @@ class PoseDataset(Dataset):
         obj_id = int(a["obj_id"][k])
         model = self.models[obj_id]
         c = self.cfg.crop
+        if crop.shape[0] != c:
+            crop, choose = _rescale(crop, choose, c)
 
         if self.aug.occluder > 0 and rng.random() < self.aug.occluder:
             # An occluder over up to half the crop, from one side: hide its pixels and points.
@@ -167,6 +169,18 @@ class PoseDataset(Dataset):
             "symmetric": torch.tensor(model.symmetric),
             "visib_fract": torch.tensor(float(a["visib_fract"][k])),
         }
+
+
+def _rescale(crop: np.ndarray, choose: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """A crop cut at another size (views are cut once, at 96 pixels) resized to `size`, and its
+    points' pixel indices moved with it."""
+    import cv2
+
+    old = crop.shape[0]
+    small = cv2.resize(crop, (size, size), interpolation=cv2.INTER_AREA)
+    v = ((choose // old + 0.5) * size / old).astype(np.int64)
+    u = ((choose % old + 0.5) * size / old).astype(np.int64)
+    return small, np.clip(v, 0, size - 1) * size + np.clip(u, 0, size - 1)
 
 
 class JoinedDataset(ConcatDataset):

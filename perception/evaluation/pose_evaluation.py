@@ -259,7 +259,7 @@ def summarize(run: dict) -> dict:
     for m in run["methods"]:
         rows = run["errors"][m]
         per_obj = {}
-        all_adds, all_addS = [], []
+        all_adds, all_addS, rot_nonsym = [], [], []
         for o in run["objects"]:
             diam, sym = run["models"][o["id"]]
             mine = [r for r in rows if r["obj_id"] == o["id"]]
@@ -268,6 +268,8 @@ def summarize(run: dict) -> dict:
             add_s = np.array([r["add_s"] for r in mine] + [np.inf] * miss)
             all_adds.extend(adds.tolist())
             all_addS.extend(add_s.tolist())
+            if not sym:  # a missed instance counts as the worst rotation
+                rot_nonsym.extend([r["re"] for r in mine] + [180.0] * miss)
             if len(adds) == 0:
                 continue
             per_obj[o["name"]] = {
@@ -278,6 +280,9 @@ def summarize(run: dict) -> dict:
                 "adds_under_2cm": 100 * metrics.share_below(adds, 0.02),
                 "add_s_under_10pct_diameter": 100 * metrics.share_below(add_s, 0.1 * diam),
                 "rotation_error_deg": float(np.mean([r["re"] for r in mine])) if mine else None,
+                "rotation_error_median_deg": float(np.median([r["re"] for r in mine]))
+                if mine
+                else None,
                 "translation_error_cm": 100 * float(np.mean([r["te"] for r in mine]))
                 if mine
                 else None,
@@ -292,6 +297,9 @@ def summarize(run: dict) -> dict:
                 "adds_auc": 100 * metrics.auc(np.array(all_adds)),
                 "add_s_auc": 100 * metrics.auc(np.array(all_addS)),
                 "n": len(all_adds),
+                "rotation_error_median_non_symmetric_deg": float(np.median(rot_nonsym))
+                if rot_nonsym
+                else None,
             },
             "ms_per_object": 1000 * float(np.mean(run["times"][m])) if run["times"][m] else None,
         }
@@ -351,17 +359,20 @@ def markdown(summary: dict, title: str) -> str:
     lines.append("| all instances | " + " | ".join(cells) + " |")
     lines += [
         "",
-        "| method | ADD-S < 2 cm | ADD(S) < 10% diameter | ms per object |",
-        "|---|---:|---:|---:|",
+        "| method | ADD-S < 2 cm | ADD(S) < 10% diameter | rotation error, median over the "
+        "non-symmetric instances (deg) | ms per object |",
+        "|---|---:|---:|---:|---:|",
     ]
     for m in methods:
         v = summary["methods"][m]
         mo = v["mean_over_objects"]
         ms = f"{v['ms_per_object']:.1f}" if v["ms_per_object"] is not None else ""
+        rot = v["all_instances"].get("rotation_error_median_non_symmetric_deg")
+        rot = f"{rot:.1f}" if rot is not None else ""
         if mo:
             lines.append(
                 f"| {m} | {mo['adds_under_2cm']:.1f} | "
-                f"{mo['add_s_under_10pct_diameter']:.1f} | {ms} |"
+                f"{mo['add_s_under_10pct_diameter']:.1f} | {rot} | {ms} |"
             )
     lines += confidence_lines(summary)
     return "\n".join(lines) + "\n"

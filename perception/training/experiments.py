@@ -35,6 +35,8 @@ EXPERIMENTS = (
         "cheap views (objects re-posed in one compiled world) instead of scene frames",
         {"split": "views"},
     ),
+    Experiment("crop96", "the shipped recipe's 96-pixel crop", {"crop": 96}),
+    Experiment("views_crop96", "views with the 96-pixel crop", {"split": "views", "crop": 96}),
     Experiment("6d", "the continuous 6D rotation instead of quaternions", {"rotation": "6d"}),
     Experiment(
         "allocentric",
@@ -51,6 +53,16 @@ EXPERIMENTS = (
         "views with the DCM loss weighted 10x: the per-pixel coordinates as the main signal",
         {"split": "views", "lambda_dcm": 10.0},
     ),
+    Experiment(
+        "views_dcm_first",
+        "views, the DCM head trained alone for the first 300 steps",
+        {"split": "views", "dcm_first": 300},
+    ),
+    Experiment(
+        "views_6d",
+        "views with the 6D rotation",
+        {"split": "views", "rotation": "6d"},
+    ),
 )
 BY_NAME = {e.name: e for e in EXPERIMENTS}
 
@@ -65,11 +77,13 @@ class ExperimentConfig:
     seed: int = 0
     bf16: bool = False
     threads: int | None = 1
+    crop: int = 96  # every experiment's crop, unless it sets its own
 
     def train_config(self, e: Experiment) -> PoseTrainConfig:
         unknown = set(e.options) - {f.name for f in dataclasses.fields(PoseTrainConfig)}
         if unknown:
             raise ValueError(f"experiment {e.name} sets unknown options {sorted(unknown)}")
+        options = {"crop": self.crop, **e.options}
         loop = LoopConfig(
             out=self.runs / e.name,
             steps=self.steps,
@@ -80,7 +94,7 @@ class ExperimentConfig:
             bf16=self.bf16,
             threads=self.threads,
         )
-        return PoseTrainConfig(data=self.data, loop=loop, objects=self.objects, **e.options)
+        return PoseTrainConfig(data=self.data, loop=loop, objects=self.objects, **options)
 
 
 def run(cfg: ExperimentConfig, names: list[str]) -> None:
@@ -151,10 +165,9 @@ def _markdown(cfg: ExperimentConfig, rows: dict) -> str:
             f"{_fmt(r['samples_per_s'], '.1f')} |"
         )
     return (
-        f"Objects {list(cfg.objects)}, batch {cfg.batch}, validation split `val` "
-        "(oracle masks); the rotation error over the non-symmetric objects.\n\n"
-        + "\n".join(lines)
-        + "\n"
+        f"Objects {list(cfg.objects)}, batch {cfg.batch}, crop {cfg.crop} unless the experiment "
+        "sets its own, validation split `val` (oracle masks); the rotation error over the "
+        "non-symmetric objects.\n\n" + "\n".join(lines) + "\n"
     )
 
 
