@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from perception.errors import PerceptionError
-from perception.nn.registry import ESTIMATORS
+from perception.nn.registry import TRAINABLE
 from perception.training.loop import add_arguments, loop_config
 from perception.training.pose_training import PoseTrainConfig, train
 
@@ -31,7 +31,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="train")
     p.add_argument("--val-split", default="val", help="for choosing checkpoints ('' for none)")
     p.add_argument("--stage", choices=("estimator", "refiner"), default="estimator")
-    p.add_argument("--model", choices=ESTIMATORS, default="wposenet")
+    p.add_argument("--model", choices=TRAINABLE, default="wposenet")
+    p.add_argument(
+        "--init-colour",
+        type=Path,
+        help="a colour_coordinates checkpoint whose PSPNet starts W-PoseNet's colour encoder",
+    )
     p.add_argument("--estimator", type=Path, help="frozen estimator checkpoint (--stage refiner)")
     p.add_argument("--pair-encoding", choices=("lrbp", "els", "con"), default="lrbp")
     p.add_argument("--no-dcm", action="store_true", help="train without the DCM loss")
@@ -67,6 +72,7 @@ def config(args: argparse.Namespace) -> PoseTrainConfig:
         stage=args.stage,
         model=args.model,
         estimator=args.estimator,
+        init_colour=args.init_colour,
         pair_encoding=args.pair_encoding,
         dcm=not args.no_dcm,
         lambda_dcm=args.lambda_dcm,

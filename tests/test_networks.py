@@ -162,3 +162,24 @@ def test_crops_must_be_multiples_of_eight():
 
     with pytest.raises(ValueError, match="multiple of 8"):
         PSPNet(0.125)(torch.randn(1, 3, 30, 30))
+
+
+def test_colour_coordinates_give_each_pixel_a_point_and_seed_wposenets_colour_encoder():
+    from perception.nn.colour_coordinates import (
+        ColourCoordinates,
+        ColourCoordinatesConfig,
+        colour_encoder_state,
+    )
+    from perception.nn.encoder import EncoderConfig
+
+    enc = EncoderConfig(width=0.125, crop=32, n_points=200)
+    colour = ColourCoordinates(ColourCoordinatesConfig(n_objects=3, encoder=enc))
+    rgb, pts, choose, obj = _inputs()
+    assert colour(rgb, pts, choose, obj).shape == (2, 200, 3)
+    wpose = WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc))
+    state = colour_encoder_state({"model": colour.state_dict()})
+    result = wpose.load_state_dict(state, strict=False)
+    assert not result.unexpected_keys
+    assert set(state) == {k for k in wpose.state_dict() if k.startswith("encoder.cnn.")}
+    for k, v in state.items():
+        assert torch.equal(wpose.state_dict()[k], v)

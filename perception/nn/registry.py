@@ -10,6 +10,7 @@ import torch
 from torch import nn
 
 from perception.nn import checkpoint
+from perception.nn.colour_coordinates import ColourCoordinates, ColourCoordinatesConfig
 from perception.nn.densefusion import DenseFusion, DenseFusionConfig
 from perception.nn.encoder import EncoderConfig
 from perception.nn.refiner import Refiner, RefinerConfig
@@ -20,9 +21,11 @@ ARCHITECTURES = {
     "wposenet": (WPoseNet, WPoseNetConfig),
     "densefusion": (DenseFusion, DenseFusionConfig),
     "refiner": (Refiner, RefinerConfig),
+    "colour_coordinates": (ColourCoordinates, ColourCoordinatesConfig),
     SegNet.architecture: (SegNet, SegNetConfig),
 }
 ESTIMATORS = ("wposenet", "densefusion")
+TRAINABLE = (*ESTIMATORS, "colour_coordinates")  # --model of perception.train
 
 
 def config_to_dict(cfg) -> dict:

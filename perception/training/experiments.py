@@ -63,6 +63,17 @@ EXPERIMENTS = (
         "views with the 6D rotation",
         {"split": "views", "rotation": "6d"},
     ),
+    Experiment(
+        "colour_coordinates",
+        "colour alone (W-PoseNet's PSPNet and a 1x1 head) regressing each pixel's model "
+        "coordinates, on views: can the colour encoder place pixels at all?",
+        {"split": "views", "model": "colour_coordinates"},
+    ),
+    Experiment(
+        "views_init_colour",
+        "views, the colour encoder started from the colour_coordinates experiment's",
+        {"split": "views", "init_colour": "{runs}/colour_coordinates/best.pt"},
+    ),
 )
 BY_NAME = {e.name: e for e in EXPERIMENTS}
 
@@ -84,6 +95,8 @@ class ExperimentConfig:
         if unknown:
             raise ValueError(f"experiment {e.name} sets unknown options {sorted(unknown)}")
         options = {"crop": self.crop, **e.options}
+        if "init_colour" in options:  # another experiment's weights, in this set of runs
+            options["init_colour"] = Path(str(options["init_colour"]).format(runs=self.runs))
         loop = LoopConfig(
             out=self.runs / e.name,
             steps=self.steps,
@@ -114,7 +127,10 @@ def summarise(folder: Path, batch: int) -> dict | None:
     train = [e for e in entries if e["kind"] == "train"]
     if not val:
         return None
-    best = max(val, key=lambda e: e["add_s_auc"])
+    pose = "add_s_auc" in val[-1]
+    best = (
+        max(val, key=lambda e: e["add_s_auc"]) if pose else min(val, key=lambda e: e["dcm_error"])
+    )
     rate = float(np.median([e["samples_per_s"] for e in train])) if train else None
     return {
         "steps": val[-1]["step"],
@@ -149,25 +165,29 @@ def _fmt(v, spec: str) -> str:
 def _markdown(cfg: ExperimentConfig, rows: dict) -> str:
     lines = [
         "| experiment | what changes | samples | ADD(S) AUC (best) | ADD(S) AUC (last) | "
-        "rotation error, median (last) | DCM error / constant (last) | samples/s |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
+        "rotation error, median (last) | DCM error / constant (last) | DCM ratio by object "
+        "(last) | samples/s |",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|",
     ]
     for name, r in rows.items():
-        last = r["last"]
+        last, best = r["last"], r["best"]
         dcm = (
             f"{100 * last['dcm_error']:.1f} / {100 * last['dcm_constant']:.1f} cm"
             if "dcm_error" in last
             else ""
         )
+        ratios = ", ".join(f"{k}: {v:.2f}" for k, v in last.get("dcm_ratio_by_object", {}).items())
         lines.append(
-            f"| {name} | {r['question']} | {r['samples']:,} | {r['best']['add_s_auc']:.1f} | "
-            f"{last['add_s_auc']:.1f} | {_fmt(last.get('rotation_median'), '.0f')} deg | {dcm} | "
+            f"| {name} | {r['question']} | {r['samples']:,} | {_fmt(best.get('add_s_auc'), '.1f')}"
+            f" | {_fmt(last.get('add_s_auc'), '.1f')} | "
+            f"{_fmt(last.get('rotation_median'), '.0f')} | {dcm} | {ratios} | "
             f"{_fmt(r['samples_per_s'], '.1f')} |"
         )
     return (
-        f"Objects {list(cfg.objects)}, batch {cfg.batch}, crop {cfg.crop} unless the experiment "
-        "sets its own, validation split `val` (oracle masks); the rotation error over the "
-        "non-symmetric objects.\n\n" + "\n".join(lines) + "\n"
+        f"Objects {list(cfg.objects)} (BOP ids), batch {cfg.batch}, crop {cfg.crop} unless the "
+        "experiment sets its own, validation split `val` (oracle masks). Rotation error: median "
+        "over the non-symmetric instances, degrees. DCM ratio: the head's per-pixel error over "
+        "the best constant's (1: nothing learned).\n\n" + "\n".join(lines) + "\n"
     )
 
 
@@ -180,7 +200,7 @@ def _plot(rows: dict, path: Path) -> None:
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for name, r in rows.items():
         samples = [h["step"] * r["samples"] / max(1, r["steps"]) for h in r["history"]]
-        ax[0].plot(samples, [h["add_s_auc"] for h in r["history"]], "o-", label=name)
+        ax[0].plot(samples, [h.get("add_s_auc", np.nan) for h in r["history"]], "o-", label=name)
         ax[1].plot(samples, [h.get("rotation_median", np.nan) for h in r["history"]], "o-")
     ax[0].set(xlabel="training samples seen", ylabel="validation ADD(S) AUC")
     ax[1].set(xlabel="training samples seen", ylabel="median rotation error (deg)")

@@ -20,7 +20,7 @@ from perception.data.pose_dataset import (
     SampleConfig,
 )
 from perception.geometry import metrics
-from perception.nn import predict, registry
+from perception.nn import checkpoint, predict, registry
 from perception.nn.encoder import EncoderConfig
 from perception.nn.rotation import quaternion_to_matrix
 from perception.training import losses
@@ -38,7 +38,9 @@ class PoseTrainConfig:
     split: str = "train"  # or several joined by "+": "train+views"
     val_split: str = "val"  # chooses best.pt ("" for none)
     stage: str = "estimator"  # or "refiner" (on the frozen `estimator`)
-    model: str = "wposenet"  # or "densefusion"
+    model: str = "wposenet"  # or "densefusion", "colour_coordinates"
+    # A colour_coordinates checkpoint whose PSPNet starts W-PoseNet's colour encoder.
+    init_colour: Path | None = None
     estimator: Path | None = None
     pair_encoding: str = "lrbp"  # or "els", "con"
     dcm: bool = True
@@ -65,8 +67,10 @@ class PoseTrainConfig:
             raise TrainingError(f"the crop must be a multiple of 8, got {self.crop}")
         if self.stage not in ("estimator", "refiner"):
             raise TrainingError(f"stage must be 'estimator' or 'refiner', got {self.stage!r}")
-        if self.model not in registry.ESTIMATORS:
-            raise TrainingError(f"model must be one of {registry.ESTIMATORS}, got {self.model!r}")
+        if self.model not in registry.TRAINABLE:
+            raise TrainingError(f"model must be one of {registry.TRAINABLE}, got {self.model!r}")
+        if self.init_colour is not None and self.model != "wposenet":
+            raise TrainingError("--init-colour initialises W-PoseNet's colour encoder")
         if self.stage == "refiner" and self.estimator is None:
             raise TrainingError(
                 "the refiner stage needs a frozen estimator: --estimator CHECKPOINT"
@@ -82,6 +86,8 @@ def network_config(cfg: PoseTrainConfig, n_objects: int):
     cls = registry.ARCHITECTURES[cfg.architecture][1]
     if cfg.architecture == "refiner":
         return cls(n_objects=n_objects, d_rgb=enc.d_rgb)
+    if cfg.architecture == "colour_coordinates":
+        return cls(n_objects=n_objects, encoder=enc)
     if cfg.architecture == "wposenet":
         return cls(
             n_objects=n_objects,
@@ -114,6 +120,7 @@ def run_config(cfg: PoseTrainConfig, objects: list[dict]) -> dict:
             "data": str(cfg.data),
             "split": cfg.split,
             "estimator": str(cfg.estimator) if cfg.estimator else None,
+            "init_colour": str(cfg.init_colour) if cfg.init_colour else None,
         },
         "objects": objects,
     }
@@ -136,6 +143,12 @@ def pose_loss(
             loss = loss + train_cfg["lambda_dcm"] * d.mean()
             parts["dcm"] = float(d.mean().detach())
         return loss, parts
+    if arch == "colour_coordinates":
+        d = losses.dcm(
+            net(batch["rgb"], batch["points"], batch["choose"], batch["obj"]).float(),
+            batch["canonical"],
+        )
+        return d.mean(), {"dcm": float(d.mean().detach())}
     if arch == "densefusion":
         quat, trans, conf, _ = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
         R = quaternion_to_matrix(quat.float())
@@ -174,6 +187,14 @@ def validate(
     for batch in loader:
         batch = {k: v.to(device) for k, v in batch.items()}
         canon = None
+        if arch == "colour_coordinates":
+            canon = net(batch["rgb"], batch["points"], batch["choose"], batch["obj"])
+            dcm_err.extend(losses.dcm(canon.float(), batch["canonical"]).cpu().numpy().tolist())
+            dcm_obj.extend(batch["obj_id"].cpu().numpy().tolist())
+            canon_gt.extend(batch["canonical"].cpu().numpy())
+            if len(dcm_err) >= max_samples:
+                break
+            continue
         if arch == "refiner":
             R, t, _, emb = predict.estimate(estimator, batch)
             R, t = predict.refine(net, batch, emb, R, t, train_cfg["refine_iterations"])
@@ -195,12 +216,16 @@ def validate(
             break
     net.train(was_training)
     errors = np.asarray(errors)
-    out = {
-        "add_s_auc": 100 * metrics.auc(errors),
-        "under_2cm": 100 * metrics.share_below(errors, 0.02),
-        "rotation_median": float(np.median(rot)) if rot else float("nan"),
-        "n": len(errors),
-    }
+    out = (
+        {
+            "add_s_auc": 100 * metrics.auc(errors),
+            "under_2cm": 100 * metrics.share_below(errors, 0.02),
+            "rotation_median": float(np.median(rot)) if rot else float("nan"),
+            "n": len(errors),
+        }
+        if len(errors)
+        else {"n": len(dcm_err)}
+    )
     if dcm_err:
         out.update(dcm_against_constant(np.asarray(dcm_err), np.asarray(dcm_obj), canon_gt))
     return out
@@ -211,15 +236,26 @@ def dcm_against_constant(err: np.ndarray, obj: np.ndarray, gt: list[np.ndarray])
     every pixel would score on the same instances (the level a head that learned nothing
     reaches), in metres."""
     const = np.zeros(len(err))
+    ratio = {}
     for o in np.unique(obj):
         idx = np.nonzero(obj == o)[0]
         centre = np.concatenate([gt[i] for i in idx]).mean(axis=0)
         for i in idx:
             const[i] = np.linalg.norm(gt[i] - centre, axis=1).mean()
-    return {"dcm_error": float(err.mean()), "dcm_constant": float(const.mean())}
+        ratio[str(int(o))] = float(err[idx].mean() / const[idx].mean())
+    return {
+        "dcm_error": float(err.mean()),
+        "dcm_constant": float(const.mean()),
+        "dcm_ratio_by_object": ratio,
+    }
 
 
 def plot_curves(history: list[dict], path: Path) -> None:
+    val = [h for h in history if h["kind"] == "val"]
+    if val and "add_s_auc" not in val[-1]:  # colour_coordinates: coordinates, no pose
+        scores = [("dcm_error", "o-", "DCM error (cm)"), ("dcm_constant", "s-", "constant (cm)")]
+        plot_run(history, path, scores, "training loss", scale=100.0, score_label="cm")
+        return
     plot_run(
         history,
         path,
@@ -252,6 +288,14 @@ class PoseTask(TrainingTask):
 
     def network(self, device: torch.device) -> torch.nn.Module:
         net = registry.build(self.run["architecture"], self.run["config"]).to(device)
+        if self.cfg.init_colour is not None:
+            from perception.nn.colour_coordinates import colour_encoder_state
+
+            ckpt = checkpoint.load(self.cfg.init_colour, "colour_coordinates", device)
+            if ckpt["objects"] != self.objects:
+                raise TrainingError(f"{self.cfg.init_colour} was trained on another object set")
+            missing = net.load_state_dict(colour_encoder_state(ckpt), strict=False)
+            assert not missing.unexpected_keys, missing.unexpected_keys
         return net.to(memory_format=torch.channels_last) if device.type == "cpu" else net
 
     def optimizer(self, net: torch.nn.Module, lr: float) -> torch.optim.Optimizer:
@@ -295,7 +339,8 @@ class PoseTask(TrainingTask):
             self.estimator,
             self.cfg.val_samples,
         )
-        return v, v["add_s_auc"]
+        # A network without a pose is chosen by its coordinates' error.
+        return v, v["add_s_auc"] if "add_s_auc" in v else -v["dcm_error"]
 
     def describe(self, step: int, v: dict) -> str:
         dcm = (
@@ -303,6 +348,8 @@ class PoseTask(TrainingTask):
             if "dcm_error" in v
             else ""
         )
+        if "add_s_auc" not in v:
+            return f"validation at step {step}: {dcm[2:]} ({v['n']} instances)"
         return (
             f"validation at step {step}: ADD(S) AUC {v['add_s_auc']:.1f}, "
             f"< 2 cm {v['under_2cm']:.1f}%, rotation {v['rotation_median']:.0f} deg "
