@@ -27,6 +27,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split", default="views")
     p.add_argument("--views-per-chunk", type=int, default=100)
+    p.add_argument(
+        "--placement",
+        choices=("rest", "random"),
+        default="rest",
+        help="stable resting poses with a random yaw, or uniformly random orientations",
+    )
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
     return p
@@ -46,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         split=args.split,
         views_per_chunk=args.views_per_chunk,
+        placement=args.placement,
         models=args.models,
         workers=args.workers,
     )

@@ -2,9 +2,11 @@
 view a fresh draw of objects, poses, lighting and camera, rendered without physics.
 
 A `perception.generate` frame compiles and settles a whole scene for one image (about a second
-on this CPU); a view re-poses the compiled world and renders it (about a tenth of that), so
-training crops cost far less. Objects float 5 mm above the table in uniformly random
-orientations instead of resting in stable ones; the objects not drawn wait under the floor.
+on this CPU); a view re-poses the compiled world and renders it (about a quarter of that), so
+training crops cost far less. Objects float 5 mm above the table, in one of their stable
+resting poses (trimesh's quasi-static analysis of the model, drawn by its probability) turned
+by a random yaw, as frames' objects come to rest (placement "rest"), or in uniformly random
+orientations ("random"); the objects not drawn wait under the floor.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from scenes.camera import CameraIntrinsics, mujoco_camera_quat
 from scenes.errors import SceneError
@@ -34,6 +37,7 @@ from scenes.ycb_table import (
 )
 
 PARKED_DEPTH = -3.0  # metres: below the floor plane, which hides whatever lies under it
+PLACEMENTS = ("rest", "random")
 
 
 @dataclass(frozen=True)
@@ -42,11 +46,38 @@ class ViewConfig:
     randomization: Randomization = field(default_factory=Randomization.full)
     intrinsics: CameraIntrinsics = field(default_factory=CameraIntrinsics.realsense_d435)
     robot: str = "embedded"
+    placement: str = "rest"
 
     def __post_init__(self) -> None:
         lo, hi = self.objects_per_view
         if not 1 <= lo <= hi:
             raise SceneError(f"objects_per_view must be (lo, hi), 1 <= lo <= hi, got {(lo, hi)}")
+        if self.placement not in PLACEMENTS:
+            raise SceneError(
+                f"unknown placement {self.placement!r}; choose one of {', '.join(PLACEMENTS)}"
+            )
+
+
+@dataclass(frozen=True)
+class RestingPoses:
+    """An object's stable poses on a plane (rotations, model to world) and their probabilities."""
+
+    rotations: np.ndarray  # (K, 3, 3)
+    probabilities: np.ndarray  # (K,), summing to 1
+
+    @classmethod
+    def of(cls, model) -> RestingPoses:
+        import trimesh
+
+        T, p = trimesh.poses.compute_stable_poses(
+            model.trimesh(), center_mass=model.mass_properties.com, sigma=0.0, n_samples=1
+        )
+        return cls(np.asarray(T)[:, :3, :3], np.asarray(p) / np.sum(p))
+
+    def draw(self, rng: np.random.Generator) -> Rotation:
+        k = rng.choice(len(self.probabilities), p=self.probabilities)
+        yaw = Rotation.from_euler("z", rng.uniform(0.0, 2 * np.pi))
+        return yaw * Rotation.from_matrix(self.rotations[k])
 
 
 class ViewSampler:
@@ -76,6 +107,7 @@ class ViewSampler:
             robot_base=base,
         )
         self._parked_at = {p.name: p for p in parked}
+        self._resting: dict[str, RestingPoses] = {}
         self._cam = model.camera(CAMERA_NAME).id
         self._light = model.light(KEY_LIGHT).id
 
@@ -87,6 +119,13 @@ class ViewSampler:
         joint = self.scene.data.joint(self.scene.object(placement.name).names.joint)
         joint.qpos = np.concatenate([placement.pos, placement.quat])
 
+    def _orientation(self, name: str, rng: np.random.Generator) -> Rotation:
+        if self.config.placement == "random":
+            return Rotation.random(random_state=rng)
+        if name not in self._resting:  # computed once per object and sampler
+            self._resting[name] = RestingPoses.of(self.object_set.get(name))
+        return self._resting[name].draw(rng)
+
     def render(self, rng: np.random.Generator) -> Frame:
         """A new draw of objects, their poses, the lighting and the camera, rendered."""
         cfg, model = self.config, self.scene.model
@@ -96,7 +135,9 @@ class ViewSampler:
         for _ in range(20):
             n = int(rng.integers(lo, min(hi, len(names)) + 1))
             chosen = [str(s) for s in rng.choice(names, size=n, replace=False)]
-            placements = drop_poses(self.object_set, chosen, rng, rand.clutter, "drop")
+            placements = drop_poses(
+                self.object_set, chosen, rng, rand.clutter, "drop", self._orientation
+            )
             if placements is not None:
                 break
         else:

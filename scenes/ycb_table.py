@@ -239,9 +239,10 @@ def drop_poses(
     rng: np.random.Generator,
     clutter: float,
     placement: str = "drop",
+    orientation=None,
 ) -> list[Placement] | None:
-    """Orientations (random, or upright with a random yaw) over non-overlapping footprints,
-    lowest point 5 mm above the table."""
+    """Orientations (random, or upright with a random yaw; or `orientation(name, rng)` when
+    given) over non-overlapping footprints, lowest point 5 mm above the table."""
     shrink = 1.0 - 0.5 * clutter  # clutter packs the drop region towards its centre
     cx, cy = np.mean(WORKSPACE_X), np.mean(WORKSPACE_Y)
     hx, hy = np.ptp(WORKSPACE_X) / 2 * shrink, np.ptp(WORKSPACE_Y) / 2 * shrink
@@ -250,7 +251,7 @@ def drop_poses(
     for name in chosen:
         hull = np.vstack(object_set.get(name).collision)
         for _ in range(200):
-            rot = _orientation(rng, placement)
+            rot = orientation(name, rng) if orientation else _orientation(rng, placement)
             pts = rot.apply(hull)
             xy = np.array([rng.uniform(cx - hx, cx + hx), rng.uniform(cy - hy, cy + hy)])
             lo = pts.min(axis=0)

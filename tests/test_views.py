@@ -76,3 +76,21 @@ def test_views_split_is_written_by_chunks_resumed_and_read(tmp_path):
     assert torch.equal(b["choose"], (rows * 48 // 96) * 48 + cols * 48 // 96)
     with pytest.raises(ValueError, match="rendered views"):
         PoseDataset(tmp_path, "views", [1], EVALUATION, depth_noise=True, progress=False)
+
+
+def test_objects_rest_in_one_of_their_stable_poses(sampler):
+    from scenes.views import RestingPoses
+
+    frame = sampler.render(np.random.default_rng(11))
+    for o in frame.objects:
+        up_in_model = o.model_to_world[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        stable = RestingPoses.of(sampler.scene.object(o.name).model)
+        ups = np.einsum("kji,j->ki", stable.rotations, [0.0, 0.0, 1.0])  # R_k^T e_z
+        assert np.min(np.linalg.norm(ups - up_in_model, axis=1)) < 1e-6, o.name
+
+
+def test_an_unknown_view_placement_is_refused():
+    from scenes import SceneError
+
+    with pytest.raises(SceneError, match="placement 'flying'"):
+        ViewConfig(placement="flying")

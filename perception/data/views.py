@@ -33,6 +33,7 @@ class ViewsConfig:
     seed: int = 0
     split: str = "views"
     views_per_chunk: int = 100  # one compiled world (table texture) per chunk
+    placement: str = "rest"  # or "random" (scenes.views.PLACEMENTS)
     models: Path | None = None
     workers: int | None = None  # processes (default: every core)
     crop: CropConfig = field(default_factory=lambda: DEFAULT_CROP)
@@ -66,20 +67,21 @@ def _settings(cfg: ViewsConfig) -> dict:
         "views_per_chunk": cfg.views_per_chunk,
         "models": str(cfg.models) if cfg.models else None,
         "crop": asdict(cfg.crop),
+        "placement": cfg.placement,
     }
 
 
 def _render_chunk(job: tuple) -> tuple[int, int]:
-    folder, chunk, seed, n_views, models, crop_cfg = job
+    folder, chunk, seed, n_views, models, crop_cfg, placement = job
     from scenes import ObjectSet
-    from scenes.views import ViewSampler
+    from scenes.views import ViewConfig, ViewSampler
 
     crop_cfg = CropConfig(**crop_cfg)
     s = chunk_seed(seed, chunk)
     rng = np.random.default_rng(s)
     rows: dict[str, list] = {k: [] for k in CropCache.FILES}
     c = crop_cfg.cache_points
-    with ViewSampler(ObjectSet.load(models), seed=s) as sampler:
+    with ViewSampler(ObjectSet.load(models), s, ViewConfig(placement=placement)) as sampler:
         for _ in range(n_views):
             frame = sampler.render(rng)
             for o in frame.objects:
@@ -141,7 +143,7 @@ def generate_views(cfg: ViewsConfig) -> dict:
         if chunk in done:
             continue
         n = min(cfg.views_per_chunk, cfg.views - chunk * cfg.views_per_chunk)
-        jobs.append((str(folder), chunk, cfg.seed, n, models, asdict(cfg.crop)))
+        jobs.append((str(folder), chunk, cfg.seed, n, models, asdict(cfg.crop), cfg.placement))
     start = time.perf_counter()
     instances = _run(jobs, cfg)
     elapsed = time.perf_counter() - start

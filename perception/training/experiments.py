@@ -66,13 +66,18 @@ EXPERIMENTS = (
     Experiment(
         "colour_coordinates",
         "colour alone (W-PoseNet's PSPNet and a 1x1 head) regressing each pixel's model "
-        "coordinates, on views: can the colour encoder place pixels at all?",
-        {"split": "views", "model": "colour_coordinates"},
+        "coordinates: can the colour encoder place pixels at all?",
+        {"model": "colour_coordinates"},
     ),
     Experiment(
-        "views_init_colour",
-        "views, the colour encoder started from the colour_coordinates experiment's",
-        {"split": "views", "init_colour": "{runs}/colour_coordinates/best.pt"},
+        "init_colour",
+        "the colour encoder started from the colour_coordinates experiment's",
+        {"init_colour": "{runs}/colour_coordinates/best.pt"},
+    ),
+    Experiment(
+        "dcm_first",
+        "the DCM head trained alone for the first 300 steps",
+        {"dcm_first": 300},
     ),
 )
 BY_NAME = {e.name: e for e in EXPERIMENTS}
