@@ -32,8 +32,14 @@ EXPERIMENTS = (
     Experiment("baseline", "the shipped recipe: scene frames, quaternion, egocentric, lambda 1"),
     Experiment(
         "views",
-        "cheap views (objects re-posed in one compiled world) instead of scene frames",
+        "cheap views (objects re-posed in one compiled world, uniformly random orientations) "
+        "instead of scene frames",
         {"split": "views"},
+    ),
+    Experiment(
+        "views_rest",
+        "views whose objects rest in their stable poses (as frames' do) instead of random ones",
+        {"split": "views_rest"},
     ),
     Experiment("crop96", "the shipped recipe's 96-pixel crop", {"crop": 96}),
     Experiment("views_crop96", "views with the 96-pixel crop", {"split": "views", "crop": 96}),
