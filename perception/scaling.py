@@ -21,17 +21,23 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m perception.scaling", description=__doc__.split("\n")[0]
     )
-    p.add_argument("runs", type=Path, nargs="+", help="training run folders (the first is fitted)")
+    p.add_argument(
+        "runs", type=Path, nargs="+", help="run folders or checkpoints (the first is fitted)"
+    )
     p.add_argument("--out", type=Path, required=True, help="the PNG (a .json is written beside)")
     p.add_argument("--target", type=float, default=PAPER_ADDS_AUC)
     return p
 
 
+def _label(run: Path) -> str:
+    return run.stem if run.is_file() else run.name
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        curves = {r.name: curve(r) for r in args.runs}
-        trend = fit(*curves[args.runs[0].name])
+        curves = {_label(r): curve(r) for r in args.runs}
+        trend = fit(*curves[_label(args.runs[0])])
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -53,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     args.out.with_suffix(".json").write_text(json.dumps(summary, indent=1))
     print(
-        f"{args.runs[0].name}: {trend.slope:.1f} ADD(S) AUC points per tenfold samples; "
+        f"{_label(args.runs[0])}: {trend.slope:.1f} ADD(S) AUC points per tenfold samples; "
         f"{args.target} at about {need:.2g} samples on that trend"
     )
     return 0

@@ -29,3 +29,12 @@ def test_the_curve_is_read_from_a_run_log(tmp_path):
     (tmp_path / "log.jsonl").write_text("\n".join(json.dumps(e) for e in log))
     s, a = curve(tmp_path)
     assert s.tolist() == [1600, 3200] and a.tolist() == [20.0, 26.0]
+
+
+def test_the_curve_is_read_from_exported_weights():
+    from pathlib import Path
+
+    weights = Path(__file__).resolve().parents[1] / "perception" / "weights" / "wposenet.pt"
+    s, a = curve(weights)
+    assert len(s) >= 2 and s[0] == 500 * 16 and np.all(np.diff(s) > 0)
+    assert 0 < a.min() <= a.max() <= 100

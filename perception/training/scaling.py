@@ -35,12 +35,20 @@ class Trend:
 
 
 def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(samples seen, validation ADD(S) AUC) at each validation of RUN, from its log and
-    run.json (the batch; a DDP run's world size multiplies it in the logged rate only)."""
-    cfg = json.loads((run / "run.json").read_text())
-    batch = cfg["train"]["batch"]
-    entries = [json.loads(x) for x in (run / "log.jsonl").read_text().splitlines() if x.strip()]
-    val = [e for e in entries if e["kind"] == "val" and e["step"] > 0]
+    """(samples seen, validation ADD(S) AUC) at each validation of RUN: a run folder (its
+    log.jsonl and run.json) or a checkpoint (exported weights keep their validation history).
+    Samples are steps times the batch of one process."""
+    run = Path(run)
+    if run.is_file():
+        import torch
+
+        ckpt = torch.load(run, map_location="cpu", weights_only=True)
+        batch, val = ckpt["train"]["batch"], ckpt.get("history", [])
+    else:
+        batch = json.loads((run / "run.json").read_text())["train"]["batch"]
+        lines = (run / "log.jsonl").read_text().splitlines()
+        val = [json.loads(x) for x in lines if x.strip()]
+    val = [e for e in val if e.get("kind", "val") == "val" and e["step"] > 0 and "add_s_auc" in e]
     steps = {}
     for e in val:  # a resumed run may log one step twice; the later entry wins
         steps[e["step"]] = e["add_s_auc"]
