@@ -81,6 +81,11 @@ EXPERIMENTS = (
         {"init_colour": "{runs}/colour_coordinates/best.pt"},
     ),
     Experiment(
+        "init_colour_6d",
+        "the colour encoder started from colour_coordinates' and the 6D rotation",
+        {"init_colour": "{runs}/colour_coordinates/best.pt", "rotation": "6d"},
+    ),
+    Experiment(
         "dcm_first",
         "the DCM head trained alone for the first 300 steps",
         {"dcm_first": 300},
