@@ -215,6 +215,8 @@ def _plot(rows: dict, path: Path) -> None:
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for name, r in rows.items():
+        if "add_s_auc" not in r["last"]:
+            continue  # no pose (colour_coordinates): its numbers are in the table
         samples = [h["step"] * r["samples"] / max(1, r["steps"]) for h in r["history"]]
         ax[0].plot(samples, [h.get("add_s_auc", np.nan) for h in r["history"]], "o-", label=name)
         ax[1].plot(samples, [h.get("rotation_median", np.nan) for h in r["history"]], "o-")
