@@ -148,17 +148,21 @@ def _render_all(jobs: list[tuple], cfg: GenerationConfig) -> None:
         disable=not cfg.progress,
         desc=f"{cfg.split} frames",
     )
-    workers = cfg.workers or os.cpu_count() or 1
-    if workers == 1:
-        for job in jobs:
-            _render_one(job)
-            bar.update(1)
-    else:
-        ctx = mp.get_context("spawn")  # each worker opens its own EGL context
-        with ctx.Pool(workers, initializer=worker_init) as pool:
-            for _ in pool.imap_unordered(_render_one, jobs, chunksize=1):
-                bar.update(1)
+    for _ in run_jobs(_render_one, jobs, cfg.workers):
+        bar.update(1)
     bar.close()
+
+
+def run_jobs(fn, jobs: list, workers: int | None):
+    """fn(job) for each job, in this process (one worker) or a spawned pool (every core by
+    default), yielding the results as they come."""
+    workers = min(workers or os.cpu_count() or 1, max(1, len(jobs)))
+    if workers == 1:
+        yield from map(fn, jobs)
+        return
+    ctx = mp.get_context("spawn")  # each worker opens its own EGL context
+    with ctx.Pool(workers, initializer=worker_init) as pool:
+        yield from pool.imap_unordered(fn, jobs, chunksize=1)
 
 
 def worker_init() -> None:

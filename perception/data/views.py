@@ -9,8 +9,6 @@ complete `CropCache` folder; a stopped run resumes at the first missing chunk.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -160,7 +158,7 @@ def generate_views(cfg: ViewsConfig) -> dict:
 def _run(jobs: list[tuple], cfg: ViewsConfig) -> int:
     from tqdm import tqdm
 
-    from perception.data.generation import worker_init
+    from perception.data.generation import run_jobs
 
     bar = tqdm(
         total=cfg.chunks,
@@ -170,17 +168,8 @@ def _run(jobs: list[tuple], cfg: ViewsConfig) -> int:
         desc=f"{cfg.split} ({cfg.views_per_chunk} views a chunk)",
     )
     instances = 0
-    workers = min(cfg.workers or os.cpu_count() or 1, max(1, len(jobs)))
-    if workers == 1:
-        results = map(_render_chunk, jobs)
-        for _, n in results:
-            instances += n
-            bar.update(1)
-    else:
-        ctx = mp.get_context("spawn")  # each worker opens its own EGL context
-        with ctx.Pool(workers, initializer=worker_init) as pool:
-            for _, n in pool.imap_unordered(_render_chunk, jobs, chunksize=1):
-                instances += n
-                bar.update(1)
+    for _, n in run_jobs(_render_chunk, jobs, cfg.workers):
+        instances += n
+        bar.update(1)
     bar.close()
     return instances

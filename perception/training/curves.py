@@ -32,8 +32,15 @@ def plot_run(
             b.plot([h["step"] for h in val], [scale * h[key] for h in val], style, label=label)
         b.legend()
     b.set(xlabel="step", ylabel=score_label, title="validation", ylim=(0, 100))
+    save_figure(fig, path, dpi=100)
+
+
+def save_figure(fig, path: Path, dpi: int = 110) -> None:
+    """Write a matplotlib figure atomically (a viewer never sees half a PNG) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
+    fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     os.replace(tmp, path)

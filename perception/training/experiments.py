@@ -213,6 +213,8 @@ def _plot(rows: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from perception.training.curves import save_figure
+
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for name, r in rows.items():
         if "add_s_auc" not in r["last"]:
@@ -225,8 +227,4 @@ def _plot(rows: dict, path: Path) -> None:
     ax[0].legend(fontsize=8)
     for a in ax:
         a.grid(alpha=0.3)
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path)

@@ -75,6 +75,8 @@ def plot(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from perception.training.curves import save_figure
+
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for name, (s, a) in runs.items():
         ax.plot(s, a, "o-", label=name)
@@ -86,8 +88,4 @@ def plot(
     ax.set(xscale="log", xlabel="training samples seen", ylabel="validation ADD(S) AUC")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path)
