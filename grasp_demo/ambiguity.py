@@ -41,10 +41,15 @@ def rivals(
 
 
 def robust(
-    grasps: GraspSet, pose: np.ndarray, others: list[np.ndarray], cfg: AmbiguityConfig
+    grasps: GraspSet,
+    pose: np.ndarray,
+    others: list[np.ndarray],
+    cfg: AmbiguityConfig,
+    axisymmetric: bool = False,
 ) -> np.ndarray:
     """(K,) whether candidate k, planned at `pose`, is also a candidate of the object at each
-    pose in `others` (the same TCP pose in the world, seen from that pose's object frame)."""
+    pose in `others` (the same TCP pose in the world, seen from that pose's object frame); for
+    an axisymmetric hand (the cup) the turn about the approach does not matter."""
     keep = np.ones(len(grasps), bool)
     if not others or not len(grasps):
         return keep
@@ -60,6 +65,9 @@ def robust(
                 keep[k] = False
                 continue
             approach = grasps.poses[j, :3, 2] @ local[k, :3, 2] >= cos
+            if axisymmetric:
+                keep[k] = bool(approach.any())
+                continue
             closing = np.abs(grasps.poses[j, :3, 1] @ local[k, :3, 1]) >= cos  # either way
             keep[k] = bool((approach & closing).any())
     return keep

@@ -51,6 +51,11 @@ def interpolate(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
     return (Ta @ mink.SE3.exp(delta * s)).as_matrix()
 
 
+def _find(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int | None:
+    i = mujoco.mj_name2id(model, kind, name)
+    return None if i < 0 else i
+
+
 def robot_collision_geoms(model: mujoco.MjModel, bodies: tuple[str, ...]) -> list[int]:
     ids = []
     for b in bodies:
@@ -76,9 +81,16 @@ class ArmController:
         self.substeps = max(1, int(round(config.control_dt / model.opt.timestep)))
         self.arm_qpos = np.array([model.jnt_qposadr[model.joint(j).id] for j in names.ARM_JOINTS])
         self.arm_act = np.array([model.actuator(a).id for a in names.ARM_ACTUATORS])
-        self.gripper_act = model.actuator(names.GRIPPER_ACTUATOR).id
+        # The vacuum cup has no fingers: no gripper actuator, no finger joints.
+        self.gripper_act = _find(model, mujoco.mjtObj.mjOBJ_ACTUATOR, names.GRIPPER_ACTUATOR)
+        self.suction_act = _find(model, mujoco.mjtObj.mjOBJ_ACTUATOR, names.SUCTION_ACTUATOR)
         self.finger_qpos = np.array(
-            [model.jnt_qposadr[model.joint(j).id] for j in names.FINGER_JOINTS]
+            [
+                model.jnt_qposadr[j]
+                for j in (_find(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names.FINGER_JOINTS)
+                if j is not None
+            ],
+            int,
         )
         self.configuration = mink.Configuration(model)
         self.tcp_task = mink.FrameTask(
@@ -101,8 +113,11 @@ class ArmController:
         ]
         self.limits = list(self.base_limits)
         self.q_cmd = data.qpos.copy()
+        tool = (names.HAND, *names.FINGERS, names.SUCTION_TOOL, names.SUCTION_CUP)
         self.hand_geoms = robot_collision_geoms(
-            model, (names.HAND, *names.FINGERS, "link7", "link6")
+            model,
+            tuple(b for b in tool if _find(model, mujoco.mjtObj.mjOBJ_BODY, b) is not None)
+            + ("link7", "link6"),
         )
 
     # --- collision avoidance ------------------------------------------------------------
@@ -128,6 +143,7 @@ class ArmController:
         return T
 
     def finger_opening(self) -> float:
+        """The opening between the fingers, metres (0 for the vacuum cup)."""
         return float(self.data.qpos[self.finger_qpos].sum())
 
     def _tick(self, target: np.ndarray | None) -> None:
@@ -185,6 +201,23 @@ class ArmController:
         err = np.linalg.norm(self.tcp_pose()[:3, 3] - target[:3, 3])
         raise ControlFailure(f"the arm stalled {err * 1000:.0f} mm from its target")
 
+    def move_until(self, target: np.ndarray, stop: Callable[[], bool], speed: float = 0.03) -> bool:
+        """A guarded move: follow a straight path of the TCP to `target` and stop as soon as
+        `stop()` holds (checked every tick); whether it did. Stalling on the way is no failure."""
+        start = self.tcp_pose()
+        self.q_cmd[self.arm_qpos] = self.data.qpos[self.arm_qpos]
+        dist = np.linalg.norm(target[:3, 3] - start[:3, 3])
+        ticks = max(1, int(np.ceil(dist / speed / self.cfg.control_dt)))
+        for k in range(1, ticks + 1):
+            self._tick(interpolate(start, target, k / ticks))
+            if stop():
+                return True
+        for _ in range(int(self.cfg.settle_time / self.cfg.control_dt)):  # the servos lag
+            self._tick(target)
+            if stop():
+                return True
+        return False
+
     def move_joints(self, q_arm: np.ndarray, speed: float = 0.8) -> None:
         """Joint-space min-jerk move of the arm to `q_arm`: needs no IK, so it always applies."""
         start = self.data.qpos[self.arm_qpos].copy()
@@ -197,6 +230,8 @@ class ArmController:
 
     def gripper(self, close: bool) -> float:
         """Open or close; returns the finger opening once the fingers stop, metres."""
+        if self.gripper_act is None:
+            raise ControlFailure("this robot has no fingers to open or close")
         self.data.ctrl[self.gripper_act] = 0.0 if close else names.GRIPPER_CTRL_OPEN
         last = self.finger_opening()
         ticks = int(self.cfg.gripper_time / self.cfg.control_dt)
@@ -207,3 +242,10 @@ class ArmController:
                 break
             last = now
         return self.finger_opening()
+
+    def suction(self, on: bool, settle: float = 0.3) -> None:
+        """Switch the vacuum on (full pull) or off, then let it act for `settle` seconds."""
+        if self.suction_act is None:
+            raise ControlFailure("this robot has no vacuum cup")
+        self.data.ctrl[self.suction_act] = 1.0 if on else 0.0
+        self.hold(settle)

@@ -17,7 +17,7 @@ import numpy as np
 from grasp_demo import ambiguity
 from grasp_demo.ambiguity import AmbiguityConfig
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
-from grasp_demo.grasps import cached_grasps
+from grasp_demo.hands import make_hand
 from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
@@ -40,6 +40,7 @@ class EpisodeConfig:
     pose_source: str = "oracle"
     masks: str = "oracle"
     robot: str = "embedded"
+    hand: str = "franka"  # franka | suction: what the Panda's flange carries
     models: Path | None = None
     checkpoint: Path | None = None
     refiner: Path | None = None
@@ -115,21 +116,6 @@ def _body_geoms(model: mujoco.MjModel, body: str) -> list[int]:
     ]
 
 
-def _touching(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> set[str]:
-    """The names of the bodies in contact with `body` now."""
-    obj = model.body(body).id
-    touched = set()
-    for c in data.contact[: data.ncon]:
-        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
-        if obj in (b1, b2):
-            touched.add(model.body(b2 if b1 == obj else b1).name)
-    return touched
-
-
-def _touches_both_fingers(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> bool:
-    return set(names.FINGERS) <= _touching(model, data, body)
-
-
 class Episode:
     def __init__(self, config: EpisodeConfig, scene: Scene | None = None):
         self.cfg = config
@@ -139,6 +125,7 @@ class Episode:
             models=config.models,
             n_objects=config.n_objects,
             robot=config.robot,
+            hand=config.hand,
             placement=config.placement,
         )
         if config.target != "all":
@@ -147,7 +134,8 @@ class Episode:
         self.viewer = LiveViewer(m, d) if config.viewer else None
         self.recorder = Recorder(config.record)
         self.ctl = ArmController(m, d, config.controller, on_tick=self._on_tick)
-        self.planner = GraspPlanner(m, self.scene.table_top_z, config.planner)
+        self.hand = make_hand(config.hand)
+        self.planner = GraspPlanner(m, self.scene.table_top_z, config.planner, self.hand)
         self.pose_source = PoseSource(
             config.pose_source,
             self.scene,
@@ -199,8 +187,7 @@ class Episode:
 
     def _in_hand(self, name: str) -> bool:
         body = self.scene.object(name).names.body
-        hand = {names.HAND, *names.FINGERS}
-        return bool(hand & _touching(self.scene.model, self.scene.data, body))
+        return self.hand.in_contact(self.scene.model, self.scene.data, body)
 
     def _order(self) -> list[str]:
         if self.cfg.target != "all":
@@ -270,7 +257,7 @@ class Episode:
         if name in result.verification:
             record.score = float(result.verification[name].score)
             record.confident = bool(result.confident[name])
-        grasps = cached_grasps(obj.model)
+        grasps = self.hand.grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         allowed = None
         if result.confident.get(name) is False:
@@ -280,14 +267,24 @@ class Episode:
                 obj.model.points,
                 self.cfg.ambiguity,
             )
-            allowed = ambiguity.robust(grasps, est, others, self.cfg.ambiguity)
+            allowed = ambiguity.robust(
+                grasps, est, others, self.cfg.ambiguity, self.hand.axisymmetric
+            )
             record.rivals = len(others)
         plan, why = self.planner.plan(
-            grasps, est, obstacles, self.scene.data.qpos.copy(), exclude=exclude, allowed=allowed
+            grasps,
+            est,
+            obstacles,
+            self.scene.data.qpos.copy(),
+            exclude=exclude,
+            allowed=allowed,
+            obj=obj.model,
         )
         self.recorder.grasps(
             name,
-            candidates_in_world(grasps, est) if grasps.feasible else np.zeros((0, 4, 4)),
+            candidates_in_world(grasps, est, self.hand.axisymmetric)
+            if grasps.feasible
+            else np.zeros((0, 4, 4)),
             None if plan is None else plan.grasp,
         )
         if plan is None:
@@ -336,17 +333,19 @@ class Episode:
             # IK keeps away from the other objects only, or it would stop short of low grasps.
             phase = "to the grasp"
             self.ctl.avoid(self._obstacle_geoms(exclude=name)[1:])
-            self.ctl.move_to(plan.grasp, speed=0.1)
-            phase = "closing"
-            opening = self.ctl.gripper(close=True)
-            if opening < 0.002:
-                raise ControlFailure("the gripper closed on nothing")
+            try:
+                self.ctl.move_to(plan.grasp, speed=0.1)
+            except ControlFailure:
+                if not (self.hand.stops_on_contact and self._in_hand(name)):
+                    raise
+            phase = "closing" if self.hand.name == "franka" else "sealing"
+            self.hand.take(self.ctl, obj.names.body)
             phase = "lifting"
             self.ctl.avoid([])
             self.ctl.move_to(plan.lift, speed=0.15)
             self.ctl.hold(self.cfg.hold_time)
             record.lift = float(d.body(obj.names.body).xpos[2] - z_rest)
-            held = _touches_both_fingers(m, d, obj.names.body)
+            held = self.hand.holds(m, d, obj.names.body)
             if record.lift >= self.cfg.success_height and held:
                 record.outcome, record.reason = "success", f"lifted {record.lift * 100:.1f} cm"
             else:
@@ -366,7 +365,7 @@ class Episode:
         """Drop what the hand holds beside the table, then return home."""
         if holding:
             self._to_drop()
-        self.ctl.gripper(close=False)
+        self.hand.release(self.ctl)
         self._shake_off()
         self.ctl.move_joints(names.HOME_ARM_QPOS)
 
@@ -396,8 +395,8 @@ class Episode:
                 return
 
     def _recover(self) -> None:
-        """After a failure: open, back off along the approach if the arm can, and go home."""
-        self.ctl.gripper(close=False)
+        """After a failure: let go, back off along the approach if the arm can, and go home."""
+        self.hand.release(self.ctl)
         try:
             back = self.ctl.tcp_pose()
             back[:3, 3] -= 0.08 * back[:3, 2]

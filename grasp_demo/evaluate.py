@@ -2,7 +2,8 @@
 
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
         --pose-source oracle [icp wposenet] [--masks learned|oracle] [--models DIR] \\
-        [--placement drop|upright] [--max-attempts 3] [--workers 2] [--out DIR]
+        [--placement drop|upright] [--hand franka|suction] [--max-attempts 3] \\
+        [--workers 2] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
 PNG plot (`grasp_demo.evaluation`).
@@ -32,6 +33,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
     p.add_argument("--robot", default="embedded")
+    p.add_argument("--hand", default="franka", choices=("franka", "suction"))
     p.add_argument(
         "--masks",
         default="learned",
@@ -66,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             n_objects=args.n_objects,
             placement=args.placement,
             robot=args.robot,
+            hand=args.hand,
             masks=args.masks,
             models=args.models,
             max_attempts=args.max_attempts,

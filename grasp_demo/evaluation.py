@@ -47,6 +47,7 @@ class EvaluationConfig:
     n_objects: int = 5
     placement: str = "drop"
     robot: str = "embedded"
+    hand: str = "franka"
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None
@@ -64,6 +65,7 @@ class EvaluationConfig:
                 n_objects=self.n_objects,
                 placement=self.placement,
                 robot=self.robot,
+                hand=self.hand,
                 checkpoint=self.checkpoint,
                 refiner=self.refiner,
                 masks=self.masks,
@@ -257,7 +259,7 @@ def write_report(episodes: list[dict], command: str, out: Path) -> str:
     seeds = sorted({e["config"]["seed"] for e in episodes})
     title = (
         f"Grasping on {first['scene']}, {len(seeds)} episodes from seed {seeds[0]}, "
-        f"robot {first['robot']}, masks {first['masks']}"
+        f"robot {first['robot']}, hand {first.get('hand', 'franka')}, masks {first['masks']}"
     )
     out.mkdir(parents=True, exist_ok=True)
     md = markdown(results, title)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -148,26 +149,35 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
     return GraspSet(np.asarray(poses)[order], np.asarray(widths)[order], np.asarray(scores)[order])
 
 
-def _cache_dir() -> Path:
+def cache_dir() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "wposenet-grasp" / "grasps"
+
+
+def memoised(
+    model: ObjectModel, key: str, compute: Callable[[], GraspSet], cache: Path | None = None
+) -> GraspSet:
+    """`compute()`'s candidates, kept on disk under the model's geometry and `key` (the kind of
+    candidates, their version and configuration): written atomically, read back next time."""
+    h = hashlib.sha256()
+    for arr in (model.vertices, model.faces, model.points):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(key.encode())
+    path = (cache or cache_dir()) / f"{model.name}_{h.hexdigest()[:16]}.npz"
+    if path.exists():
+        with np.load(path) as z:
+            return GraspSet(z["poses"], z["widths"], z["scores"])
+    grasps = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.npz")
+    np.savez(tmp, poses=grasps.poses, widths=grasps.widths, scores=grasps.scores)
+    os.replace(tmp, path)
+    return grasps
 
 
 def cached_grasps(
     model: ObjectModel, cfg: GraspConfig = GraspConfig(), cache: Path | None = None
 ) -> GraspSet:
     """`compute_grasps`, memoised on disk by the model's geometry and the configuration."""
-    h = hashlib.sha256()
-    for arr in (model.vertices, model.faces, model.points):
-        h.update(np.ascontiguousarray(arr).tobytes())
-    h.update(repr((VERSION, sorted(asdict(cfg).items()))).encode())
-    path = (cache or _cache_dir()) / f"{model.name}_{h.hexdigest()[:16]}.npz"
-    if path.exists():
-        with np.load(path) as z:
-            return GraspSet(z["poses"], z["widths"], z["scores"])
-    grasps = compute_grasps(model, cfg)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.npz")
-    np.savez(tmp, poses=grasps.poses, widths=grasps.widths, scores=grasps.scores)
-    os.replace(tmp, path)
-    return grasps
+    key = repr((VERSION, sorted(asdict(cfg).items())))
+    return memoised(model, key, lambda: compute_grasps(model, cfg), cache)

@@ -12,7 +12,9 @@ import mink
 import mujoco
 import numpy as np
 
-from grasp_demo.grasps import GraspSet, hand_collides
+from grasp_demo.grasps import GraspSet
+from grasp_demo.hands import FrankaHand, Hand
+from scenes.objects.model import ObjectModel
 from scenes.robot import names
 
 
@@ -47,33 +49,46 @@ class Obstacle:
     points_world: np.ndarray
 
 
-def candidates_in_world(grasps: GraspSet, object_pose: np.ndarray) -> np.ndarray:
-    """(K, 4, 4) world TCP poses, each turned by 180 degrees about its approach when that keeps
-    the hand closer to its home orientation (the grasp is the same; joint 7 turns less)."""
+HOME_X = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
+
+
+def candidates_in_world(
+    grasps: GraspSet, object_pose: np.ndarray, axisymmetric: bool = False
+) -> np.ndarray:
+    """(K, 4, 4) world TCP poses, each turned about its approach to keep the hand closer to its
+    home orientation (joint 7 turns less): by 180 degrees, which leaves a parallel-jaw grasp the
+    same, or for an axisymmetric hand (the cup) by whatever angle brings x nearest home."""
     world = object_pose[None] @ grasps.poses
-    home_x = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
-    flip = world[:, :3, 0] @ home_x < 0
+    if axisymmetric and len(world):
+        z = world[:, :3, 2]
+        x = HOME_X - (z @ HOME_X)[:, None] * z
+        norm = np.linalg.norm(x, axis=1)
+        turn = norm > 1e-3  # an approach along home x keeps its own turn
+        x[turn] /= norm[turn, None]
+        world[turn, :3, 0] = x[turn]
+        world[turn, :3, 1] = np.cross(z[turn], x[turn])
+        return world
+    flip = world[:, :3, 0] @ HOME_X < 0
     world[flip, :3, 0] *= -1
     world[flip, :3, 1] *= -1
     return world
 
 
-_CORNERS = np.array(
-    [[sx * 0.011, sy * 0.06, 0.011] for sx in (-1, 1) for sy in (-1, 1)]
-    + [[sx * 0.025, sy * 0.1, -0.045] for sx in (-1, 1) for sy in (-1, 1)]
-)
-
-
-def _lowest_corner(T: np.ndarray) -> np.ndarray:
-    """(K,) height of the lowest corner of the open hand's fingertips and palm, poses (K, 4, 4)."""
-    return (np.einsum("kij,nj->kni", T[:, :3, :3], _CORNERS) + T[:, None, :3, 3])[..., 2].min(1)
+def _lowest_corner(T: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """(K,) height of the lowest of the hand's corners (TCP frame) at the poses (K, 4, 4)."""
+    return (np.einsum("kij,nj->kni", T[:, :3, :3], corners) + T[:, None, :3, 3])[..., 2].min(1)
 
 
 class GraspPlanner:
     def __init__(
-        self, model: mujoco.MjModel, table_z: float, config: PlannerConfig = PlannerConfig()
+        self,
+        model: mujoco.MjModel,
+        table_z: float,
+        config: PlannerConfig = PlannerConfig(),
+        hand: Hand | None = None,
     ):
         self.model, self.table_z, self.cfg = model, table_z, config
+        self.hand = hand or FrankaHand()
         self.configuration = mink.Configuration(model)
         self.task = mink.FrameTask(
             names.TCP_SITE, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1e-3
@@ -129,23 +144,30 @@ class GraspPlanner:
         q_start: np.ndarray,
         exclude: frozenset[int] = frozenset(),
         allowed: np.ndarray | None = None,
+        obj: ObjectModel | None = None,
     ) -> tuple[GraspPlan | None, str]:
         """The best feasible plan, or None and the reason none was found; candidates in
-        `exclude` (indices in `grasps`: those that already failed) are not planned again, and
+        `exclude` (indices in `grasps`: those that already failed) are not planned again,
         where `allowed` (K,) is given only those it marks are (the grasps that hold whichever
-        pose hypothesis is right)."""
+        pose hypothesis is right), and where `obj` is given only those from which the hand can
+        carry its weight."""
         if not grasps.feasible:
             return None, "no feasible grasp for this object"
-        world = candidates_in_world(grasps, object_pose)
+        hand = self.hand
+        world = candidates_in_world(grasps, object_pose, hand.axisymmetric)
         down = -world[:, 2, 2]  # cos of the approach's angle from straight down
         ok = down >= np.cos(np.radians(self.cfg.max_tilt_deg))
         reasons = {"approach from below": int((~ok).sum())}
         pre = world.copy()
         pre[:, :3, 3] -= self.cfg.approach_offset * world[:, :3, 2]
-        lowest = np.minimum(_lowest_corner(world), _lowest_corner(pre))
+        lowest = np.minimum(_lowest_corner(world, hand.corners), _lowest_corner(pre, hand.corners))
         on_table = ok & (lowest < self.table_z + self.cfg.table_clearance)
         reasons["table"] = int(on_table.sum())
         ok &= ~on_table
+        if obj is not None:
+            heavy = ok & ~hand.can_hold(world, obj, object_pose)
+            reasons["too heavy for the hand there"] = int(heavy.sum())
+            ok &= ~heavy
         if allowed is not None:
             reasons["depends on which pose is right"] = int((ok & ~allowed).sum())
             ok &= allowed
@@ -168,7 +190,7 @@ class GraspPlanner:
             checked += 1
             for name, pts in obstacle_points:
                 local = (pts - world[k][:3, 3]) @ world[k][:3, :3]
-                if hand_collides(local[None], self.cfg.approach_offset)[0]:
+                if hand.collides(local[None], self.cfg.approach_offset)[0]:
                     ok[k] = False
                     reasons[f"hits {name}"] = reasons.get(f"hits {name}", 0) + 1
                     break
@@ -178,6 +200,7 @@ class GraspPlanner:
             ) + ")"
         # Prefer robust grasps from above: they need the least of the arm.
         order = [k for k in np.argsort(rank)[::-1] if ok[k]][: self.cfg.ik_candidates]
+        world[:, :3, 3] += hand.press * world[:, :3, 2]
         for k in order:
             pre = world[k].copy()
             pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]

@@ -2,7 +2,8 @@
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
-    [--masks learned|oracle] [--robot embedded|menagerie] [--models DIR]
+    [--masks learned|oracle] [--robot embedded|menagerie] [--hand franka|suction]
+    [--placement drop|upright] [--models DIR]
     [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer]
 
 The recording goes to recordings/<scene>_seed<S>.rrd unless --save names another file;
@@ -57,6 +58,9 @@ def parser() -> argparse.ArgumentParser:
         help="segmentation checkpoint for --masks learned (default: shipped weights)",
     )
     p.add_argument("--robot", default="embedded", help="embedded or menagerie")
+    p.add_argument(
+        "--hand", default="franka", choices=("franka", "suction"), help="the Panda's end effector"
+    )
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     sinks.add_arguments(p)
     p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")
@@ -121,6 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         pose_source=args.pose_source,
         masks=args.masks,
         robot=args.robot,
+        hand=args.hand,
         models=args.models,
         checkpoint=args.checkpoint,
         refiner=args.refiner,
@@ -135,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(
         f"{args.scene} seed {args.seed}: pose source {args.pose_source}, masks {args.masks}, "
-        f"robot {args.robot}"
+        f"robot {args.robot}, hand {args.hand}"
     )
     print(f"{'object':24s} {'outcome':12s} {'pose err':>9s} {'time':>6s}  detail")
     for p in result.picks:

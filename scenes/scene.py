@@ -46,6 +46,7 @@ class Scene:
     table_top_z: float
     robot_base: np.ndarray  # world position of link0
     settle_time: float = 0.0  # simulated seconds it took the objects to come to rest
+    hand: str = "franka"  # what the Panda's flange carries: "franka" or "suction"
     _renderer: FrameRenderer | None = field(default=None, repr=False)
 
     # --- poses ----------------------------------------------------------------------

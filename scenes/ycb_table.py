@@ -39,6 +39,7 @@ class YcbTableConfig:
     n_objects: int = 5
     objects: tuple[str, ...] | None = None  # these exactly, instead of a random draw
     robot: str = "embedded"
+    hand: str = "franka"  # "franka" (the parallel-jaw hand) or "suction" (a vacuum cup)
     randomization: Randomization = field(default_factory=Randomization)
     intrinsics: CameraIntrinsics = field(default_factory=CameraIntrinsics.realsense_d435)
     settle_max_time: float = 3.0  # simulated seconds
@@ -280,7 +281,7 @@ def compile_scene(
     rand = config.randomization
     # The robot's spec is the root: attaching it under a prefix would rename its
     # joints and actuators away from the Menagerie's names.
-    spec = build_robot_spec(config.robot)
+    spec = build_robot_spec(config.robot, config.hand)
     spec.modelname = "ycb_table"
     base = np.array([0.0, 0.0, TABLE_TOP])
     spec.body(names.LINKS[0]).pos = base.tolist()
@@ -308,6 +309,8 @@ def set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     for joint, q in zip(names.ARM_JOINTS, names.HOME_ARM_QPOS, strict=True):
         data.joint(joint).qpos = q
         data.actuator(names.ARM_ACTUATORS[names.ARM_JOINTS.index(joint)]).ctrl = q
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, names.GRIPPER_ACTUATOR) < 0:
+        return  # the vacuum cup: no fingers to open
     for joint in names.FINGER_JOINTS:
         data.joint(joint).qpos = names.FINGER_OPEN
     data.actuator(names.GRIPPER_ACTUATOR).ctrl = names.GRIPPER_CTRL_OPEN
@@ -407,6 +410,7 @@ def build_ycb_table(
             name="ycb_table",
             seed=seed,
             robot=config.robot,
+            hand=config.hand,
             model=model,
             data=data,
             objects=objects,

@@ -11,8 +11,9 @@ from grasp_demo.episode import Episode, EpisodeConfig
 from grasp_demo.recording import read_recording
 from grasp_demo.recording.layout import VIEW_NAMES
 from grasp_demo.recording.reader import component
-from grasp_demo.recording.recorder import ROBOT_BODIES, summary_markdown, wireframe
+from grasp_demo.recording.recorder import summary_markdown, wireframe
 from scenes import build_scene
+from scenes.robot import names as robot_names
 
 SEED, TARGET = 3, "061_foam_brick"
 
@@ -58,7 +59,7 @@ def test_objects_are_textured_meshes_and_the_robot_has_its_geometry(episode):
     for name in names:
         mesh = rec.meshes[f"/world/objects/{name}/mesh"]
         assert mesh["textured"] and mesh["vertices"] > 8, name
-    for body in ROBOT_BODIES:
+    for body in robot_names.LINKS + (robot_names.HAND, *robot_names.FINGERS):  # Franka hand
         assert any(m.startswith(f"/world/robot/{body}/") for m in rec.meshes), body
     assert "/world/table/table_top" in rec.meshes and "/world/floor" in rec.meshes
 

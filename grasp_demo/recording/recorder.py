@@ -47,7 +47,12 @@ HYPOTHESES_SHOWN = 2
 OBSERVED_SHOWN = 600  # observed points per object
 POSES_EVERY = 2  # link and object poses every other control tick (25 Hz); scalars every tick
 FLUSH_EVERY = 1000  # ticks of series kept before they are sent (20 s of simulated time)
-ROBOT_BODIES = names.LINKS + (names.HAND,) + names.FINGERS
+# The arm's links and whichever hand it carries (the Franka hand and fingers, or the cup).
+ROBOT_BODIES = names.LINKS + (names.HAND, *names.FINGERS, names.SUCTION_TOOL, names.SUCTION_CUP)
+
+
+def _robot_bodies(model: mujoco.MjModel) -> list[str]:
+    return [b for b in ROBOT_BODIES if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) >= 0]
 
 
 def _mesh3d(mesh: GeomMesh) -> rr.Mesh3D:
@@ -132,7 +137,7 @@ class Recorder:
         self.rec.log("world/table", _transform(_body_pose(data, "table")), static=True)
         for mesh in body_meshes(model, "table"):
             self.rec.log(f"world/table/{mesh.geom}", _mesh3d(mesh), static=True)
-        for body in ROBOT_BODIES:
+        for body in _robot_bodies(model):
             for mesh in body_meshes(model, body):
                 self.rec.log(f"world/robot/{body}/{mesh.geom}", _mesh3d(mesh), static=True)
         labels = [rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0, 0))]
@@ -170,9 +175,10 @@ class Recorder:
     def robot_poses(self, data: mujoco.MjData) -> None:
         if self.enabled:
             if self._robot_ids is None:
-                self._robot_ids = [data.model.body(b).id for b in ROBOT_BODIES]
+                self._robot_bodies = _robot_bodies(data.model)
+                self._robot_ids = [data.model.body(b).id for b in self._robot_bodies]
             ids = self._robot_ids
-            entities = [f"world/robot/{b}" for b in ROBOT_BODIES]
+            entities = [f"world/robot/{b}" for b in self._robot_bodies]
             self.series.poses(entities, self.step, self.sim_time, data.xpos[ids], data.xmat[ids])
 
     def object_poses(self, poses: dict[str, np.ndarray]) -> None:

@@ -5,17 +5,23 @@ from __future__ import annotations
 import mujoco
 
 from scenes.errors import SceneError
+from scenes.robot import names
 from scenes.robot.menagerie import build_menagerie_panda_spec
 from scenes.robot.panda import build_panda_spec
+from scenes.robot.suction_cup import mount_suction_cup
 
 ROBOTS = {"embedded": build_panda_spec, "menagerie": build_menagerie_panda_spec}
 
 
-def build_robot_spec(robot: str = "embedded") -> mujoco.MjSpec:
-    """The Panda's spec by name: "embedded" (default) or "menagerie"."""
+def build_robot_spec(robot: str = "embedded", hand: str = "franka") -> mujoco.MjSpec:
+    """The Panda's spec by name: "embedded" (default) or "menagerie", with the Franka hand
+    (default) or the vacuum cup ("suction") on its flange."""
     if robot not in ROBOTS:
         raise SceneError(f"unknown robot {robot!r}; choose one of: {', '.join(ROBOTS)}")
-    return ROBOTS[robot]()
+    if hand not in names.HANDS:
+        raise SceneError(f"unknown hand {hand!r}; choose one of: {', '.join(names.HANDS)}")
+    spec = ROBOTS[robot]()
+    return mount_suction_cup(spec) if hand == "suction" else spec
 
 
 __all__ = ["ROBOTS", "build_robot_spec"]

@@ -15,6 +15,11 @@ GRAVCOMP_BODIES = LINKS[1:] + (HAND,) + FINGERS
 TCP_SITE = "ee_site"
 HOME_KEY = "home"
 FINGER_TENDON = "split"
+# The vacuum cup that may replace the Franka hand (scenes.robot.suction_cup).
+SUCTION_TOOL = "suction_tool"
+SUCTION_CUP = "suction_cup"
+SUCTION_ACTUATOR = "suction"
+HANDS = ("franka", "suction")
 
 # Franka's ready pose with the fingers open (panda.md).
 HOME_ARM_QPOS = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, np.pi / 2, -np.pi / 4])

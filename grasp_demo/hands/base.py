@@ -1,0 +1,70 @@
+"""What a hand on the Panda's flange must offer the planner and the episode: its grasp candidates
+for an object, its shape (collisions, the table), and how it takes, holds and lets go."""
+
+from __future__ import annotations
+
+import abc
+
+import mujoco
+import numpy as np
+
+from grasp_demo.controller import ArmController
+from grasp_demo.grasps import GraspSet
+from scenes.objects.model import ObjectModel
+
+
+def touching(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> set[str]:
+    """The names of the bodies in contact with `body` now."""
+    obj = model.body(body).id
+    touched = set()
+    for c in data.contact[: data.ncon]:
+        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+        if obj in (b1, b2):
+            touched.add(model.body(b2 if b1 == obj else b1).name)
+    return touched
+
+
+class Hand(abc.ABC):
+    """A hand: the scene builds the robot with `name` on its flange (`build_scene(hand=...)`)."""
+
+    name: str
+    bodies: tuple[str, ...]  # the robot's bodies that touch what the hand holds
+    # TCP-frame points at the hand's extremities: the lowest must clear the table.
+    corners: np.ndarray
+    # A turn about the approach changes nothing (a round cup): the planner picks the turn.
+    axisymmetric: bool = False
+    # The grasp lies this far past the candidate along the approach, and the arm may stall on
+    # the object before it gets there (a cup pressed onto a surface): metres, and whether it may.
+    press: float = 0.0
+    stops_on_contact: bool = False
+
+    @abc.abstractmethod
+    def grasps(self, model: ObjectModel) -> GraspSet:
+        """The candidates for this object, TCP poses in its frame, best first."""
+
+    @abc.abstractmethod
+    def collides(self, points_tcp: np.ndarray, clearance: float) -> np.ndarray:
+        """(...,) whether the hand at a TCP pose, swept in from `clearance` back along the
+        approach, would pass through any of the points (..., N, 3) in that TCP frame."""
+
+    def can_hold(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
+        """(K,) whether the hand at the world TCP poses (K, 4, 4) can carry the object at `pose`
+        against gravity; the candidates already account for it unless a hand says otherwise."""
+        return np.ones(len(world), bool)
+
+    @abc.abstractmethod
+    def take(self, ctl: ArmController, body: str) -> None:
+        """At the grasp pose: close on / attach to the object `body`; raises ControlFailure
+        with the reason when the hand did not get hold of it."""
+
+    @abc.abstractmethod
+    def release(self, ctl: ArmController) -> None:
+        """Let go of whatever the hand holds."""
+
+    @abc.abstractmethod
+    def holds(self, model: mujoco.MjModel, data: mujoco.MjData, body: str) -> bool:
+        """Whether the hand holds the object `body` now."""
+
+    def in_contact(self, model: mujoco.MjModel, data: mujoco.MjData, body: str) -> bool:
+        """Whether any part of the hand touches the object `body`."""
+        return bool(set(self.bodies) & touching(model, data, body))
