@@ -24,6 +24,34 @@ def menagerie_root() -> Path:
 
 
 ROBOTS = ["embedded", "menagerie"]
+CRACKER = "003_cracker_box"
+
+
+def _flat_box_scene(hand: str):
+    """The cracker box lying on its widest face (15.8 x 21 cm: wider than the Franka hand's 8 cm
+    both ways) in the middle of the workspace, at rest; the Panda carries `hand`."""
+    import mujoco
+    import numpy as np
+
+    from scenes import build_scene
+
+    scene = build_scene("ycb_table", seed=1, objects=(CRACKER,), hand=hand)
+    obj = scene.objects[0]
+    joint = scene.data.joint(obj.names.joint)
+    quat = [np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0]  # model x (6 cm thick) to the vertical
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.array(quat))
+    lowest = (np.vstack(obj.model.collision) @ rot.reshape(3, 3).T)[:, 2].min()
+    joint.qpos[:] = [0.5, 0.0, scene.table_top_z - lowest + 0.001, *quat]
+    joint.qvel[:] = 0
+    mujoco.mj_step(scene.model, scene.data, nstep=250)
+    return scene
+
+
+@pytest.fixture
+def flat_box_scene():
+    """A function of the hand: the cracker box lying flat, wider than the Franka hand."""
+    return _flat_box_scene
 
 
 @pytest.fixture(params=ROBOTS)

@@ -1,47 +1,29 @@
-import mujoco
 import numpy as np
 import pytest
 
 from grasp_demo.episode import Episode, EpisodeConfig
 from grasp_demo.hands import FrankaHand, SuctionHand, make_hand
 from grasp_demo.planner import candidates_in_world
-from scenes import build_scene
 from scenes.objects.object_set import ObjectSet
 
 CRACKER = "003_cracker_box"
 
 
-def _flat_box_scene(hand: str):
-    """The cracker box lying on its widest face (15.8 x 21 cm: wider than the Franka hand's 8 cm
-    both ways) in the middle of the workspace, at rest."""
-    scene = build_scene("ycb_table", seed=1, objects=(CRACKER,), hand=hand)
-    obj = scene.objects[0]
-    joint = scene.data.joint(obj.names.joint)
-    quat = [np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0]  # model x (6 cm thick) to the vertical
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, np.array(quat))
-    lowest = (np.vstack(obj.model.collision) @ rot.reshape(3, 3).T)[:, 2].min()
-    joint.qpos[:] = [0.5, 0.0, scene.table_top_z - lowest + 0.001, *quat]
-    joint.qvel[:] = 0
-    mujoco.mj_step(scene.model, scene.data, nstep=250)
-    return scene
-
-
-def test_a_box_flat_on_the_table_is_picked_by_the_cup_and_not_by_the_franka_hand():
+def test_a_box_flat_on_the_table_is_picked_by_the_cup_and_not_by_the_franka_hand(flat_box_scene):
     franka = Episode(
-        EpisodeConfig(target=CRACKER, max_attempts=1), scene=_flat_box_scene("franka")
+        EpisodeConfig(target=CRACKER, max_attempts=1), scene=flat_box_scene("franka")
     ).pick(CRACKER)
     assert franka.outcome == "no grasp", franka.reason
     suction = Episode(
         EpisodeConfig(target=CRACKER, hand="suction", max_attempts=1),
-        scene=_flat_box_scene("suction"),
+        scene=flat_box_scene("suction"),
     ).pick(CRACKER)
     assert suction.outcome == "success", suction.reason
     assert suction.lift >= 0.10
 
 
-def test_the_seal_check_fails_where_there_is_nothing_to_seal_on():
-    scene = _flat_box_scene("suction")
+def test_the_seal_check_fails_where_there_is_nothing_to_seal_on(flat_box_scene):
+    scene = flat_box_scene("suction")
     ep = Episode(EpisodeConfig(target=CRACKER, hand="suction"), scene=scene)
     from grasp_demo.controller import ControlFailure
 
