@@ -17,7 +17,7 @@ import numpy as np
 from grasp_demo import ambiguity
 from grasp_demo.ambiguity import AmbiguityConfig
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
-from grasp_demo.hands import make_hand
+from grasp_demo.hands import HANDS, make_hand
 from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
@@ -40,7 +40,9 @@ class EpisodeConfig:
     pose_source: str = "oracle"
     masks: str = "oracle"
     robot: str = "embedded"
-    hand: str = "franka"  # franka | suction: what the Panda's flange carries
+    # franka | suction: what the Panda's flange carries; "franka+suction": the hand first, then
+    # a tool change to the cup for the objects the hand left on the table (either order)
+    hand: str = "franka"
     models: Path | None = None
     checkpoint: Path | None = None
     refiner: Path | None = None
@@ -74,6 +76,7 @@ class PickRecord:
     rivals: int = 0  # an ambiguous pose: the other hypotheses every grasp had to suit
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
     sim_seconds: float = 0.0
+    hand: str = "franka"  # the hand of the last attempt
 
 
 @dataclass
@@ -98,6 +101,36 @@ class EpisodeResult:
         }
 
 
+def parse_hands(hand: str) -> list[str]:
+    """ "franka", "suction", or several joined by "+" (tool changes, in that order)."""
+    hands = hand.split("+")
+    unknown = [h for h in hands if h not in HANDS]
+    if unknown or len(set(hands)) != len(hands):
+        raise ValueError(
+            f"unknown hand {hand!r}; choose {', '.join(HANDS)}, or both joined by '+' "
+            "(franka+suction: a tool change to the cup for what the hand left)"
+        )
+    return hands
+
+
+def _after(earlier: PickRecord | None, later: PickRecord) -> PickRecord:
+    """An object's record once another hand has had its turn: the later one, with the
+    earlier hand's attempts counted and its outcomes kept."""
+    if earlier is None:
+        return later
+    if later.outcome == "left the table":
+        later.attempts = 0
+    if earlier.outcome in ("success", "failed"):  # else the later hand made the first attempt
+        later.first_attempt = earlier.first_attempt or earlier.outcome
+    later.attempts += earlier.attempts if earlier.outcome in ("success", "failed") else 0
+    later.earlier = (
+        earlier.earlier + [f"{earlier.hand}: {earlier.outcome}: {earlier.reason}"] + later.earlier
+    )
+    later.seconds += earlier.seconds
+    later.sim_seconds += earlier.sim_seconds
+    return later
+
+
 def _plain(value):
     """A configuration value as JSON has it (paths as strings, nested options as dicts)."""
     if isinstance(value, Path):
@@ -119,13 +152,16 @@ def _body_geoms(model: mujoco.MjModel, body: str) -> list[int]:
 class Episode:
     def __init__(self, config: EpisodeConfig, scene: Scene | None = None):
         self.cfg = config
+        self.hands = parse_hands(config.hand)
+        if scene is not None and scene.hand != self.hands[0]:
+            raise ValueError(f"the scene carries the {scene.hand} hand, not {self.hands[0]}")
         self.scene = scene or build_scene(
             config.scene,
             seed=config.seed,
             models=config.models,
             n_objects=config.n_objects,
             robot=config.robot,
-            hand=config.hand,
+            hand=self.hands[0],
             placement=config.placement,
         )
         if config.target != "all":
@@ -133,9 +169,7 @@ class Episode:
         m, d = self.scene.model, self.scene.data
         self.viewer = LiveViewer(m, d) if config.viewer else None
         self.recorder = Recorder(config.record)
-        self.ctl = ArmController(m, d, config.controller, on_tick=self._on_tick)
-        self.hand = make_hand(config.hand)
-        self.planner = GraspPlanner(m, self.scene.table_top_z, config.planner, self.hand)
+        self._attach(self.hands[0])
         self.pose_source = PoseSource(
             config.pose_source,
             self.scene,
@@ -153,6 +187,25 @@ class Episode:
         self.recorder.object_poses(
             {o.name: self.scene.object_pose(o.name) for o in self.scene.objects}
         )
+
+    def _attach(self, hand: str) -> None:
+        """The controller, hand and planner for the scene's robot as it is now."""
+        m, d = self.scene.model, self.scene.data
+        self.ctl = ArmController(m, d, self.cfg.controller, on_tick=self._on_tick)
+        self.hand = make_hand(hand)
+        self.planner = GraspPlanner(m, self.scene.table_top_z, self.cfg.planner, self.hand)
+
+    def change_hand(self, hand: str) -> None:
+        """A tool change at home: the same world, in its state now, with `hand` on the flange."""
+        self.ctl.move_joints(names.HOME_ARM_QPOS)
+        old = self.scene
+        self.scene = old.with_hand(hand)
+        old.close()
+        self._attach(hand)
+        self.recorder.robot_change(self.scene.model)
+        if self.viewer is not None:
+            self.viewer.close()
+            self.viewer = LiveViewer(self.scene.model, self.scene.data)
 
     def _on_tick(self, data: mujoco.MjData) -> None:
         if self.viewer is not None:
@@ -414,13 +467,25 @@ class Episode:
 
     def run(self) -> EpisodeResult:
         start = time.perf_counter()
-        picks = []
         on_table = [n for n in self._order() if self._in_workspace(n)]
-        for name in on_table:
-            if self._in_workspace(name):
-                picks.append(self.pick_with_retries(name))
-            else:  # knocked off the table, or carried away, by an earlier pick
-                picks.append(PickRecord(name, "left the table", "moved by an earlier pick"))
+        records: dict[str, PickRecord] = {}
+        for k, hand in enumerate(self.hands):
+            left = [n for n in on_table if n not in records or records[n].outcome != "success"]
+            if k:
+                left = [n for n in left if records[n].outcome != "left the table"]
+                if not left:
+                    break
+                self.change_hand(hand)
+            for name in self._order():
+                if name not in left:
+                    continue
+                if self._in_workspace(name):
+                    record = self.pick_with_retries(name)
+                else:  # knocked off the table, or carried away, by an earlier pick
+                    record = PickRecord(name, "left the table", "moved by an earlier pick")
+                record.hand = hand
+                records[name] = _after(records.get(name), record)
+        picks = [records[n] for n in on_table]
         cfg = {
             k: _plain(v)
             for k, v in asdict(self.cfg).items()

@@ -2,7 +2,7 @@
 
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
         --pose-source oracle [icp wposenet] [--masks learned|oracle] [--models DIR] \\
-        [--placement drop|upright] [--hand franka|suction] [--max-attempts 3] \\
+        [--placement drop|upright] [--hand franka|suction|franka+suction] [--max-attempts 3] \\
         [--workers 2] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from grasp_demo.evaluation import OUTPUTS, EvaluationConfig, run_episodes, write_report
+from grasp_demo.hands import HAND_CHOICES
 from scenes.outputs import refuse_overwrite
 
 
@@ -33,7 +34,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
     p.add_argument("--robot", default="embedded")
-    p.add_argument("--hand", default="franka", choices=("franka", "suction"))
+    p.add_argument("--hand", default="franka", choices=HAND_CHOICES)
     p.add_argument(
         "--masks",
         default="learned",

@@ -136,6 +136,10 @@ def _object_row(picks: list[dict], errors: list[float]) -> dict:
         "not_perceived": c["not perceived"],
         "left_the_table": c["left the table"],
         "mean_pose_error_mm": 1000 * float(np.mean(errors)) if errors else None,
+        # after a tool change: which hand picked them
+        "picked_by": dict(
+            Counter(p.get("hand", "franka") for p in picks if p["outcome"] == "success")
+        ),
     }
 
 
@@ -202,6 +206,15 @@ def markdown(results: dict, title: str) -> str:
             f"{_interval(o['within_attempts'])} | {o['no_grasp']} | {o['not_perceived']} | "
             f"{o['left_the_table']} | {r['episodes']} | {r['seconds_per_episode']:.1f} |"
         )
+    if any(len(results[src]["overall"].get("picked_by", {})) > 1 for src in sources):
+        lines += [
+            "",
+            "Picked by each hand (a tool change to the second hand for what the first left):",
+            "",
+        ]
+        for src in sources:
+            by = results[src]["overall"].get("picked_by", {})
+            lines.append(f"- {src}: " + ", ".join(f"{h} {n}" for h, n in by.items()))
     lines += [
         "",
         "Clearance per object (picked / on the table; in brackets: no feasible grasp):",

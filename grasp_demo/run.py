@@ -2,7 +2,7 @@
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
-    [--masks learned|oracle] [--robot embedded|menagerie] [--hand franka|suction]
+    [--masks learned|oracle] [--robot embedded|menagerie] [--hand franka|suction|franka+suction]
     [--placement drop|upright] [--models DIR]
     [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer]
 
@@ -18,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.recording import sinks
 
@@ -59,7 +60,11 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--robot", default="embedded", help="embedded or menagerie")
     p.add_argument(
-        "--hand", default="franka", choices=("franka", "suction"), help="the Panda's end effector"
+        "--hand",
+        default="franka",
+        choices=HAND_CHOICES,
+        help="the Panda's end effector; franka+suction: a tool change to the cup for what the "
+        "hand left on the table",
     )
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     sinks.add_arguments(p)
@@ -145,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'object':24s} {'outcome':12s} {'pose err':>9s} {'time':>6s}  detail")
     for p in result.picks:
         err = f"{p.pose_error * 1000:6.1f} mm" if p.pose_error is not None else " " * 9
-        print(f"{p.object:24s} {p.outcome:12s} {err} {p.seconds:5.1f}s  {p.reason}")
+        by = f"{p.hand}: " if "+" in args.hand else ""  # which hand, after a tool change
+        print(f"{p.object:24s} {p.outcome:12s} {err} {p.seconds:5.1f}s  {by}{p.reason}")
     ok = sum(p.outcome == "success" for p in result.picks)
     print(
         f"{ok} of {len(result.picks)} picked in {result.seconds:.1f} s"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -33,6 +34,11 @@ def pose_matrix(pos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
     return m
 
 
+# Sizes of a joint's position and velocity by mjtJoint: free, ball, slide, hinge.
+_QPOS_SIZE = {0: 7, 1: 4, 2: 1, 3: 1}
+_DOF_SIZE = {0: 6, 1: 3, 2: 1, 3: 1}
+
+
 @dataclass(eq=False)
 class Scene:
     name: str
@@ -47,6 +53,8 @@ class Scene:
     robot_base: np.ndarray  # world position of link0
     settle_time: float = 0.0  # simulated seconds it took the objects to come to rest
     hand: str = "franka"  # what the Panda's flange carries: "franka" or "suction"
+    # Builds this world again with another hand (the scene's builder sets it): see with_hand.
+    rebuild: Callable[[str], Scene] | None = field(default=None, repr=False)
     _renderer: FrameRenderer | None = field(default=None, repr=False)
 
     # --- poses ----------------------------------------------------------------------
@@ -136,6 +144,31 @@ class Scene:
             camera_to_world=self.camera_pose(),
             objects=tuple(gts),
         )
+
+    def with_hand(self, hand: str) -> Scene:
+        """The same world with `hand` on the Panda's flange (a tool change), in this scene's
+        state now: the positions and velocities of every joint both models have (the arm's and
+        the objects'), the arm's controls and the time carry over."""
+        if self.rebuild is None:
+            raise ValueError(f"the {self.name} scene cannot be rebuilt with another hand")
+        new = self.rebuild(hand)
+        old_m, new_m = self.model, new.model
+        for j in range(new_m.njnt):
+            old = mujoco.mj_name2id(old_m, mujoco.mjtObj.mjOBJ_JOINT, new_m.joint(j).name)
+            if old < 0:
+                continue  # the fingers of a hand that is gone
+            n_q = _QPOS_SIZE[int(new_m.jnt_type[j])]
+            n_v = _DOF_SIZE[int(new_m.jnt_type[j])]
+            qa, qb = new_m.jnt_qposadr[j], old_m.jnt_qposadr[old]
+            va, vb = new_m.jnt_dofadr[j], old_m.jnt_dofadr[old]
+            new.data.qpos[qa : qa + n_q] = self.data.qpos[qb : qb + n_q]
+            new.data.qvel[va : va + n_v] = self.data.qvel[vb : vb + n_v]
+        for a in range(new_m.nu):
+            old = mujoco.mj_name2id(old_m, mujoco.mjtObj.mjOBJ_ACTUATOR, new_m.actuator(a).name)
+            new.data.ctrl[a] = self.data.ctrl[old] if old >= 0 else 0.0
+        new.data.time = self.data.time
+        mujoco.mj_forward(new_m, new.data)
+        return new
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -7,6 +7,7 @@ at the workspace from across the table, 0.8 to 1.2 m from every object.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import mujoco
@@ -422,6 +423,9 @@ def build_ycb_table(
         )
         problems = _problems(model, data, objects, config, scene.camera_pose())
         if not problems:
+            scene.rebuild = lambda hand: build_ycb_table(
+                seed, object_set, dataclasses.replace(config, hand=hand)
+            )
             return scene
     raise SceneError(
         f"no valid ycb_table scene for seed {seed} in {config.max_attempts} attempts; last: "

@@ -1,10 +1,12 @@
 import numpy as np
 import pytest
 
-from grasp_demo.episode import Episode, EpisodeConfig
+from grasp_demo.episode import Episode, EpisodeConfig, parse_hands
 from grasp_demo.hands import FrankaHand, SuctionHand, make_hand
 from grasp_demo.planner import candidates_in_world
+from grasp_demo.recording import read_recording
 from scenes.objects.object_set import ObjectSet
+from scenes.robot import names
 
 CRACKER = "003_cracker_box"
 
@@ -60,3 +62,38 @@ def test_hands_by_name():
     assert isinstance(make_hand("suction"), SuctionHand)
     with pytest.raises(ValueError, match="unknown hand"):
         make_hand("magnet")
+
+
+def test_a_tool_change_keeps_the_world_as_it_is(flat_box_scene):
+    franka = flat_box_scene("franka")
+    name = franka.objects[0].name
+    cup = franka.with_hand("suction")
+    assert cup.hand == "suction" and cup.data.time == franka.data.time
+    assert np.allclose(cup.object_pose(name), franka.object_pose(name))  # moved by the test
+    arm = [franka.model.joint(j).qposadr[0] for j in names.ARM_JOINTS]
+    arm_cup = [cup.model.joint(j).qposadr[0] for j in names.ARM_JOINTS]
+    assert np.allclose(cup.data.qpos[arm_cup], franka.data.qpos[arm])
+    assert np.allclose(cup.camera_pose(), franka.camera_pose())  # the same camera, table, light
+
+
+def test_the_cup_takes_over_what_the_franka_hand_left(flat_box_scene, tmp_path):
+    path = tmp_path / "change.rrd"
+    ep = Episode(
+        EpisodeConfig(target=CRACKER, hand="franka+suction", record=path),
+        scene=flat_box_scene("franka"),
+    )
+    (record,) = ep.run().picks
+    assert record.outcome == "success" and record.hand == "suction", record.reason
+    assert record.earlier and record.earlier[0].startswith("franka: no grasp")
+    assert record.first_attempt == "success"  # the hand never attempted: the cup's was first
+    rec = read_recording(path)
+    for body in (names.SUCTION_TOOL, names.SUCTION_CUP, names.HAND):
+        assert any(m.startswith(f"/world/robot/{body}/") for m in rec.meshes), body
+
+
+def test_hands_joined_by_plus_are_tool_changes_in_order():
+    assert parse_hands("franka+suction") == ["franka", "suction"]
+    with pytest.raises(ValueError, match="unknown hand 'franka\\+franka'"):
+        parse_hands("franka+franka")
+    with pytest.raises(ValueError, match="unknown hand 'gripper'"):
+        parse_hands("gripper")

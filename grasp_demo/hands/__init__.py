@@ -7,6 +7,8 @@ from grasp_demo.hands.franka import FrankaHand
 from grasp_demo.hands.suction import SuctionHand, SuctionHandConfig
 
 HANDS: dict[str, type[Hand]] = {"franka": FrankaHand, "suction": SuctionHand}
+# What an episode's --hand may be: one hand, or both with a tool change between them.
+HAND_CHOICES = ("franka", "suction", "franka+suction", "suction+franka")
 
 
 def make_hand(name: str) -> Hand:
@@ -17,6 +19,7 @@ def make_hand(name: str) -> Hand:
 
 
 __all__ = [
+    "HAND_CHOICES",
     "HANDS",
     "FrankaHand",
     "Hand",

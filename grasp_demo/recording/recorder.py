@@ -149,6 +149,27 @@ class Recorder:
             labels.append(rr.AnnotationInfo(id=obj_id, label=name, color=colour))
         self.rec.log("world/camera/image", rr.AnnotationContext(labels), static=True)
 
+    def robot_change(self, model: mujoco.MjModel) -> None:
+        """A tool change: the new hand's bodies get their meshes, hidden before now; the old
+        hand's are hidden from now on (their meshes are static, so they are scaled to nothing)."""
+        if not self.enabled:
+            return
+        old = self._robot_bodies if self._robot_ids is not None else []
+        new = _robot_bodies(model)
+        hidden = rr.Transform3D(scale=0.0)
+        for body in (b for b in new if b not in old):
+            for mesh in body_meshes(model, body):
+                self.rec.log(f"world/robot/{body}/{mesh.geom}", _mesh3d(mesh), static=True)
+            self.rec.set_time("sim_time", duration=0.0)
+            self.rec.set_time("step", sequence=0)
+            self.rec.log(f"world/robot/{body}", hidden)
+        self.rec.set_time("sim_time", duration=self.sim_time)
+        self.rec.set_time("step", sequence=self.step)
+        for body in (b for b in old if b not in new):
+            self.rec.log(f"world/robot/{body}", hidden)
+        self.rec.disable_timeline("step")
+        self._robot_ids = None  # the bodies' ids are the new model's
+
     # --- every control tick ---------------------------------------------------------------
     def tick(
         self,
