@@ -362,11 +362,16 @@ def summary_markdown(summary: dict) -> str:
         lines.append(
             f"| {p['object']} | {p['outcome']} | {num(p.get('pose_error'), 1000)}"
             f" | {num(p.get('rotation_error_deg'))} | {num(p.get('score'), fmt='.2f')}"
-            f" | {confident} | {p['seconds']:.1f} | {p['reason']} |"
+            f" | {confident} | {p['seconds']:.1f} | {_by_hand(summary, p)}{p['reason']} |"
         )
     picked = sum(p["outcome"] == "success" for p in summary["picks"])
     lines.append(f"\n{picked} of {len(summary['picks'])} picked in {summary['seconds']:.1f} s")
     return "\n".join(lines)
+
+
+def _by_hand(summary: dict, pick: dict) -> str:
+    """"suction: " where the episode changed tools, so that the detail says which hand."""
+    return f"{pick.get('hand')}: " if "+" in str(summary["config"].get("hand", "")) else ""
 
 
 def _distinct(a: tuple, b: tuple, metres: float = 0.01, degrees: float = 10.0) -> bool:
