@@ -200,7 +200,6 @@ class GraspPlanner:
             ) + ")"
         # Prefer robust grasps from above: they need the least of the arm.
         order = [k for k in np.argsort(rank)[::-1] if ok[k]][: self.cfg.ik_candidates]
-        world[:, :3, 3] += hand.press * world[:, :3, 2]
         for k in order:
             pre = world[k].copy()
             pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]

@@ -8,8 +8,8 @@ from scenes.robot import build_robot_spec, names
 from scenes.robot.suction_cup import DEFAULT, rim_offsets
 
 
-def test_the_cup_replaces_the_franka_hand_and_keeps_the_arm_names():
-    model = build_robot_spec("embedded", hand="suction").compile()
+def test_the_cup_replaces_the_franka_hand_and_keeps_the_arm_names(robot):
+    model = build_robot_spec(robot, hand="suction").compile()
     find = lambda kind, n: mujoco.mj_name2id(model, kind, n)  # noqa: E731
     for gone in (names.HAND, *names.FINGERS):
         assert find(mujoco.mjtObj.mjOBJ_BODY, gone) < 0
@@ -18,6 +18,10 @@ def test_the_cup_replaces_the_franka_hand_and_keeps_the_arm_names():
     for kept in names.ARM_ACTUATORS + (names.SUCTION_ACTUATOR,):
         assert find(mujoco.mjtObj.mjOBJ_ACTUATOR, kept) >= 0
     assert model.nq == 7 and model.nu == 8
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(names.HOME_KEY).id)
+    mujoco.mj_forward(model, data)
+    assert np.allclose(data.qpos, names.HOME_ARM_QPOS)
     assert model.actuator(names.SUCTION_ACTUATOR).trntype == mujoco.mjtTrn.mjTRN_BODY
 
 

@@ -33,9 +33,7 @@ class Hand(abc.ABC):
     corners: np.ndarray
     # A turn about the approach changes nothing (a round cup): the planner picks the turn.
     axisymmetric: bool = False
-    # The grasp lies this far past the candidate along the approach, and the arm may stall on
-    # the object before it gets there (a cup pressed onto a surface): metres, and whether it may.
-    press: float = 0.0
+    # The arm may stall on the object on its way to the grasp (a cup meeting its surface).
     stops_on_contact: bool = False
 
     @abc.abstractmethod
