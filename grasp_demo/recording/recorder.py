@@ -370,7 +370,7 @@ def summary_markdown(summary: dict) -> str:
 
 
 def _by_hand(summary: dict, pick: dict) -> str:
-    """"suction: " where the episode changed tools, so that the detail says which hand."""
+    """ "suction: " where the episode changed tools, so that the detail says which hand."""
     return f"{pick.get('hand')}: " if "+" in str(summary["config"].get("hand", "")) else ""
 
 
