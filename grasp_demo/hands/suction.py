@@ -69,16 +69,27 @@ class SuctionHand(Hand):
 
     def sealed_share(self, model: mujoco.MjModel, data: mujoco.MjData, body: str) -> float:
         """The share of the rim's spheres lying on the object now (within `seal_gap`)."""
-        cup, obj = model.body(names.SUCTION_CUP).id, model.body(body).id
-        rim = {
-            g for g in range(model.ngeom) if model.geom_bodyid[g] == cup and model.geom_contype[g]
-        }
+        obj = model.body(body).id
+        rim = self._rim_geoms(model)
         on = set()
         for c in data.contact[: data.ncon]:
             for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
                 if a in rim and model.geom_bodyid[b] == obj and c.dist <= self.config.seal_gap:
                     on.add(a)
         return len(on) / max(1, len(rim))
+
+    def _rim_geoms(self, model: mujoco.MjModel) -> frozenset[int]:
+        """The rim spheres' geom ids, found once per model (the seal is checked every tick of
+        the guarded approach)."""
+        if getattr(self, "_rim_model", None) is not model:
+            cup = model.body(names.SUCTION_CUP).id
+            self._rim = frozenset(
+                g
+                for g in range(model.ngeom)
+                if model.geom_bodyid[g] == cup and model.geom_contype[g]
+            )
+            self._rim_model = model
+        return self._rim
 
     def take(self, ctl: ArmController, body: str) -> None:
         """A guarded move along the approach until the rim lies on the object (at most `reach`
