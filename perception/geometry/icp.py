@@ -85,7 +85,8 @@ class PointToPlaneIcp:
             src = (observed[None] - t[:, None]) @ R
             d, idx = self.tree.query(src.reshape(-1, 3))
             w = (d < max_d).reshape(B, N).astype(np.float64)
-            m, n = self.points[idx].reshape(B, N, 3), self.normals[idx].reshape(B, N, 3)
+            m = np.take(self.points, idx, axis=0).reshape(B, N, 3)
+            n = np.take(self.normals, idx, axis=0).reshape(B, N, 3)
             A = np.concatenate(
                 [_cross(src.reshape(-1, 3), n.reshape(-1, 3)).reshape(B, N, 3), n], axis=2
             )

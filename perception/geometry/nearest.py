@@ -30,5 +30,6 @@ class NearestGrid:
         cell = np.floor((q - self.origin) / self.voxel).astype(np.int64)
         np.clip(cell, 0, self.shape - 1, out=cell)
         idx = self._flat[cell @ self._strides]
-        diff = q - self.points[idx]
+        # np.take gathers rows several times faster than fancy indexing on short arrays.
+        diff = q - np.take(self.points, idx, axis=0)
         return np.sqrt(np.einsum("ij,ij->i", diff, diff)), idx

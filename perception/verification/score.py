@@ -46,16 +46,20 @@ class ScoreConfig:
 
 @dataclass(frozen=True)
 class Observation:
-    """What the camera saw of one object: the image (0..1), depth (metres, 0 where missing),
-    the object's mask, K, and its observed points in the camera frame."""
+    """What the camera saw of one object: the image (uint8, as rendered), depth (metres, 0
+    where missing), the object's mask, K, and its observed points in the camera frame."""
 
     rgb: np.ndarray
     depth: np.ndarray
     mask: np.ndarray
     K: np.ndarray
     points: np.ndarray
-    detail: np.ndarray  # the image less its Gaussian blur (sigma 8 px) around the object
+    detail: np.ndarray  # the image (0..1) less its Gaussian blur (sigma 8 px) around the object
     detail_origin: tuple[int, int]  # (row, column) of detail's first pixel in the image
+
+    def colours_at(self, pixel: np.ndarray) -> np.ndarray:
+        """(n, 3) colours in 0..1 at flat pixel indices (row * width + column)."""
+        return self.rgb.reshape(-1, 3)[pixel] * np.float32(1 / 255)
 
     @classmethod
     def from_frame(
@@ -64,26 +68,36 @@ class Observation:
         """At most `points` observed points, drawn uniformly (seeded) from the mask's pixels
         with depth: enough to fix a rigid pose."""
         depth = np.where(np.isfinite(depth), depth, 0.0)  # NaN or infinite: missing
-        vs, us = np.nonzero(mask & (depth > 0))
-        image = rgb.astype(np.float32) / 255.0
-        detail, origin = _detail(image, mask)
+        mask = np.asarray(mask, dtype=bool)
+        box = _box(mask)
+        y0, x0, y1, x1 = box if box else (0, 0, 0, 0)
+        vs, us = np.nonzero(mask[y0:y1, x0:x1] & (depth[y0:y1, x0:x1] > 0))
         keep = np.random.default_rng(0).permutation(len(vs))[:points]
-        vs, us = vs[keep], us[keep]
+        vs, us = vs[keep] + y0, us[keep] + x0
         z = depth[vs, us].astype(np.float64)
         pts = np.stack([(us - K[0, 2]) / K[0, 0] * z, (vs - K[1, 2]) / K[1, 1] * z, z], 1)
-        return cls(image, depth, mask.astype(bool), K, pts, detail, origin)
+        detail, origin = _detail(rgb, box)
+        return cls(np.asarray(rgb), depth, mask, K, pts, detail, origin)
 
 
-def _detail(image: np.ndarray, mask: np.ndarray, sigma: float = 8.0, pad: int = 24):
-    """The image less its Gaussian blur, over the mask's box grown by `pad` pixels: fine
+def _box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(row0, col0, row1, col1), ends exclusive, of the mask's pixels; None when it has none.
+    From its rows' and columns' any(): a tenth of the cost of finding every pixel."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows) == 0:
+        return None
+    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
+def _detail(rgb: np.ndarray, box, sigma: float = 8.0, pad: int = 24):
+    """The image (0..1) less its Gaussian blur, over the mask's box grown by `pad` pixels: fine
     print without the shading across a curved surface."""
-    ys, xs = np.nonzero(mask)
-    if len(ys) == 0:
+    if box is None:
         return np.zeros((1, 1, 3), np.float32), (0, 0)
-    y0, x0 = max(0, ys.min() - pad), max(0, xs.min() - pad)
-    y1, x1 = min(image.shape[0], ys.max() + pad + 1), min(image.shape[1], xs.max() + pad + 1)
-    crop = image[y0:y1, x0:x1]
-    return crop - cv2.GaussianBlur(crop, (0, 0), sigma), (int(y0), int(x0))
+    y0, x0 = max(0, box[0] - pad), max(0, box[1] - pad)
+    y1, x1 = min(rgb.shape[0], box[2] + pad), min(rgb.shape[1], box[3] + pad)
+    crop = rgb[y0:y1, x0:x1].astype(np.float32) / 255.0
+    return crop - cv2.GaussianBlur(crop, (0, 0), sigma), (y0, x0)
 
 
 @dataclass(frozen=True)
@@ -131,7 +145,7 @@ def score(
     silhouette = float(explained.sum() / counted.sum()) if counted.any() else 0.0
     colour = fine_colour = 0.0
     if explained.sum() >= cfg.min_samples:
-        seen = obs.rgb[vi[explained], ui[explained]]
+        seen = obs.colours_at(vi[explained] * w + ui[explained])
         colour = ncc(model.colours[inside][explained], seen)
         oy, ox = obs.detail_origin
         seen_fine = obs.detail[vi[explained] - oy, ui[explained] - ox]
@@ -147,20 +161,22 @@ def score(
     return Score(total, colour, silhouette, fitness, fine_colour)
 
 
-def _masked_ncc(a: np.ndarray, b: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """`ncc` of each hypothesis' masked rows: a (M, 3) model colours shared by all, b (H, M, 3)
-    the image's, m (H, M) bool -> (H,). One pass of sums (float64) instead of centring."""
-    w = m.astype(np.float64)
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    n = np.maximum(w.sum(axis=1), 1.0)[:, None]
-    sa, saa = w @ a, w @ (a * a)
-    wb = b * w[..., None]
-    sb, sbb, sab = wb.sum(axis=1), (wb * b).sum(axis=1), np.einsum("hmc,mc->hc", wb, a)
-    cov = sab - sa * sb / n
-    den = np.sqrt(np.maximum(saa - sa * sa / n, 0) * np.maximum(sbb - sb * sb / n, 0))
-    ok = den > 1e-9
-    corr = np.where(ok, cov / np.where(ok, den, 1.0), 0.0)
+def _grouped_ncc(group: np.ndarray, a: np.ndarray, b: np.ndarray, n_groups: int) -> np.ndarray:
+    """`ncc` of the rows of each group at once: a and b (n, 3) colours, group (n,) the group of
+    each row -> (n_groups,). Sums per group by `np.bincount` (float64), no (group, row) arrays."""
+    n = np.maximum(np.bincount(group, minlength=n_groups), 1).astype(np.float64)
+    corr = np.zeros((n_groups, 3))
+    ok = np.zeros((n_groups, 3), bool)
+    for c in range(3):
+        x, y = a[:, c].astype(np.float64), b[:, c].astype(np.float64)
+        sx = np.bincount(group, x, n_groups)
+        sy = np.bincount(group, y, n_groups)
+        cov = np.bincount(group, x * y, n_groups) - sx * sy / n
+        vx = np.maximum(np.bincount(group, x * x, n_groups) - sx * sx / n, 0)
+        vy = np.maximum(np.bincount(group, y * y, n_groups) - sy * sy / n, 0)
+        den = np.sqrt(vx * vy)
+        ok[:, c] = den > 1e-9
+        corr[:, c] = np.where(ok[:, c], cov / np.where(ok[:, c], den, 1.0), 0.0)
     count = ok.sum(axis=1)
     return np.where(count > 0, corr.sum(axis=1) / np.maximum(count, 1), 0.0)
 
@@ -173,49 +189,58 @@ def score_many(
     cfg: ScoreConfig,
     nearest=None,
 ) -> list[Score]:
-    """`score` of H hypotheses (H, 3, 3), (H, 3) at once: the same numbers, computed over
-    (H, M) arrays instead of H calls (verification scores dozens per object)."""
+    """`score` of H hypotheses (H, 3, 3), (H, 3) at once: the same numbers, from one matrix
+    product that places every sample under every hypothesis and flat arrays of the samples in
+    view (verification scores dozens of hypotheses per object)."""
     Rs, ts = np.asarray(Rs, dtype=np.float64), np.asarray(ts, dtype=np.float64)
-    if len(Rs) == 0:
+    H = len(Rs)
+    if H == 0:
         return []
-    RT = Rs.transpose(0, 2, 1)
-    p = model.points @ RT + ts[:, None]  # (H, M, 3); matmul, not einsum: 20x faster here
-    facing = ((model.normals @ RT) * p).sum(axis=2) < 0
-    z = p[..., 2]
+    # Row 3h + i of the stacked rotations gives coordinate i of every sample under hypothesis h.
+    p = (Rs.reshape(3 * H, 3) @ model.points.T).reshape(H, 3, -1) + ts[:, :, None]
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    # (R n) . (R m + t) = n . m + n . (R^T t): facing the camera without rotating the normals.
+    Rt_t = np.einsum("hji,hj->hi", Rs, ts)
+    facing = (Rt_t @ model.normals.T + np.einsum("ij,ij->i", model.normals, model.points)) < 0
     K = obs.K
     h, w = obs.depth.shape
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.rint(K[0, 0] * p[..., 0] / z + K[0, 2])
-        v = np.rint(K[1, 1] * p[..., 1] / z + K[1, 2])
-        inside = facing & (z > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    ui = np.where(inside, u, 0).astype(np.intp)
-    vi = np.where(inside, v, 0).astype(np.intp)
+    hyp, sample = np.nonzero(facing & (z > 0))
+    zf = z[hyp, sample]
+    u = np.rint(K[0, 0] * x[hyp, sample] / zf + K[0, 2])
+    v = np.rint(K[1, 1] * y[hyp, sample] / zf + K[1, 2])
+    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    hyp, sample, zf = hyp[inside], sample[inside], zf[inside]
+    ui, vi = u[inside].astype(np.intp), v[inside].astype(np.intp)
     pixel = vi * w + ui  # flat indices: one gather instead of a 2D fancy index
     d = obs.depth.reshape(-1)[pixel]
-    counted = inside & (d > 0) & (d >= z - cfg.tolerance)
-    explained = counted & (np.abs(d - z) <= cfg.tolerance) & obs.mask.reshape(-1)[pixel]
-    n_counted, n_explained = counted.sum(axis=1), explained.sum(axis=1)
+    counted = (d > 0) & (d >= zf - cfg.tolerance)
+    explained = counted & (np.abs(d - zf) <= cfg.tolerance) & obs.mask.reshape(-1)[pixel]
+    n_counted = np.bincount(hyp[counted], minlength=H)
+    n_explained = np.bincount(hyp[explained], minlength=H)
     silhouette = np.where(n_counted > 0, n_explained / np.maximum(n_counted, 1), 0.0)
+    colour = np.zeros(H)
+    fine = np.zeros(H)
     enough = n_explained >= cfg.min_samples
-    colour = np.zeros(len(Rs))
-    fine = np.zeros(len(Rs))
     if enough.any():
-        e = explained[enough]
-        seen = obs.rgb.reshape(-1, 3)[pixel[enough]]
-        colour[enough] = _masked_ncc(model.colours, seen, e)
+        keep = explained & enough[hyp]
+        he, se, pe = hyp[keep], sample[keep], pixel[keep]
+        colour = np.where(enough, _grouped_ncc(he, model.colours[se], obs.colours_at(pe), H), 0.0)
         oy, ox = obs.detail_origin
         dh, dw = obs.detail.shape[:2]
-        # Explained samples lie in the mask, inside the detail crop; the rest are masked out.
-        dy = np.clip(vi[enough] - oy, 0, dh - 1)
-        dx = np.clip(ui[enough] - ox, 0, dw - 1)
+        # Explained samples lie in the mask, inside the detail crop; clipped for safety.
+        dy = np.clip(vi[keep] - oy, 0, dh - 1)
+        dx = np.clip(ui[keep] - ox, 0, dw - 1)
         seen_fine = obs.detail.reshape(-1, 3)[dy * dw + dx]
-        fine[enough] = _masked_ncc(model.detail, seen_fine, e)
-    q = (obs.points[None] - ts[:, None]) @ Rs
-    dist, _ = (nearest or model.tree).query(q.reshape(-1, 3))
+        fine = np.where(enough, _grouped_ncc(he, model.detail[se], seen_fine, H), 0.0)
     n_obs = len(obs.points)
-    fitness = (
-        (dist.reshape(len(Rs), n_obs) < cfg.inlier).mean(axis=1) if n_obs else np.zeros(len(Rs))
-    )
+    if n_obs:
+        # (o - t) R = o R - t R for every hypothesis, again as one product: (N, H, 3).
+        q = (obs.points @ Rs.transpose(1, 0, 2).reshape(3, 3 * H)).reshape(n_obs, H, 3)
+        q -= np.einsum("hi,hij->hj", ts, Rs)
+        dist, _ = (nearest or model.tree).query(q.reshape(-1, 3))
+        fitness = (dist.reshape(n_obs, H) < cfg.inlier).mean(axis=0)
+    else:
+        fitness = np.zeros(H)
     total = (
         cfg.colour_weight * colour
         + cfg.fine_weight * fine
@@ -230,5 +255,5 @@ def score_many(
             float(fitness[k]),
             float(fine[k]),
         )
-        for k in range(len(Rs))
+        for k in range(H)
     ]
