@@ -53,6 +53,13 @@ def parser() -> argparse.ArgumentParser:
         help="also write dcm.md/dcm.json: a W-PoseNet checkpoint's DCM error per object against "
         "the best constant",
     )
+    p.add_argument(
+        "--verifier",
+        nargs="+",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="verifier settings other than the defaults (VerifierConfig fields, e.g. twins=48)",
+    )
     p.add_argument("--max-images", type=int, help="verified methods: the first images only")
     p.add_argument("--max-instances", type=int)
     p.add_argument("--out", type=Path, default=Path("eval"))
@@ -93,9 +100,24 @@ def configs(args: argparse.Namespace) -> list[EvalConfig]:
         cache=args.cache,
         verify=args.verify,
         max_images=args.max_images,
+        verifier=_pairs(args.verifier),
     )
+    if args.verifier:
+        from perception.evaluation.verified_evaluation import verifier_config
+
+        verifier_config(base.verifier)  # an unknown setting is refused before anything runs
     kinds = ("oracle", "learned") if args.masks == "both" else (args.masks,)
     return [replace(base, masks=k) for k in kinds]
+
+
+def _pairs(items: list[str]) -> tuple[tuple[str, str], ...]:
+    out = []
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--verifier {item!r}: expected FIELD=VALUE, e.g. twins=48")
+        out.append((name.strip(), value.strip()))
+    return tuple(out)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,3 +20,23 @@ def test_evaluate_defaults_to_the_shipped_weights_and_keeps_earlier_results(tiny
     for name in evaluate.OUTPUTS:
         assert (out / name).stat().st_size > 0
     assert evaluate.main(["--data", str(tiny_bop), "--split", "val", "--out", str(out)]) == 2
+
+
+def test_every_instance_is_written_for_analysis(tiny_bop, tmp_path):
+    out = tmp_path / "eval"
+    assert evaluate.main(["--data", str(tiny_bop), "--split", "val", "--out", str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "instances.jsonl").read_text().splitlines()]
+    summary = json.loads((out / "results.json").read_text())
+    n = summary["methods"]["wposenet"]["all_instances"]["n"]
+    assert sum(r["method"] == "wposenet" for r in rows) == n
+    assert all({"obj_id", "add_s", "re", "visib_fract"} <= set(r) for r in rows)
+
+
+def test_an_unknown_verifier_setting_is_refused_before_anything_runs(tiny_bop, tmp_path, capsys):
+    args = ["--data", str(tiny_bop), "--split", "val", "--verify", "--out", str(tmp_path / "e")]
+    assert evaluate.main([*args, "--verifier", "twin=48"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown verifier setting 'twin'" in err and "twins" in err
+    assert not (tmp_path / "e").exists()
+    with pytest.raises(SystemExit, match="FIELD=VALUE"):
+        evaluate.main([*args, "--verifier", "twins"])

@@ -27,7 +27,14 @@ from perception.geometry import metrics
 from perception.geometry.icp import PointToPlaneIcp
 from perception.nn import checkpoint, predict, registry
 
-OUTPUTS = ("results.md", "results.json", "auc_curves.png", "per_object.png", "occlusion.png")
+OUTPUTS = (
+    "results.md",
+    "results.json",
+    "instances.jsonl",
+    "auc_curves.png",
+    "per_object.png",
+    "occlusion.png",
+)
 ICP_COARSE = "ICP (coarse start)"
 
 
@@ -52,6 +59,8 @@ class EvalConfig:
     progress: bool = True
     verify: bool = False  # add each method followed by verification (whole frames)
     max_images: int | None = None  # verified methods: the first images only
+    # Verifier settings other than the defaults, (field, value) pairs of `VerifierConfig`.
+    verifier: tuple[tuple[str, str], ...] = ()
 
     @property
     def with_coarse_icp(self) -> bool:
@@ -501,5 +510,21 @@ def write_outputs(run: dict, summary: dict, out: Path, title: str) -> str:
     md = markdown(summary, title)
     (out / "results.md").write_text(md)
     (out / "results.json").write_text(json.dumps(summary, indent=1))
+    with (out / "instances.jsonl").open("w") as f:  # every instance's errors, to analyse
+        for method, rows in run["errors"].items():
+            for row in rows:
+                f.write(json.dumps({"method": method, **_plain(row)}) + "\n")
     plots(run, summary, out)
     return md
+
+
+def _plain(row: dict) -> dict:
+    """A per-instance row with JSON's types (numpy scalars as floats, infinite errors as null)."""
+    out = {}
+    for k, v in row.items():
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(v, float) and not np.isfinite(v):
+            v = None
+        out[k] = v
+    return out

@@ -8,6 +8,7 @@ that the segmentation misses, is a failure (infinite error), as in `pose_evaluat
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -17,10 +18,23 @@ from perception.data.bop import BopSplit, read_models
 from perception.data.crops import DEFAULT_CROP, noisy_depth
 from perception.geometry import metrics
 from perception.verification.models import from_bop
-from perception.verification.verifier import PoseVerifier
+from perception.verification.verifier import PoseVerifier, VerifierConfig
 
 ICP_VERIFIED = "ICP (coarse start) + verification"
 MARGINS = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6)
+
+
+def verifier_config(overrides=()) -> VerifierConfig:
+    """`VerifierConfig` with (field, value) overrides, each value read as its field's type."""
+    fields = {f.name: f for f in dataclasses.fields(VerifierConfig)}
+    kw = {}
+    for name, value in overrides:
+        if name not in fields or name in ("score", "symmetry"):
+            known = ", ".join(k for k in fields if k not in ("score", "symmetry"))
+            raise ValueError(f"unknown verifier setting {name!r}; known: {known}")
+        kind = type(getattr(VerifierConfig(), name))
+        kw[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+    return VerifierConfig(**kw)
 
 
 def _methods(cfg, estimator) -> list[str]:
@@ -53,6 +67,7 @@ def _row(obj_id: int, model, R, t, inst, v=None) -> dict:
         "visib_fract": inst.visib_fract,
         "confident": bool(v.confident) if v is not None else False,
         "margin": float(v.margin) if v is not None else None,
+        "score": float(v.score) if v is not None else None,
     }
 
 
@@ -118,7 +133,9 @@ def run_verified(cfg, device: torch.device) -> dict:
     split = BopSplit(cfg.data, cfg.split)
     models = read_models(cfg.data)
     # One verifier for both methods: each object's symmetries and look-up table made once.
-    verifier = PoseVerifier({m.name: m for m in from_bop(cfg.data).values()})
+    verifier = PoseVerifier(
+        {m.name: m for m in from_bop(cfg.data).values()}, verifier_config(cfg.verifier)
+    )
     estimator = None
     if cfg.checkpoint is not None:
         from perception.estimator import PoseEstimator

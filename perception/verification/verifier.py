@@ -27,10 +27,13 @@ class VerifierConfig:
     score: ScoreConfig = field(default_factory=ScoreConfig)
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
     coarse: bool = True  # add ICP's coarse starts to the hypotheses
-    coarse_keep: int = 10  # the best coarse starts kept after screening
+    # The search's breadth (coarse starts kept, twins, hypotheses polished again) was chosen on
+    # the validation split (docs/verification.md): 10, 24, 3 gave 92.4 ADD(S) AUC, 16, 72, 8
+    # 95.3, within the time target.
+    coarse_keep: int = 16  # the best coarse starts kept after screening
     coarse_iterations: int = 4  # ICP steps of each coarse start before screening
-    twins: int = 24  # near-symmetric twins tried, of the best polished hypotheses first
-    polished: int = 3  # the best scored hypotheses polished again and rescored
+    twins: int = 72  # near-symmetric twins tried, of the best polished hypotheses first
+    polished: int = 8  # the best scored hypotheses polished again and rescored
     screen_points: int = 150  # observed points for polishing and screening
     polish_iterations: int = 8
     points: int = 300  # observed points for the final, exact refinement
@@ -38,8 +41,9 @@ class VerifierConfig:
     coarse_points: int = 80  # observed points for screening the coarse starts
     grid: float = 0.004  # metres: cells of the nearest-point table used while polishing
     distinct: float = 0.02  # metres: hypotheses further apart than this are other poses
-    # Score margin above which a pose is confident: chosen on the validation split, where 0.3
-    # gave 98.9% of the confident poses within 2 cm ADD(S) (docs/verification.md).
+    # Score margin above which a pose is confident: the smallest whose share of confident poses
+    # within 2 cm ADD(S) on the validation split has its 95% Wilson lower bound at 98% or more
+    # (0.3: 99.3% of 71.5%, bound 98.4%; docs/verification.md).
     margin: float = 0.3
 
 
