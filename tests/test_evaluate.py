@@ -37,6 +37,8 @@ def test_an_unknown_verifier_setting_is_refused_before_anything_runs(tiny_bop, t
     assert evaluate.main([*args, "--verifier", "twin=48"]) == 2
     err = capsys.readouterr().err
     assert "unknown verifier setting 'twin'" in err and "twins" in err
+    assert evaluate.main([*args, "--verifier", "twins=many"]) == 2
+    assert "twins='many': expected int" in capsys.readouterr().err
     assert not (tmp_path / "e").exists()
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
         evaluate.main([*args, "--verifier", "twins"])

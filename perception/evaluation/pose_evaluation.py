@@ -519,7 +519,9 @@ def write_outputs(run: dict, summary: dict, out: Path, title: str) -> str:
 
 
 def _plain(row: dict) -> dict:
-    """A per-instance row with JSON's types (numpy scalars as floats, infinite errors as null)."""
+    """A per-instance row with JSON's types: numpy scalars as floats, infinite values as null
+    (an error: no pose, a failure; a verified pose's margin: no rival hypothesis, its score
+    not null)."""
     out = {}
     for k, v in row.items():
         if isinstance(v, np.generic):

@@ -26,14 +26,18 @@ MARGINS = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6)
 
 def verifier_config(overrides=()) -> VerifierConfig:
     """`VerifierConfig` with (field, value) overrides, each value read as its field's type."""
-    fields = {f.name: f for f in dataclasses.fields(VerifierConfig)}
+    fields = {f.name for f in dataclasses.fields(VerifierConfig)}
     kw = {}
     for name, value in overrides:
         if name not in fields or name in ("score", "symmetry"):
             known = ", ".join(k for k in fields if k not in ("score", "symmetry"))
             raise ValueError(f"unknown verifier setting {name!r}; known: {known}")
         kind = type(getattr(VerifierConfig(), name))
-        kw[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+        try:
+            kw[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+        except ValueError:
+            msg = f"verifier setting {name}={value!r}: expected {kind.__name__}"
+            raise ValueError(msg) from None
     return VerifierConfig(**kw)
 
 
