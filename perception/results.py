@@ -2,7 +2,7 @@
 depth-noise table on our rendered test split, regenerated from the weights by one command.
 
     python -m perception.results --data data/synth --out docs [--ablation runs/ablation]
-        [--workers 2] [--force]
+        [--workers 2] [--force] [--no-verify]
 
 Writes OUT/results.md and OUT/results/ (`perception.evaluation.results_report`).
 """
@@ -33,6 +33,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=2, help="refinement iterations")
     p.add_argument("--weights", type=Path, default=WEIGHTS, help="folder of the weights")
     p.add_argument("--force", action="store_true", help="replace an earlier report")
+    p.add_argument(
+        "--no-verify",
+        dest="verify",
+        action="store_false",
+        help="leave out the verified methods (the slowest evaluations)",
+    )
     return p
 
 
@@ -50,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         workers=args.workers,
         iterations=args.iterations,
         weights=args.weights,
+        verify=args.verify,
     )
     try:
         md = report(cfg)

@@ -59,10 +59,17 @@ def test_report_has_every_table_and_reuses_finished_evaluations(tiny_bop, weight
         assert heading in md
     for method in ("W-PoseNet + refiner", "DenseFusion + refiner", "| ICP"):
         assert method in md
+    # Every Table I analogue has the verified rows and how often their confidence is right.
+    assert md.count("W-PoseNet + refiner + verification") >= 3 * 2
+    assert md.count("ICP + verification") >= 3 * 2
+    assert md.count("flagged confident") == 3
     assert "| LRBP |" in md and "ordering" in md
     assert (out / "results" / "occlusion.png").stat().st_size > 0
     data = json.loads((out / "results" / "results.json").read_text())
     assert set(data["tables"]) == {"oracle", "learned", "noise"}
+    verified = data["tables"]["oracle"]["W-PoseNet + refiner + verification"]
+    assert 0 <= verified["confidence"]["confident_share"] <= 100
+    assert verified["mean_over_objects"]["add_s_auc"] >= 0
     assert len(data["ablation"]) == 6
     # A second report reuses every finished evaluation instead of redoing it.
     stamps = {p: p.stat().st_mtime_ns for p in work.iterdir()}

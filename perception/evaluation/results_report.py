@@ -18,12 +18,14 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from perception.evaluation import pose_evaluation as evaluate
-from perception.evaluation.pose_evaluation import EvalConfig, run_methods
+from perception.evaluation.pose_evaluation import EvalConfig, confidence_lines, run_methods
+from perception.evaluation.verified_evaluation import ICP_VERIFIED
 from perception.nn import checkpoint
 from perception.segmentation.guided_filter import DEFAULT as DEFAULT_GUIDED
 from perception.segmentation.mask_source import pipeline_key
 from perception.shipped import SEGMENTATION as SHIPPED_SEGMENTATION
 from perception.shipped import WEIGHTS
+from perception.verification.verifier import VerifierConfig
 from scenes import machine
 
 # The paper's Table III (LineMOD ADD(S), %): the ordering the ablation is compared with.
@@ -49,6 +51,7 @@ class Job:
     icp: bool
     masks: str = "oracle"
     depth_noise: bool = False
+    verify: bool = False  # the method followed by verification against the image (whole frames)
 
     @property
     def icp_baseline(self) -> bool:
@@ -71,6 +74,8 @@ def _job_key(job: Job, data: Path, split: str, iterations: int) -> str:
         "frames": len(list((data / split).glob("*/rgb/*"))),
         "rows": 2,  # the version of what a job's rows hold: bump when that changes
     }
+    if job.verify:  # verified poses depend on the verifier's settings
+        ident["verifier"] = repr(VerifierConfig())
     if job.masks == "learned":  # the masks depend on the segmentation and its pipeline
         ident["segmentation"] = _digest(str(SHIPPED_SEGMENTATION))
         ident["mask_pipeline"] = pipeline_key(DEFAULT_GUIDED)  # the jobs' LearnedMasks
@@ -94,8 +99,14 @@ def _run_job(task: tuple) -> tuple[str, str]:
         masks=job.masks,
         depth_noise=job.depth_noise,
         progress=False,
+        verify=job.verify,
     )
-    run = run_methods(cfg, torch.device("cpu"))
+    if job.verify:
+        from perception.evaluation.verified_evaluation import run_verified
+
+        run = run_verified(cfg, torch.device("cpu"))
+    else:
+        run = run_methods(cfg, torch.device("cpu"))
     tmp = Path(path).with_suffix(".tmp")
     tmp.write_text(json.dumps(run))
     os.replace(tmp, path)
@@ -166,15 +177,19 @@ def _method_names(arch: str, iterations: int) -> dict[str, str]:
         arch: n,
         f"{arch} + refiner x{iterations}": f"{n} + refiner",
         f"{arch} + ICP": f"{n} + refiner + ICP",
+        f"{arch} + refiner x{iterations} + verification": f"{n} + refiner + verification",
     }
+
+
+VERIFIED_NAMES = {"ICP (coarse start)": "ICP", ICP_VERIFIED: "ICP + verification"}
 
 
 def table_one(runs: list[dict], iterations: int) -> dict:
     """W-PoseNet, DenseFusion and ICP side by side, under one condition."""
     renamed = []
     for run in runs:
-        arch = next((m for m in run["methods"] if m in NAMES), None)
-        names = _method_names(arch, iterations) if arch else {"ICP (coarse start)": "ICP"}
+        arch = next((a for a in NAMES if any(m.startswith(a) for m in run["methods"])), None)
+        names = _method_names(arch, iterations) if arch else VERIFIED_NAMES
         renamed.append(_rename(run, names))
     return _combine(renamed)
 
@@ -295,7 +310,9 @@ def _weights(folder: Path, name: str) -> str | None:
     return str(p) if p.exists() else None
 
 
-def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[list[Job], dict]:
+def build_jobs(
+    weights: Path, ablation: Path | None, learned: bool, verify: bool = True
+) -> tuple[list[Job], dict]:
     wp, wr = _weights(weights, "wposenet.pt"), _weights(weights, "refiner.pt")
     dp, dr = _weights(weights, "densefusion.pt"), _weights(weights, "densefusion_refiner.pt")
     if wp is None:
@@ -315,6 +332,10 @@ def build_jobs(weights: Path, ablation: Path | None, learned: bool) -> tuple[lis
             jobs.append(Job(f"densefusion_{cond}", dp, dr, False, masks, noise))
         table[cond].append(f"icp_{cond}")
         jobs.append(Job(f"icp_{cond}", None, None, True, masks, noise))
+        if verify:  # verification after the network and refiner, and after ICP alone
+            table[cond] += [f"wposenet_verify_{cond}", f"icp_verify_{cond}"]
+            jobs.append(Job(f"wposenet_verify_{cond}", wp, wr, False, masks, noise, True))
+            jobs.append(Job(f"icp_verify_{cond}", None, None, True, masks, noise, True))
     abl = {}
     if ablation is not None:
         for enc in ENCODINGS:
@@ -367,6 +388,7 @@ class ReportConfig:
     workers: int = 1
     iterations: int = 2  # refinement iterations
     weights: Path = WEIGHTS
+    verify: bool = True  # add the verified methods (the slowest jobs)
 
 
 TITLES = {
@@ -390,7 +412,8 @@ def _header(cfg: ReportConfig) -> list[str]:
         "**ADD-S AUC / ADD(S) AUC** (%, thresholds 0-10 cm, as in the paper's Table I); "
         "instances at least 10% visible; one too sparse to estimate counts as a failure. "
         "ICP is point-to-plane ICP from 24 coarse orientations at the cloud's centroid; "
-        "'+ refiner + ICP' runs ICP from the refined pose. Times are per object on one "
+        "'+ refiner + ICP' runs ICP from the refined pose; '+ verification' ends with "
+        "verification against the image (docs/verification.md). Times are per object on one "
         f"thread of {machine.describe()}.",
         "",
     ]
@@ -407,11 +430,24 @@ def _tables(runs: dict, plan: dict, iterations: int, payload: dict) -> tuple[lis
         if cond == "oracle":
             lines += _verdict(summary) + [""]
             oracle_run = (run, summary)
+        confidence = confidence_lines(summary)
+        if confidence:
+            lines += [
+                "How often the verified poses' confidence flag is right (a pose is confident when "
+                "its score beats the best rival pose's by more than the margin):",
+                *confidence,
+                "",
+            ]
         payload["tables"][cond] = {
             m: {
                 "mean_over_objects": summary["methods"][m]["mean_over_objects"],
                 "per_object": summary["methods"][m]["per_object"],
                 "ms_per_object": summary["methods"][m]["ms_per_object"],
+                **(
+                    {"confidence": summary["methods"][m]["confidence"]}
+                    if "confidence" in summary["methods"][m]
+                    else {}
+                ),
             }
             for m in methods
         }
@@ -459,7 +495,7 @@ def report(cfg: ReportConfig) -> str:
     """Evaluate (or reuse) every job, write OUT/results.md and OUT/results/; the markdown."""
     # Learned masks come from the shipped segmentation network, whichever pose weights.
     learned = (WEIGHTS / "segmentation.pt").exists()
-    jobs, plan = build_jobs(cfg.weights, cfg.ablation, learned)
+    jobs, plan = build_jobs(cfg.weights, cfg.ablation, learned, cfg.verify)
     runs = run_jobs(jobs, cfg.data, cfg.split, cfg.iterations, cfg.work, cfg.workers)
     fig_dir = cfg.out / "results"
     fig_dir.mkdir(parents=True, exist_ok=True)
