@@ -23,6 +23,14 @@ from perception.shipped import pose_weights
 from scenes.outputs import refuse_overwrite
 
 
+def _setting(item: str) -> tuple[str, str]:
+    """FIELD=VALUE of --verifier, as a (field, value) pair."""
+    name, sep, value = item.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"{item!r}: expected FIELD=VALUE, e.g. twins=48")
+    return name.strip(), value.strip()
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m perception.evaluate", description=__doc__.splitlines()[0]
@@ -57,6 +65,7 @@ def parser() -> argparse.ArgumentParser:
         "--verifier",
         nargs="+",
         default=[],
+        type=_setting,
         metavar="FIELD=VALUE",
         help="verifier settings other than the defaults (VerifierConfig fields, e.g. twins=48)",
     )
@@ -100,7 +109,7 @@ def configs(args: argparse.Namespace) -> list[EvalConfig]:
         cache=args.cache,
         verify=args.verify,
         max_images=args.max_images,
-        verifier=_pairs(args.verifier),
+        verifier=tuple(args.verifier),
     )
     if args.verifier:
         from perception.evaluation.verified_evaluation import verifier_config
@@ -108,16 +117,6 @@ def configs(args: argparse.Namespace) -> list[EvalConfig]:
         verifier_config(base.verifier)  # an unknown setting is refused before anything runs
     kinds = ("oracle", "learned") if args.masks == "both" else (args.masks,)
     return [replace(base, masks=k) for k in kinds]
-
-
-def _pairs(items: list[str]) -> tuple[tuple[str, str], ...]:
-    out = []
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--verifier {item!r}: expected FIELD=VALUE, e.g. twins=48")
-        out.append((name.strip(), value.strip()))
-    return tuple(out)
 
 
 def main(argv: list[str] | None = None) -> int:

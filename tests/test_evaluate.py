@@ -40,5 +40,6 @@ def test_an_unknown_verifier_setting_is_refused_before_anything_runs(tiny_bop, t
     assert evaluate.main([*args, "--verifier", "twins=many"]) == 2
     assert "twins='many': expected int" in capsys.readouterr().err
     assert not (tmp_path / "e").exists()
-    with pytest.raises(SystemExit, match="FIELD=VALUE"):
+    with pytest.raises(SystemExit) as stop:  # argparse's own usage error
         evaluate.main([*args, "--verifier", "twins"])
+    assert stop.value.code == 2 and "expected FIELD=VALUE" in capsys.readouterr().err
