@@ -267,6 +267,8 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
     torch.manual_seed(cfg.seed + rank)
     task.setup(device, rank, world)
     st = _start(task, cfg, device)
+    if rank == 0:  # the one process that logs
+        st.log.restart()
     model = torch.nn.parallel.DistributedDataParallel(st.net) if world > 1 else st.net
     ds = task.train_data(rank)
     if len(ds) < cfg.batch:

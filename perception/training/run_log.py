@@ -4,6 +4,7 @@ RUN/log.jsonl as it grows) and which checkpoints to write after each evaluation.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,6 +18,14 @@ class RunLog:
         self.folder.mkdir(parents=True, exist_ok=True)
         with open(self.folder / "log.jsonl", "a") as f:
             f.write(json.dumps(entry) + "\n")
+
+    def restart(self) -> None:
+        """Make RUN/log.jsonl hold this history only, as a run (re)starts: what a stopped run
+        logged after its last checkpoint is done again, and would otherwise appear twice."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = self.folder / "log.jsonl.tmp"
+        tmp.write_text("".join(json.dumps(e) + "\n" for e in self.history))
+        os.replace(tmp, self.folder / "log.jsonl")
 
     def checkpoint(self, save: Callable[[str], None], score: float | None) -> None:
         """last.pt always; best.pt when `score` improved, or when there is no validation score
