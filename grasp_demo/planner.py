@@ -52,12 +52,24 @@ class Obstacle:
 HOME_X = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
 
 
+def check_pose(pose: np.ndarray, what: str = "object pose") -> None:
+    """Raise ValueError unless `pose` is a rigid transform (its rotation proper and orthonormal):
+    a mirror image turns the hand into a nonsense orientation that the IK still follows."""
+    R = np.asarray(pose)[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+        raise ValueError(
+            f"the {what} is not a rotation and a translation (det {np.linalg.det(R):.3f}): "
+            "a pose source must return proper rotations, never a mirror image"
+        )
+
+
 def candidates_in_world(
     grasps: GraspSet, object_pose: np.ndarray, axisymmetric: bool = False
 ) -> np.ndarray:
     """(K, 4, 4) world TCP poses, each turned about its approach to keep the hand closer to its
     home orientation (joint 7 turns less): by 180 degrees, which leaves a parallel-jaw grasp the
     same, or for an axisymmetric hand (the cup) by whatever angle brings x nearest home."""
+    check_pose(object_pose)
     world = object_pose[None] @ grasps.poses
     if axisymmetric and len(world):
         z = world[:, :3, 2]

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from perception.geometry import metrics
 from perception.verification.appearance import TexturedModel
 from perception.verification.score import Observation, ScoreConfig, score
-from perception.verification.symmetries import near_symmetries
+from perception.verification.symmetries import near_symmetries, principal_axes
 from perception.verification.verifier import ModelVerifier
 from scenes import build_scene
 
@@ -151,6 +151,26 @@ def test_near_symmetries_of_a_box_and_a_can(table):
     assert len(box_turns) == 3
     assert all(np.allclose(T[:3, :3] @ T[:3, :3], np.eye(3), atol=1e-9) for T in box_turns)
     assert len(can_turns) >= 23
+
+
+def test_principal_axes_are_a_right_handed_frame():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        cloud = rng.normal(size=(200, 3)) * rng.uniform(0.01, 0.1, size=3)
+        axes = principal_axes(cloud)
+        assert np.allclose(axes @ axes.T, np.eye(3), atol=1e-9)
+        assert np.linalg.det(axes) == pytest.approx(1.0)
+
+
+def test_every_hypothesis_of_a_symmetric_box_is_a_rotation_not_a_mirror_image(table):
+    # A mirror image of the foam brick fits its depth and its plain colour as well as the
+    # brick does: a left-handed start would survive ICP and reach the grasp planner.
+    frame, models = table
+    verifier = ModelVerifier(_textured(models, "061_foam_brick"))
+    gt, _, _ = _truth(frame, "061_foam_brick")
+    v = verifier.verify(Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K), [])
+    dets = [np.linalg.det(h.R) for h in v.hypotheses] + [np.linalg.det(v.R)]
+    assert np.allclose(dets, 1.0, atol=1e-6)
 
 
 def test_hypotheses_scored_together_score_as_they_do_one_by_one(table):

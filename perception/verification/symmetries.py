@@ -25,10 +25,15 @@ class SymmetryConfig:
 
 
 def principal_axes(points: np.ndarray) -> np.ndarray:
-    """(3, 3) the unit principal axes of `points` as rows, largest spread first."""
+    """(3, 3) the unit principal axes of `points` as rows, largest spread first, right-handed
+    (a proper rotation: eigenvectors come with arbitrary signs, and a frame built from a
+    left-handed triple would turn an orientation into its mirror image)."""
     centred = points - points.mean(axis=0)
     _, vecs = np.linalg.eigh(centred.T @ centred)
-    return vecs[:, ::-1].T
+    axes = vecs[:, ::-1].T
+    if np.linalg.det(axes) < 0:
+        axes[2] *= -1
+    return axes
 
 
 def near_symmetries(
