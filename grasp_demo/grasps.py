@@ -4,6 +4,9 @@ A candidate is a tool-centre-point pose in the object frame: z is the approach
 direction (out of the palm, between the fingers), y the closing axis. Pairs of
 surface points whose normals lie inside each other's friction cone give the
 closing axis and width; approach directions are sampled around that axis.
+Pairs and candidates are spread over the object (drawn cell by cell of the
+contacts' midpoints), so that small parts a hand can take (a bottle's cap, a
+handle, a rim) keep candidates beside the many pairs across a large body.
 Candidates whose hand or swept fingers would pass through the object are
 dropped; the rest are scored for robustness. Results are cached on disk by
 the model's content, so any object set in the YCB-Video layout works.
@@ -29,7 +32,7 @@ FINGER_HALF_DEPTH = 0.0105  # finger half-extent along the hand's x
 FINGERTIP = 0.011  # fingertips past the TCP along the approach
 FINGER_LENGTH = 0.056  # finger base to fingertip
 PALM = (0.025, 0.1, 0.058)  # half x, half y, depth of the palm behind the fingers
-VERSION = 3  # part of the cache key: bump when the sampling or the checks change
+VERSION = 4  # part of the cache key: bump when the sampling or the checks change
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,9 @@ class GraspConfig:
     approaches: int = 12  # approach directions around each closing axis
     approach_clearance: float = 0.10  # the pre-grasp stands this far back along the approach
     max_pairs: int = 500
+    # metres: pairs and candidates are drawn cell by cell of this size (their contacts'
+    # midpoints), the best of every cell first, so that no part of the object goes without
+    cell: float = 0.02
     # The TCP may stand back from the contacts along the approach, so that contacts fall on the
     # lower part of the pads and the fingertips clear the table under low objects.
     depth_offsets: tuple[float, ...] = (0.0, 0.006, 0.010)
@@ -119,7 +125,9 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
     quality = np.minimum(in_i[ii, jj], in_j[ii, jj])
     rng = np.random.default_rng(cfg.seed)
     if len(ii) > cfg.max_pairs:
-        pick = rng.choice(len(ii), cfg.max_pairs, replace=False, p=quality / quality.sum())
+        # Weighted by quality with random keys (Efraimidis-Spirakis), then cell by cell.
+        keys = rng.random(len(ii)) ** (1.0 / np.maximum(quality, 1e-9))
+        pick = spread((pts[ii] + pts[jj]) / 2, keys, cfg.cell, cfg.max_pairs)
         ii, jj, quality = ii[pick], jj[pick], quality[pick]
     com = model.mass_properties.com
     check = model.points[:: max(1, len(model.points) // 1200)]
@@ -145,8 +153,22 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
                 )  # contacts off the pad centre: a bit worse
     if not poses:
         return empty
-    order = np.argsort(scores)[::-1][: cfg.keep]
-    return GraspSet(np.asarray(poses)[order], np.asarray(widths)[order], np.asarray(scores)[order])
+    poses, widths, scores = np.asarray(poses), np.asarray(widths), np.asarray(scores)
+    kept = spread(poses[:, :3, 3], scores, cfg.cell, cfg.keep)
+    order = kept[np.argsort(scores[kept], kind="stable")[::-1]]
+    return GraspSet(poses[order], widths[order], scores[order])
+
+
+def spread(points: np.ndarray, value: np.ndarray, cell: float, n: int) -> np.ndarray:
+    """Indices of at most `n` of `points` (N, 3), drawn cell by cell of a grid of `cell`
+    metres: every occupied cell's highest `value` first, then every cell's second, and so on."""
+    _, which = np.unique(np.floor(points / cell).astype(np.int64), axis=0, return_inverse=True)
+    which = which.ravel()
+    order = np.lexsort((-value, which))  # by cell, best first within each
+    first = np.r_[0, np.flatnonzero(np.diff(which[order])) + 1]
+    rank = np.empty(len(points), np.int64)
+    rank[order] = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
+    return np.lexsort((-value, rank))[:n]
 
 
 def cache_dir() -> Path:

@@ -25,7 +25,7 @@ class PlannerConfig:
     max_tilt_deg: float = 100.0  # approach at most this far from straight down (90 = side)
     table_clearance: float = 0.004  # fingertips stay this far above the table
     collision_candidates: int = 150  # best-ranked candidates checked against other objects
-    ik_candidates: int = 10  # best collision-free candidates checked for reach, in order
+    ik_candidates: int = 25  # best collision-free candidates checked for reach, in order
     ik_iterations: int = 150
     ik_tolerance: tuple[float, float] = (0.003, np.radians(2.0))  # metres, radians
     joint_margin: float = 0.1  # radians kept from every joint limit, so the path can be tracked

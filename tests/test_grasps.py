@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, hand_collides
+from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, hand_collides, spread
 from scenes.objects.procedural import build_object
 
 CFG = GraspConfig(surface_samples=500, max_pairs=150)
@@ -17,6 +17,24 @@ def test_box_grasps_are_antipodal_and_fit_the_hand():
     # The only width under 8 cm is the 38 mm one: the closing axis is the box's x axis.
     assert abs(abs(R[:, 1] @ [1, 0, 0]) - 1) < 0.1
     assert abs(grasps.widths[0] - 0.038) < 0.004
+
+
+def test_a_bottle_keeps_grasps_on_its_cap():
+    # Pairs across the body outnumber those across the cap a hundred to one: drawn by quality
+    # alone, none of the pairs kept would lie on the cap.
+    model = build_object("006_mustard_bottle")
+    grasps = compute_grasps(model, CFG)
+    top = model.points[:, 2].max()
+    on_cap = grasps.poses[:, 2, 3] > top - 0.025
+    assert on_cap.sum() >= 20
+    assert np.all(grasps.widths[on_cap] < 0.035)  # across the 28 mm cap
+
+
+def test_spread_takes_the_best_of_every_cell_first():
+    points = np.array([[0, 0, 0], [0.001, 0, 0], [0.5, 0, 0], [0.002, 0, 0], [0.6, 0, 0]])
+    value = np.array([5.0, 4, 3, 9, 1])
+    assert spread(points, value, 0.02, 5).tolist() == [3, 2, 4, 0, 1]
+    assert spread(points, value, 0.02, 2).tolist() == [3, 2]
 
 
 def test_objects_wider_than_the_hand_have_no_grasp():
