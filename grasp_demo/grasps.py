@@ -4,9 +4,10 @@ A candidate is a tool-centre-point pose in the object frame: z is the approach
 direction (out of the palm, between the fingers), y the closing axis. Pairs of
 surface points whose normals lie inside each other's friction cone give the
 closing axis and width; approach directions are sampled around that axis.
-Pairs and candidates are spread over the object (drawn cell by cell of the
-contacts' midpoints), so that small parts a hand can take (a bottle's cap, a
-handle, a rim) keep candidates beside the many pairs across a large body.
+The pairs are spread over the object (drawn cell by cell of their midpoints),
+so that small parts a hand can take (a bottle's cap, a handle, a rim) keep
+pairs beside the many across a large body; every candidate of those pairs is
+kept.
 Candidates whose hand or swept fingers would pass through the object are
 dropped; the rest are scored for robustness. Results are cached on disk by
 the model's content, so any object set in the YCB-Video layout works.
@@ -32,7 +33,7 @@ FINGER_HALF_DEPTH = 0.0105  # finger half-extent along the hand's x
 FINGERTIP = 0.011  # fingertips past the TCP along the approach
 FINGER_LENGTH = 0.056  # finger base to fingertip
 PALM = (0.025, 0.1, 0.058)  # half x, half y, depth of the palm behind the fingers
-VERSION = 4  # part of the cache key: bump when the sampling or the checks change
+VERSION = 5  # part of the cache key: bump when the sampling or the checks change
 
 
 @dataclass(frozen=True)
@@ -44,13 +45,16 @@ class GraspConfig:
     approaches: int = 12  # approach directions around each closing axis
     approach_clearance: float = 0.10  # the pre-grasp stands this far back along the approach
     max_pairs: int = 500
-    # metres: pairs and candidates are drawn cell by cell of this size (their contacts'
-    # midpoints), the best of every cell first, so that no part of the object goes without
+    # metres: pairs are drawn cell by cell of this size (their midpoints), the best of every
+    # cell first, so that no part of the object goes without
     cell: float = 0.02
     # The TCP may stand back from the contacts along the approach, so that contacts fall on the
     # lower part of the pads and the fingertips clear the table under low objects.
     depth_offsets: tuple[float, ...] = (0.0, 0.006, 0.010)
-    keep: int = 3000
+    # The best this many candidates, or None: all of them (at most max_pairs x approaches x
+    # depth offsets). A cut by score alone would drop the grasps a pose needs: the score does not
+    # see the table, and a marker lying down is taken only from above with the contact low.
+    keep: int | None = None
     seed: int = 0
 
 
@@ -127,7 +131,7 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
     if len(ii) > cfg.max_pairs:
         # Weighted by quality with random keys (Efraimidis-Spirakis), then cell by cell.
         keys = rng.random(len(ii)) ** (1.0 / np.maximum(quality, 1e-9))
-        pick = spread((pts[ii] + pts[jj]) / 2, keys, cfg.cell, cfg.max_pairs)
+        pick = spread(cells((pts[ii] + pts[jj]) / 2, cfg.cell), keys, cfg.max_pairs)
         ii, jj, quality = ii[pick], jj[pick], quality[pick]
     com = model.mass_properties.com
     check = model.points[:: max(1, len(model.points) // 1200)]
@@ -153,20 +157,23 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
                 )  # contacts off the pad centre: a bit worse
     if not poses:
         return empty
-    poses, widths, scores = np.asarray(poses), np.asarray(widths), np.asarray(scores)
-    kept = spread(poses[:, :3, 3], scores, cfg.cell, cfg.keep)
-    order = kept[np.argsort(scores[kept], kind="stable")[::-1]]
-    return GraspSet(poses[order], widths[order], scores[order])
+    order = np.argsort(scores)[::-1][: cfg.keep]
+    return GraspSet(np.asarray(poses)[order], np.asarray(widths)[order], np.asarray(scores)[order])
 
 
-def spread(points: np.ndarray, value: np.ndarray, cell: float, n: int) -> np.ndarray:
-    """Indices of at most `n` of `points` (N, 3), drawn cell by cell of a grid of `cell`
-    metres: every occupied cell's highest `value` first, then every cell's second, and so on."""
-    _, which = np.unique(np.floor(points / cell).astype(np.int64), axis=0, return_inverse=True)
+def cells(points: np.ndarray, size: float) -> np.ndarray:
+    """(N, 3) integer indices of the grid cells of `size` metres holding `points` (N, 3)."""
+    return np.floor(points / size).astype(np.int64)
+
+
+def spread(keys: np.ndarray, value: np.ndarray, n: int) -> np.ndarray:
+    """Indices of at most `n` items, drawn group by group of equal `keys` rows (N, k): every
+    group's highest `value` first, then every group's second, and so on."""
+    _, which = np.unique(keys, axis=0, return_inverse=True)
     which = which.ravel()
-    order = np.lexsort((-value, which))  # by cell, best first within each
+    order = np.lexsort((-value, which))  # by group, best first within each
     first = np.r_[0, np.flatnonzero(np.diff(which[order])) + 1]
-    rank = np.empty(len(points), np.int64)
+    rank = np.empty(len(keys), np.int64)
     rank[order] = np.arange(len(order)) - np.repeat(first, np.diff(np.r_[first, len(order)]))
     return np.lexsort((-value, rank))[:n]
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, hand_collides, spread
+from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, cells, hand_collides, spread
 from scenes.objects.procedural import build_object
 
 CFG = GraspConfig(surface_samples=500, max_pairs=150)
@@ -33,8 +33,8 @@ def test_a_bottle_keeps_grasps_on_its_cap():
 def test_spread_takes_the_best_of_every_cell_first():
     points = np.array([[0, 0, 0], [0.001, 0, 0], [0.5, 0, 0], [0.002, 0, 0], [0.6, 0, 0]])
     value = np.array([5.0, 4, 3, 9, 1])
-    assert spread(points, value, 0.02, 5).tolist() == [3, 2, 4, 0, 1]
-    assert spread(points, value, 0.02, 2).tolist() == [3, 2]
+    assert spread(cells(points, 0.02), value, 5).tolist() == [3, 2, 4, 0, 1]
+    assert spread(cells(points, 0.02), value, 2).tolist() == [3, 2]
 
 
 def test_objects_wider_than_the_hand_have_no_grasp():
