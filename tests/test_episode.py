@@ -39,9 +39,11 @@ def test_a_pick_of_a_box_succeeds_with_oracle_poses(robot):
 
 
 class _Shifted:
-    """The oracle's poses moved 5 cm sideways: what a badly wrong estimator would report."""
+    """The oracle's poses moved 15 cm sideways: what a badly wrong estimator would report (far
+    enough that no grasp of the box planned there closes on it: 5 cm along its wide face still
+    leaves some of them on the box)."""
 
-    shift = (0.0, 0.05, 0.0)
+    shift = (0.0, 0.15, 0.0)
 
     def __init__(self, inner):
         self.inner = inner
@@ -75,7 +77,7 @@ def test_a_wrong_pose_is_a_detected_failure_not_a_success():
     ep.pose_source = _Shifted(ep.pose_source)
     (pick,) = ep.run().picks
     assert pick.outcome == "failed", pick  # the hand closed where the box was not
-    assert pick.pose_error == pytest.approx(0.05, abs=1e-6)
+    assert pick.pose_error == pytest.approx(0.15, abs=1e-6)
 
 
 def test_a_retry_follows_a_failed_first_attempt():

@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
 
-from grasp_demo.grasps import GraspConfig, cached_grasps, compute_grasps, cells, hand_collides, spread
+from grasp_demo.grasps import (
+    GraspConfig,
+    cached_grasps,
+    cells,
+    compute_grasps,
+    hand_collides,
+    spread,
+)
 from scenes.objects.procedural import build_object
 
 CFG = GraspConfig(surface_samples=500, max_pairs=150)

@@ -168,7 +168,8 @@ def test_every_hypothesis_of_a_symmetric_box_is_a_rotation_not_a_mirror_image(ta
     frame, models = table
     verifier = ModelVerifier(_textured(models, "061_foam_brick"))
     gt, _, _ = _truth(frame, "061_foam_brick")
-    v = verifier.verify(Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K), [])
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    v = verifier.verify(obs, [])
     dets = [np.linalg.det(h.R) for h in v.hypotheses] + [np.linalg.det(v.R)]
     assert np.allclose(dets, 1.0, atol=1e-6)
 
