@@ -53,21 +53,48 @@ def robust(
     keep = np.ones(len(grasps), bool)
     if not others or not len(grasps):
         return keep
-    tree = cKDTree(grasps.poses[:, :3, 3])
-    cos = np.cos(np.radians(cfg.angle_deg))
+    # Neighbours in position and in the approach and closing axes at once (the axes scaled so
+    # that the angle's chord weighs as the distance does): a superset of the matches, which
+    # are then checked exactly; by position alone a can's thousands of candidates within a
+    # centimetre of each other would all be compared.
+    scale = cfg.position / (2 * np.sin(np.radians(cfg.angle_deg) / 2))
+
+    def key(T: np.ndarray, flip: float = 1.0) -> np.ndarray:
+        axes = [T[:, :3, 3], scale * T[:, :3, 2]]
+        return np.concatenate(axes if axisymmetric else axes + [flip * scale * T[:, :3, 1]], 1)
+
+    tree = cKDTree(key(grasps.poses))
+    radius = cfg.position * np.sqrt(2 if axisymmetric else 3)
     world = pose[None] @ grasps.poses
     for other in others:
-        local = np.linalg.inv(other)[None] @ world  # the grasps in that pose's object frame
-        near = tree.query_ball_point(local[:, :3, 3], cfg.position)
-        for k in np.flatnonzero(keep):
-            j = np.asarray(near[k], int)
-            if not len(j):
-                keep[k] = False
+        k = np.flatnonzero(keep)
+        local = np.linalg.inv(other)[None] @ world[k]  # the grasps in that pose's object frame
+        held = np.zeros(len(k), bool)
+        for flip in (1.0,) if axisymmetric else (1.0, -1.0):  # closing either way
+            q = key(local, flip)
+            _, nearest = tree.query(q, distance_upper_bound=radius)
+            found = nearest < len(grasps)
+            held[found] |= _matches(grasps, local[found], nearest[found], cfg, axisymmetric)
+            rest = np.flatnonzero(~held)  # the nearest was no match: look at every neighbour
+            near = tree.query_ball_point(q[rest], radius)
+            counts = np.fromiter((len(n) for n in near), int, len(near))
+            if not counts.sum():
                 continue
-            approach = grasps.poses[j, :3, 2] @ local[k, :3, 2] >= cos
-            if axisymmetric:
-                keep[k] = bool(approach.any())
-                continue
-            closing = np.abs(grasps.poses[j, :3, 1] @ local[k, :3, 1]) >= cos  # either way
-            keep[k] = bool((approach & closing).any())
+            row = np.repeat(rest, counts)  # a (candidate, neighbour) pair each
+            j = np.concatenate([np.asarray(n, int) for n in near])
+            held[row[_matches(grasps, local[row], j, cfg, axisymmetric)]] = True
+        keep[k] = held
     return keep
+
+
+def _matches(
+    grasps: GraspSet, local: np.ndarray, j: np.ndarray, cfg: AmbiguityConfig, axisymmetric: bool
+) -> np.ndarray:
+    """(n,) whether candidate j[i] is the grasp local[i] (4x4, object frame) within the
+    position and angle tolerances; the closing axis either way round."""
+    cos = np.cos(np.radians(cfg.angle_deg))
+    ok = np.linalg.norm(grasps.poses[j, :3, 3] - local[:, :3, 3], axis=1) <= cfg.position
+    ok &= np.einsum("ni,ni->n", grasps.poses[j, :3, 2], local[:, :3, 2]) >= cos
+    if not axisymmetric:
+        ok &= np.abs(np.einsum("ni,ni->n", grasps.poses[j, :3, 1], local[:, :3, 1])) >= cos
+    return ok
