@@ -62,3 +62,48 @@ def test_twins_of_the_same_pose_are_not_rivals():
     assert rivals(v, np.eye(4), box.points, CFG) == []
     far = _verification(R, t, _turned(R, 2, 180), rival_score=1.0)  # out of the running
     assert rivals(far, np.eye(4), box.points, CFG) == []
+
+
+def _robust_by_loop(grasps, pose, others, cfg, axisymmetric):
+    """The definition, candidate by candidate: a neighbour within the position tolerance whose
+    approach (and, for a parallel-jaw hand, closing axis either way) is within the angle."""
+    cos = np.cos(np.radians(cfg.angle_deg))
+    keep = np.ones(len(grasps), bool)
+    for other in others:
+        local = np.linalg.inv(other)[None] @ pose[None] @ grasps.poses
+        for k in np.flatnonzero(keep):
+            near = np.linalg.norm(grasps.poses[:, :3, 3] - local[k, :3, 3], axis=1) <= cfg.position
+            ok = near & (grasps.poses[:, :3, 2] @ local[k, :3, 2] >= cos)
+            if not axisymmetric:
+                ok &= np.abs(grasps.poses[:, :3, 1] @ local[k, :3, 1]) >= cos
+            keep[k] = ok.any()
+    return keep
+
+
+def test_robust_keeps_exactly_the_grasps_its_definition_keeps():
+    from scipy.spatial.transform import Rotation
+
+    from grasp_demo.grasps import GraspSet
+
+    rng = np.random.default_rng(0)
+    poses = np.tile(np.eye(4), (400, 1, 1))
+    poses[:, :3, :3] = Rotation.random(400, random_state=1).as_matrix()
+    poses[:, :3, 3] = rng.uniform(-0.03, 0.03, (400, 3))
+    poses[200:] = poses[:200]  # twins, a few degrees and millimetres apart
+    poses[200:, :3, :3] = (
+        Rotation.from_rotvec(rng.normal(0, 0.2, (200, 3))).as_matrix() @ (poses[200:, :3, :3])
+    )
+    poses[200:, :3, 3] += rng.normal(0, 0.005, (200, 3))
+    grasps = GraspSet(poses, np.zeros(400), np.ones(400))
+    others = []
+    for angle in (5.0, 15.0, 180.0):
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_euler("z", angle, degrees=True).as_matrix()
+        T[:3, 3] = [0.003, 0, 0]
+        others.append(T)
+    for axisymmetric in (False, True):
+        fast = robust(grasps, np.eye(4), others[:2], CFG, axisymmetric)
+        assert np.array_equal(
+            fast, _robust_by_loop(grasps, np.eye(4), others[:2], CFG, axisymmetric)
+        )
+        assert 0 < fast.sum() < len(fast)  # a case that tells the two apart
