@@ -52,13 +52,13 @@ class Obstacle:
 HOME_X = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
 
 
-def check_pose(pose: np.ndarray, what: str = "object pose") -> None:
+def check_pose(pose: np.ndarray) -> None:
     """Raise ValueError unless `pose` is a rigid transform (its rotation proper and orthonormal):
     a mirror image turns the hand into a nonsense orientation that the IK still follows."""
     R = np.asarray(pose)[:3, :3]
     if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
         raise ValueError(
-            f"the {what} is not a rotation and a translation (det {np.linalg.det(R):.3f}): "
+            f"the object pose is not a rotation and a translation (det {np.linalg.det(R):.3f}): "
             "a pose source must return proper rotations, never a mirror image"
         )
 
