@@ -57,6 +57,15 @@ class EpisodeConfig:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
+    def plain(self) -> dict:
+        """The configuration as an episode's summary records it (JSON values; the controller's,
+        planner's and ambiguity's settings left out)."""
+        return {
+            k: _plain(v)
+            for k, v in asdict(self).items()
+            if k not in ("controller", "planner", "ambiguity")
+        }
+
 
 @dataclass
 class PickRecord:
@@ -486,12 +495,7 @@ class Episode:
                 record.hand = hand
                 records[name] = _after(records.get(name), record)
         picks = [records[n] for n in on_table]
-        cfg = {
-            k: _plain(v)
-            for k, v in asdict(self.cfg).items()
-            if k not in ("controller", "planner", "ambiguity")
-        }
-        result = EpisodeResult(cfg, picks, time.perf_counter() - start, on_table)
+        result = EpisodeResult(self.cfg.plain(), picks, time.perf_counter() - start, on_table)
         self.recorder.summary(result.summary())
         self.recorder.close()
         if self.viewer is not None:

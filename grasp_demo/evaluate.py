@@ -6,7 +6,8 @@
         [--workers 2] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
-PNG plot (`grasp_demo.evaluation`).
+PNG plot (`grasp_demo.evaluation`). Each episode is appended to OUT/episodes.jsonl as it ends:
+the same command after a stop resumes where it stopped (`--force` starts over).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from grasp_demo.evaluation import OUTPUTS, EvaluationConfig, run_episodes, write_report
+from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
 from grasp_demo.hands import HAND_CHOICES
 from scenes.outputs import refuse_overwrite
 
@@ -77,7 +78,15 @@ def main(argv: list[str] | None = None) -> int:
             refiner=args.refiner,
             workers=args.workers,
         )
-        episodes, command = run_episodes(cfg), " ".join(sys.argv)
+        journal = args.out / JOURNAL
+        if args.force and journal.exists():
+            journal.unlink()
+        try:
+            episodes = run_episodes(cfg, journal)
+        except ValueError as e:  # a journal left by another evaluation in the same folder
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        command = " ".join(sys.argv)
     print(write_report(episodes, command, args.out))
     print(f"wrote {', '.join(OUTPUTS)} to {args.out}")
     return 0

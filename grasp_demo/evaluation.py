@@ -24,6 +24,8 @@ import numpy as np
 from grasp_demo.episode import EpisodeConfig
 
 OUTPUTS = ("grasp_results.md", "grasp_results.json", "grasp_success.png")
+# Each episode as it finishes, so that a stopped evaluation resumes (not a report: no refusal)
+JOURNAL = "episodes.jsonl"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -91,24 +93,83 @@ def _episode(cfg: EpisodeConfig) -> dict:
     return summary
 
 
-def run_episodes(cfg: EvaluationConfig) -> list[dict]:
-    """Every episode's summary, in parallel processes (one per worker)."""
+def _key(config: dict) -> str:
+    return json.dumps(config, sort_keys=True)
+
+
+def read_journal(journal: Path, jobs: list[EpisodeConfig]) -> dict[str, dict]:
+    """The episodes a stopped evaluation finished, by configuration. Refuses a journal that
+    holds an episode of another evaluation; a last line cut short by the stop is dropped."""
+    wanted = {_key(job.plain()) for job in jobs}
+    done: dict[str, dict] = {}
+    lines = journal.read_text().splitlines() if journal.exists() else []
+    for n, line in enumerate(lines):
+        try:
+            ep = json.loads(line)
+        except json.JSONDecodeError as e:
+            if n == len(lines) - 1:
+                break
+            raise ValueError(
+                f"{journal}: line {n + 1} is not JSON; delete the file or pass --force"
+            ) from e
+        key = _key(ep["config"])
+        if key not in wanted:
+            c = ep["config"]
+            raise ValueError(
+                f"{journal} holds an episode of another evaluation (pose source "
+                f"{c['pose_source']!r}, seed {c['seed']}, hand {c['hand']!r}, placement "
+                f"{c['placement']!r}, masks {c['masks']!r}); pass --force to start over or choose "
+                "another output folder"
+            )
+        done[key] = ep
+    return done
+
+
+def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dict]:
+    """Every episode's summary, in parallel processes (one per worker), sorted by pose source
+    and seed. With a `journal` (a JSON-lines file) each finished episode is appended to it as
+    it ends, and the episodes it already holds are not run again: a stopped evaluation
+    resumes where it stopped."""
     from tqdm import tqdm
 
     jobs = cfg.episode_configs()
-    episodes = []
-    bar = tqdm(total=len(jobs), unit="episode", desc="episodes", disable=not cfg.progress)
-    if cfg.workers == 1:
-        for job in jobs:
-            episodes.append(_episode(job))
-            bar.update(1)
-    else:
-        with mp.get_context("spawn").Pool(cfg.workers) as pool:
-            for ep in pool.imap_unordered(_episode, jobs):
-                episodes.append(ep)
-                bar.update(1)
-    bar.close()
-    return episodes
+    done = read_journal(journal, jobs) if journal is not None else {}
+    todo = [job for job in jobs if _key(job.plain()) not in done]
+    if done and cfg.progress:
+        print(f"resuming: {len(done)} of {len(jobs)} episodes already in {journal}")
+    bar = tqdm(
+        total=len(jobs),
+        initial=len(done),
+        unit="episode",
+        desc="episodes",
+        disable=not cfg.progress,
+    )
+    log = None
+    if journal is not None:
+        journal.parent.mkdir(parents=True, exist_ok=True)
+        log = journal.open("a")
+
+    def finished(ep: dict) -> None:
+        done[_key(ep["config"])] = ep
+        if log is not None:
+            log.write(json.dumps(ep) + "\n")
+            log.flush()
+            os.fsync(log.fileno())
+        bar.update(1)
+
+    try:
+        if cfg.workers == 1 or len(todo) <= 1:
+            for job in todo:
+                finished(_episode(job))
+        else:
+            with mp.get_context("spawn").Pool(cfg.workers) as pool:
+                for ep in pool.imap_unordered(_episode, todo):
+                    finished(ep)
+    finally:
+        bar.close()
+        if log is not None:
+            log.close()
+    return [done[_key(job.plain())] for job in jobs]
 
 
 def _rate(successes: int, n: int) -> dict:
@@ -276,9 +337,10 @@ def write_report(episodes: list[dict], command: str, out: Path) -> str:
     )
     out.mkdir(parents=True, exist_ok=True)
     md = markdown(results, title)
-    (out / "grasp_results.md").write_text(md)
-    (out / "grasp_results.json").write_text(
-        json.dumps({"command": command, "results": results, "episodes": episodes}, indent=1)
-    )
+    data = json.dumps({"command": command, "results": results, "episodes": episodes}, indent=1)
+    for name, text in (("grasp_results.json", data), ("grasp_results.md", md)):
+        tmp = out / f"{name}.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, out / name)  # a stop never leaves half a report
     plot(results, out / "grasp_success.png")
     return md

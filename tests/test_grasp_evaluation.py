@@ -1,0 +1,50 @@
+"""The grasp evaluation's journal: a stopped evaluation resumes where it stopped and never mixes
+in the episodes of another evaluation."""
+
+import json
+
+import pytest
+
+from grasp_demo import evaluate
+from grasp_demo.evaluation import JOURNAL, EvaluationConfig, read_journal, run_episodes
+
+pytestmark = pytest.mark.slow
+
+ONE_OBJECT = dict(episodes=2, seed=11, n_objects=1, masks="oracle", workers=1, progress=False)
+
+
+def _sim(episode: dict) -> list[dict]:
+    return [{k: v for k, v in p.items() if k != "seconds"} for p in episode["picks"]]
+
+
+def test_a_stopped_evaluation_resumes_without_rerunning_finished_episodes(tmp_path):
+    journal = tmp_path / JOURNAL
+    first = run_episodes(EvaluationConfig(**ONE_OBJECT), journal)
+    assert [e["config"]["seed"] for e in first] == [11, 12]
+    # A stop during the second episode: its line cut short, the first one whole.
+    lines = journal.read_text().splitlines()
+    journal.write_text(lines[0] + "\n" + lines[1][:40])
+    resumed = run_episodes(EvaluationConfig(**ONE_OBJECT), journal)
+    assert resumed[0] == first[0]  # read back, not run again (its wall time is the same)
+    assert resumed[1]["config"] == first[1]["config"]
+    # The same seed, the same episode (up to the wall-clock seconds each pick took).
+    assert _sim(resumed[1]) == _sim(first[1])
+    assert resumed[1]["wall_seconds"] != first[1]["wall_seconds"]  # this one was run again
+
+
+def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
+    journal = tmp_path / JOURNAL
+    run_episodes(EvaluationConfig(**{**ONE_OBJECT, "episodes": 1}), journal)
+    other = EvaluationConfig(**{**ONE_OBJECT, "episodes": 1, "placement": "upright"})
+    with pytest.raises(ValueError, match="another evaluation .*placement 'drop'.*--force"):
+        read_journal(journal, other.episode_configs())
+    args = ["--episodes", "1", "--seed", "11", "--n-objects", "1", "--masks", "oracle"]
+    args += ["--workers", "1", "--placement", "upright", "--out", str(tmp_path)]
+    assert evaluate.main(args) == 2
+    assert "another evaluation" in capsys.readouterr().err
+    assert len(journal.read_text().splitlines()) == 1  # left as it was
+    # --force starts over: the journal then holds this evaluation's episode only.
+    assert evaluate.main([*args, "--force"]) == 0
+    (line,) = journal.read_text().splitlines()
+    assert json.loads(line)["config"]["placement"] == "upright"
+    assert (tmp_path / "grasp_results.md").exists()
