@@ -81,6 +81,7 @@ class PickRecord:
     attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
     first_attempt: str = ""  # the outcome of the first attempt
     grasp: int | None = None  # the executed candidate's index in the object's GraspSet
+    twist: float | None = None  # the weight's torque about the hand's weakest axis there, N m
     earlier: list[str] = field(default_factory=list)  # the outcomes of the attempts before
     rivals: int = 0  # an ambiguous pose: the other hypotheses every grasp had to suit
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
@@ -353,6 +354,7 @@ class Episode:
             record.outcome, record.reason = "no grasp", why
             return self._finish(record, start, sim0)
         record.grasp = plan.index
+        record.twist = float(self.hand.twist(plan.grasp[None], obj.model, est)[0])
         self._execute(record, obj, plan)
         return self._finish(record, start, sim0)
 

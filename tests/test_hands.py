@@ -47,6 +47,21 @@ def test_the_cup_cannot_carry_a_heavy_object_by_an_edge_far_from_its_centre_of_m
     assert hand.can_hold(world, model, pose).tolist() == [True, False]
 
 
+def test_the_franka_hand_does_not_carry_a_bottle_by_its_cap_far_from_its_centre_of_mass():
+    hand = FrankaHand()
+    model = ObjectSet.load(None).get("021_bleach_cleanser")  # 1.1 kg
+    com = model.mass_properties.com
+    world = np.tile(np.eye(4), (3, 1, 1))
+    world[:, :3, :3] = np.diag([1.0, -1.0, -1.0])  # from above, closing along the world's y
+    world[0, :3, 3] = com  # through the centre of mass: no torque
+    world[1, :3, 3] = com + [0.12, 0, 0]  # 12 cm along x: the weight turns it about y
+    world[2, :3, 3] = com + [0, 0.12, 0]  # 12 cm along the closing axis: the pads hold that
+    twist = hand.twist(world, model, np.eye(4))
+    weight = model.info.mass_kg * 9.81
+    assert twist == pytest.approx([0.0, 0.12 * weight, 0.0], abs=1e-9)
+    assert hand.can_hold(world, model, np.eye(4)).tolist() == [True, False, True]
+
+
 def test_the_cup_is_turned_about_its_axis_to_suit_the_arm():
     hand = SuctionHand()
     grasps = hand.grasps(ObjectSet.load(None).get(CRACKER))

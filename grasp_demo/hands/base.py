@@ -12,6 +12,18 @@ from grasp_demo.controller import ArmController
 from grasp_demo.grasps import GraspSet
 from scenes.objects.model import ObjectModel
 
+GRAVITY = 9.81  # m/s^2
+
+
+def gravity_twist(world: np.ndarray, model: ObjectModel, pose: np.ndarray, axis: int) -> np.ndarray:
+    """(K,) |tau . a|, N m: the torque of the object's weight W about the TCP poses' (K, 4, 4)
+    column `axis` a through the TCP p, tau = (c - p) x (0, 0, -W), c the centre of mass of the
+    object at `pose` (world frame)."""
+    com = pose[:3, :3] @ model.mass_properties.com + pose[:3, 3]
+    force = np.array([0.0, 0.0, -model.info.mass_kg * GRAVITY])
+    tau = np.cross(com - world[:, :3, 3], force)
+    return np.abs(np.einsum("ki,ki->k", tau, world[:, :3, axis]))
+
 
 def touching(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> set[str]:
     """The names of the bodies in contact with `body` now."""
@@ -44,6 +56,11 @@ class Hand(abc.ABC):
     def collides(self, points_tcp: np.ndarray, clearance: float) -> np.ndarray:
         """(...,) whether the hand at a TCP pose, swept in from `clearance` back along the
         approach, would pass through any of the points (..., N, 3) in that TCP frame."""
+
+    def twist(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
+        """(K,) the torque of the object's weight, N m, about the axis the hand holds worst at
+        the world TCP poses (K, 4, 4); zeros for a hand without such an axis."""
+        return np.zeros(len(world))
 
     def can_hold(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
         """(K,) whether the hand at the world TCP poses (K, 4, 4) can carry the object at `pose`

@@ -7,7 +7,7 @@ import numpy as np
 
 from grasp_demo.controller import ArmController, ControlFailure
 from grasp_demo.grasps import GraspConfig, GraspSet, cached_grasps, hand_collides
-from grasp_demo.hands.base import Hand, touching
+from grasp_demo.hands.base import Hand, gravity_twist, touching
 from scenes.objects.model import ObjectModel
 from scenes.robot import names
 
@@ -17,17 +17,31 @@ CORNERS = np.array(
     + [[sx * 0.025, sy * 0.1, -0.045] for sx in (-1, 1) for sy in (-1, 1)]
 )
 
+# The most torque the weight may put about the closing axis, N m. On the tuning seeds (0-29,
+# oracle poses) a mustard bottle held by its cap at 0.50-0.52 N m was lifted every time, a
+# bleach bottle held by its cap at 1.26-1.41 N m swung down and rose 7 cm every time.
+MAX_TWIST = 0.8
+
 
 class FrankaHand(Hand):
     name = "franka"
     bodies = (names.HAND, *names.FINGERS)
     corners = CORNERS
 
-    def __init__(self, config: GraspConfig | None = None):
+    def __init__(self, config: GraspConfig | None = None, max_twist: float = MAX_TWIST):
         self.config = config or GraspConfig()
+        self.max_twist = max_twist
 
     def grasps(self, model: ObjectModel) -> GraspSet:
         return cached_grasps(model, self.config)
+
+    def twist(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
+        """About the closing axis (the TCP's y), where only the pads' torsional friction holds
+        the object: held far from its centre of mass it swings down between the fingers."""
+        return gravity_twist(world, model, pose, axis=1)
+
+    def can_hold(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
+        return self.twist(world, model, pose) <= self.max_twist
 
     def collides(self, points_tcp: np.ndarray, clearance: float) -> np.ndarray:
         return hand_collides(points_tcp, clearance)

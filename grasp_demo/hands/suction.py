@@ -10,14 +10,12 @@ import numpy as np
 
 from grasp_demo.controller import ArmController, ControlFailure
 from grasp_demo.grasps import GraspSet
-from grasp_demo.hands.base import Hand
+from grasp_demo.hands.base import GRAVITY, Hand
 from grasp_demo.suction_grasps import SuctionConfig, cached_suction_grasps, cup_collides
 from scenes.objects.model import ObjectModel
 from scenes.robot import names
 from scenes.robot.suction_cup import DEFAULT as CUP
 from scenes.robot.suction_cup import SuctionCup
-
-GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
