@@ -82,3 +82,11 @@ def test_report_without_weights_says_how_to_make_them(tiny_bop, tmp_path):
         results.report(
             ReportConfig(tiny_bop, tmp_path, "val", tmp_path / "w", weights=tmp_path / "none")
         )
+
+
+def test_the_report_names_the_command_that_rendered_its_split(tmp_path):
+    gen = {"frames": 200, "seed": 300, "split": "test", "models": None}
+    (tmp_path / "generation_test.json").write_text(json.dumps(gen))
+    line = results._rendered_by(tmp_path, "test")
+    assert f"perception.generate --out {tmp_path} --split test --seed 300 --frames 200`" in line
+    assert "perception.splits" in results._rendered_by(tmp_path, "val")  # no record beside it

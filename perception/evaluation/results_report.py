@@ -399,6 +399,19 @@ TITLES = {
 }
 
 
+def _rendered_by(data: Path, split: str) -> str:
+    """The command that rendered the split, from the generation record beside it."""
+    record = data / f"generation_{split}.json"
+    if not record.exists():
+        return "`python -m perception.splits --out data/synth` renders one"
+    gen = json.loads(record.read_text())
+    models = f" --models {gen['models']}" if gen.get("models") else ""
+    return (
+        f"rendered by `python -m perception.generate --out {data} --split {split} "
+        f"--seed {gen['seed']} --frames {gen['frames']}{models}`"
+    )
+
+
 def _header(cfg: ReportConfig) -> list[str]:
     n_frames = len(list((cfg.data / cfg.split).glob("*/rgb/*")))
     return [
@@ -408,7 +421,7 @@ def _header(cfg: ReportConfig) -> list[str]:
         + (f" --ablation {cfg.ablation}" if cfg.ablation else "")
         + f"` from the weights in `{_shown(cfg.weights)}` (model card beside them) on the "
         f"held-out `{cfg.split}` split ({n_frames} frames, seeds never used in training; "
-        "`python -m perception.splits --out data/synth` renders it). Cells are "
+        f"{_rendered_by(cfg.data, cfg.split)}). Cells are "
         "**ADD-S AUC / ADD(S) AUC** (%, thresholds 0-10 cm, as in the paper's Table I); "
         "instances at least 10% visible; one too sparse to estimate counts as a failure. "
         "ICP is point-to-plane ICP from 24 coarse orientations at the cloud's centroid; "
