@@ -113,6 +113,25 @@ while True:
 
 
 @pytest.mark.slow
+@pytest.mark.slow
+def test_a_killed_run_resumes_from_last_pt_written_between_evaluations(tiny_bop, tmp_path):
+    out = tmp_path / "run"
+    base = ["--data", str(tiny_bop), "--out", str(out), *ARGS, "--save-every", "3"]
+    cmd = [sys.executable, "-m", "perception.train", *base, "--steps", "1000", "--eval-every"]
+    proc = subprocess.Popen([*cmd, "1000", "--threads", "1"], env={**os.environ})
+    try:
+        deadline = time.time() + 120
+        while not (out / "last.pt").exists():
+            assert proc.poll() is None and time.time() < deadline
+            time.sleep(0.1)
+    finally:
+        proc.send_signal(signal.SIGKILL)  # a stop with no warning, long before any evaluation
+        proc.wait()
+    step = checkpoint.load(out / "last.pt")["step"]
+    assert 3 <= step < 1000 and step % 3 == 0
+    assert train_args([*base, "--steps", str(step + 2), "--eval-every", "1000"])["step"] == step + 2
+
+
 def test_a_checkpoint_killed_mid_write_is_never_half_written(tmp_path):
     path = tmp_path / "last.pt"
     checkpoint.save(path, {"step": 0, "model": {"w": torch.zeros(2_000_000)}})

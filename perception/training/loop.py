@@ -41,6 +41,9 @@ class LoopConfig:
     seed: int = 0
     time_budget: float | None = None  # seconds; stop (and save) once spent
     eval_every: int = 500
+    # Steps between writes of last.pt alone (besides every evaluation's), so that a stopped
+    # run loses at most this many steps; 0: at evaluations only.
+    save_every: int = 100
     log_every: int = 25
     bf16: bool = False  # bf16 autocast (CPUs with AMX, GPUs)
     workers: int = 0  # DataLoader worker processes
@@ -57,6 +60,9 @@ def add_arguments(
     p.add_argument("--batch", type=int, default=batch, help="samples per step and process")
     p.add_argument("--lr", type=float, default=lr)
     p.add_argument("--eval-every", type=int, default=eval_every)
+    p.add_argument(
+        "--save-every", type=int, default=100, help="steps between writes of last.pt (0: never)"
+    )
     p.add_argument("--log-every", type=int, default=25)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
@@ -305,6 +311,8 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
             done = st.step >= cfg.steps or distributed.any_rank(over, device)
             if st.step % cfg.eval_every == 0 or done:
                 _evaluate(st, device, rank, world)
+            elif rank == 0 and cfg.save_every and st.step % cfg.save_every == 0:
+                st.save("last.pt")
             if done:
                 break
         epoch += 1
