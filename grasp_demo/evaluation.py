@@ -133,8 +133,9 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
     from tqdm import tqdm
 
     jobs = cfg.episode_configs()
+    keys = [_key(job.plain()) for job in jobs]
     done = read_journal(journal, jobs) if journal is not None else {}
-    todo = [job for job in jobs if _key(job.plain()) not in done]
+    todo = [job for job, key in zip(jobs, keys, strict=True) if key not in done]
     if done and cfg.progress:
         print(f"resuming: {len(done)} of {len(jobs)} episodes already in {journal}")
     bar = tqdm(
@@ -169,7 +170,7 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
         bar.close()
         if log is not None:
             log.close()
-    return [done[_key(job.plain())] for job in jobs]
+    return [done[key] for key in keys]
 
 
 def _rate(successes: int, n: int) -> dict:

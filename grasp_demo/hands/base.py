@@ -15,13 +15,17 @@ from scenes.objects.model import ObjectModel
 GRAVITY = 9.81  # m/s^2
 
 
+def centre_of_mass(model: ObjectModel, pose: np.ndarray) -> np.ndarray:
+    """(3,) the centre of mass of the object at `pose`, world frame."""
+    return pose[:3, :3] @ model.mass_properties.com + pose[:3, 3]
+
+
 def gravity_twist(world: np.ndarray, model: ObjectModel, pose: np.ndarray, axis: int) -> np.ndarray:
     """(K,) |tau . a|, N m: the torque of the object's weight W about the TCP poses' (K, 4, 4)
     column `axis` a through the TCP p, tau = (c - p) x (0, 0, -W), c the centre of mass of the
     object at `pose` (world frame)."""
-    com = pose[:3, :3] @ model.mass_properties.com + pose[:3, 3]
     force = np.array([0.0, 0.0, -model.info.mass_kg * GRAVITY])
-    tau = np.cross(com - world[:, :3, 3], force)
+    tau = np.cross(centre_of_mass(model, pose) - world[:, :3, 3], force)
     return np.abs(np.einsum("ki,ki->k", tau, world[:, :3, axis]))
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from grasp_demo.controller import ArmController, ControlFailure
 from grasp_demo.grasps import GraspSet
-from grasp_demo.hands.base import GRAVITY, Hand
+from grasp_demo.hands.base import GRAVITY, Hand, centre_of_mass
 from grasp_demo.suction_grasps import SuctionConfig, cached_suction_grasps, cup_collides
 from scenes.objects.model import ObjectModel
 from scenes.robot import names
@@ -57,7 +57,7 @@ class SuctionHand(Hand):
         cfg = self.config
         weight = model.info.mass_kg * GRAVITY
         capacity = cfg.cup.pull / cfg.safety
-        com = pose[:3, :3] @ model.mass_properties.com + pose[:3, 3]
+        com = centre_of_mass(model, pose)
         axis = world[:, :3, 2]  # from the cup into the object
         off = np.linalg.norm(np.cross(com - world[:, :3, 3], axis), axis=1)
         peel = weight * np.clip(-axis[:, 2], 0, None)  # gravity along the axis, away from the cup
