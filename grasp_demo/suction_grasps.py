@@ -3,8 +3,9 @@
 A candidate is the cup's tool-centre-point pose in the object frame: its origin on the surface,
 z along the inward normal (the approach), x and y arbitrary (the cup is round; the planner turns
 it about z to suit the arm). A point qualifies where the surface is flat enough for the cup's
-rim: a ring of the rim's radius around it, in the tangent plane, lies on the surface within a
-tolerance, with normals close to the centre's, on the mesh and on the convex parts that MuJoCo
+rim: a ring of the rim's radius around it, in the tangent plane, lies on the surface within
+what the bellows' lip reaches (so a can's side qualifies, a box's edge does not), with normals
+close to the centre's, on the mesh and on the convex parts that MuJoCo
 collides with alike. Candidates are scored by how far the centre of
 mass lies off the cup's axis (a load far off the axis peels the cup). Cached on disk by the
 model's content, as the Franka hand's grasps are.
@@ -23,7 +24,7 @@ from grasp_demo.grasps import GraspSet, memoised
 from scenes.objects.model import ObjectModel
 from scenes.robot.suction_cup import DEFAULT as CUP
 
-VERSION = 2  # part of the cache key: bump when the sampling or the checks change
+VERSION = 3  # part of the cache key: bump when the sampling or the checks change
 
 
 @dataclass(frozen=True)
@@ -32,8 +33,9 @@ class SuctionConfig:
     dense_samples: int = 30000  # the surface the rim is checked against
     rim_radius: float = CUP.rim_radius + CUP.sphere_radius  # where the lip touches, metres
     rim_points: int = 16
-    flatness: float = 0.0015  # metres: every rim point this close to the surface
-    normal_deg: float = 15.0  # and the surface's normal there this close to the centre's
+    # Every rim point this close to the surface: the lip's reach, less room for the pose's error.
+    flatness: float = CUP.lip_reach - 0.0015
+    normal_deg: float = 30.0  # and the surface's normal there this close to the centre's
     keep: int = 1500
     approach_clearance: float = 0.10  # the pre-grasp stands this far back along the approach
     seed: int = 0

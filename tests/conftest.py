@@ -8,6 +8,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
@@ -25,22 +26,21 @@ def menagerie_root() -> Path:
 
 ROBOTS = ["embedded", "menagerie"]
 CRACKER = "003_cracker_box"
+MASTER_CHEF = "002_master_chef_can"
 
 
-def _flat_box_scene(hand: str):
-    """The cracker box lying on its widest face (15.8 x 21 cm: wider than the Franka hand's 8 cm
-    both ways) in the middle of the workspace, at rest; the Panda carries `hand`."""
+def _resting_scene(hand: str, name: str, quat):
+    """`name` alone on the table in the middle of the workspace, turned by `quat` (w, x, y, z)
+    from its model frame, lowered onto the table and at rest; the Panda carries `hand`."""
     import mujoco
-    import numpy as np
 
     from scenes import build_scene
 
-    scene = build_scene("ycb_table", seed=1, objects=(CRACKER,), hand=hand)
+    scene = build_scene("ycb_table", seed=1, objects=(name,), hand=hand)
     obj = scene.objects[0]
     joint = scene.data.joint(obj.names.joint)
-    quat = [np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0]  # model x (6 cm thick) to the vertical
     rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, np.array(quat))
+    mujoco.mju_quat2Mat(rot, np.array(quat, float))
     lowest = (np.vstack(obj.model.collision) @ rot.reshape(3, 3).T)[:, 2].min()
     joint.qpos[:] = [0.5, 0.0, scene.table_top_z - lowest + 0.001, *quat]
     joint.qvel[:] = 0
@@ -48,10 +48,30 @@ def _flat_box_scene(hand: str):
     return scene
 
 
+def _flat_box_scene(hand: str):
+    """The cracker box lying on its widest face (15.8 x 21 cm: wider than the Franka hand's 8 cm
+    both ways); model x (6 cm thick) to the vertical."""
+    c = np.cos(np.pi / 4)
+    return _resting_scene(hand, CRACKER, [c, 0, c, 0])
+
+
+def _lying_can_scene(hand: str):
+    """The master chef can (10.2 cm across: wider than the Franka hand) lying on its side, its
+    axis (model z) horizontal."""
+    c = np.cos(np.pi / 4)
+    return _resting_scene(hand, MASTER_CHEF, [c, c, 0, 0])
+
+
 @pytest.fixture
 def flat_box_scene():
     """A function of the hand: the cracker box lying flat, wider than the Franka hand."""
     return _flat_box_scene
+
+
+@pytest.fixture
+def lying_can_scene():
+    """A function of the hand: the master chef can lying on its side."""
+    return _lying_can_scene
 
 
 @pytest.fixture(params=ROBOTS)

@@ -24,6 +24,17 @@ def test_a_box_flat_on_the_table_is_picked_by_the_cup_and_not_by_the_franka_hand
     assert suction.lift >= 0.10
 
 
+def test_a_can_lying_on_its_side_is_picked_by_the_cup_on_its_curved_side(lying_can_scene):
+    can = "002_master_chef_can"  # 10.2 cm across: no Franka grasp; its lids face sideways
+    scene = lying_can_scene("suction")
+    ep = Episode(EpisodeConfig(target=can, hand="suction", max_attempts=1), scene=scene)
+    record = ep.pick(can)
+    assert record.outcome == "success", record.reason
+    assert record.lift >= 0.10
+    approach = ep.hand.grasps(scene.objects[0].model).poses[record.grasp][:3, 2]
+    assert abs(approach[2]) < 0.3  # into the side, across the can's axis (model z), not a lid
+
+
 def test_the_seal_check_fails_where_there_is_nothing_to_seal_on(flat_box_scene):
     scene = flat_box_scene("suction")
     ep = Episode(EpisodeConfig(target=CRACKER, hand="suction"), scene=scene)

@@ -39,8 +39,21 @@ def test_the_scores_prefer_points_over_the_centre_of_mass():
     assert off[: len(off) // 10].mean() < off[-len(off) // 10 :].mean()
 
 
+def test_a_can_side_gives_suction_points_within_the_lips_reach():
+    model = _model("002_master_chef_can")  # 51 mm radius: the rim stands 3.7 mm off it at most
+    grasps = compute_suction_grasps(model)
+    approach = grasps.poses[:, :3, 2]
+    side = np.abs(approach[:, 2]) < 0.2  # across the axis (model z), into the side
+    assert side.sum() > 100
+    centre = (model.vertices.max(0) + model.vertices.min(0)) / 2
+    radial = grasps.poses[side, :2, 3] - centre[:2]
+    inward = -radial / np.linalg.norm(radial, axis=1, keepdims=True)
+    assert np.all(np.einsum("ki,ki->k", approach[side, :2], inward) > 0.95)
+
+
 def test_thin_and_curved_objects_have_no_suction_point():
-    for name in ("040_large_marker", "011_banana"):  # narrower than the cup, or curved
+    # narrower than the cup, or curved beyond what its lip reaches
+    for name in ("040_large_marker", "011_banana"):
         assert len(compute_suction_grasps(_model(name))) == 0
 
 

@@ -30,10 +30,13 @@ def gravity_twist(world: np.ndarray, model: ObjectModel, pose: np.ndarray, axis:
 
 
 def touching(model: mujoco.MjModel, data: mujoco.MjData, body: str) -> set[str]:
-    """The names of the bodies in contact with `body` now."""
+    """The names of the bodies in contact with `body` now (not those only within a geom's
+    gap, such as a surface under the vacuum cup's lip)."""
     obj = model.body(body).id
     touched = set()
     for c in data.contact[: data.ncon]:
+        if c.exclude:
+            continue
         b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
         if obj in (b1, b2):
             touched.add(model.body(b2 if b1 == obj else b1).name)

@@ -24,7 +24,6 @@ class SuctionHandConfig:
     candidates: SuctionConfig = SuctionConfig()
     safety: float = 2.0  # the load may use at most 1/safety of the pull
     friction: float = 0.8  # lip on the object, for loads along the surface (below the model's)
-    seal_gap: float = 0.0  # metres: a rim sphere touching the object (dist <= this) seals there
     seal_share: float = 0.75  # sealed when at least this share of the rim lies on the object
     settle: float = 0.3  # seconds the vacuum takes to build up
     reach: float = 0.015  # metres the guarded move may go past the grasp to find the surface
@@ -66,15 +65,17 @@ class SuctionHand(Hand):
         return (peel + moment <= capacity) & (shear <= cfg.friction * (capacity - peel))
 
     def sealed_share(self, model: mujoco.MjModel, data: mujoco.MjData, body: str) -> float:
-        """The share of the rim's spheres lying on the object now (within `seal_gap`)."""
+        """The share of the rim's spheres over the object within the lip's reach, once one of
+        them touches it (before that the lip has nothing to fold onto); 0 otherwise."""
         obj = model.body(body).id
         rim = self._rim_geoms(model)
-        on = set()
+        near, touching = set(), False
         for c in data.contact[: data.ncon]:
             for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                if a in rim and model.geom_bodyid[b] == obj and c.dist <= self.config.seal_gap:
-                    on.add(a)
-        return len(on) / max(1, len(rim))
+                if a in rim and model.geom_bodyid[b] == obj:
+                    near.add(a)
+                    touching |= not c.exclude
+        return len(near) / max(1, len(rim)) if touching else 0.0
 
     def _rim_geoms(self, model: mujoco.MjModel) -> frozenset[int]:
         """The rim spheres' geom ids, found once per model (the seal is checked every tick of

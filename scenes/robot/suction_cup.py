@@ -10,6 +10,11 @@ the adhesion actuator `suction` (ctrl 0 off, 1 full vacuum).
 The cup's rim is a ring of small spheres: each touches the surface on its own, so the contacts
 show whether the whole rim lies on the object (the seal) and the adhesion, spread over them,
 pulls evenly; a single cylinder would give MuJoCo one contact and no such evidence.
+
+A bellows cup's lip folds onto a surface that is not flat (a can lying on its side): each rim
+sphere has a contact gap of `lip_reach`, so MuJoCo reports a surface within that distance as an
+inactive contact (no force from the contact itself) through which the adhesion actuator pulls,
+as the lip closing the last few millimetres does.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ class SuctionCup:
     rim_radius: float = 0.016  # a 32 mm bellows cup
     rim_spheres: int = 8
     sphere_radius: float = 0.003
+    lip_reach: float = 0.006  # metres: a 1.5-fold bellows' lip closes a gap this wide
     length: float = 0.11  # flange to the cup's face (the Franka hand's TCP is 0.1034 past it)
     shaft_radius: float = 0.02
     pull: float = 60.0  # the adhesion actuator's whole force at full vacuum
@@ -123,6 +129,7 @@ def mount_suction_cup(spec: mujoco.MjSpec, cup: SuctionCup = DEFAULT) -> mujoco.
             contype=2,
             conaffinity=1,
             condim=4,
+            gap=cup.lip_reach,  # reported (inactive) this far out: pulled through, not pushed
             friction=list(cup.friction),
             priority=1,  # the lip's friction wins over the object's
             rgba=list(CUP),
