@@ -2,7 +2,7 @@
 on one equal budget, the same data, objects and seed.
 
     python -m perception.ablation --data data/synth --out runs/ablation [--steps 1500]
-        [--objects 2 3 5 14 15 17] [--parallel 2]
+        [--objects 2 3 5 14 15 17] [--parallel 2] [--init-colour RUN/best.pt]
 
 Each variant is an ordinary `perception.train` run in OUT/<encoding>[_dcm]; rerunning the
 command resumes every unfinished run from its last checkpoint. `python -m perception.results
@@ -38,12 +38,17 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--crop", type=int, default=96)
     g.add_argument("--dcm-first", type=int, default=0)
     g.add_argument("--lambda-dcm", type=float, default=1.0)
+    g.add_argument(
+        "--init-colour",
+        type=Path,
+        default=None,
+        help="a colour_coordinates checkpoint that starts every variant's colour encoder",
+    )
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
-    cfg = AblationConfig(
+def config(args: argparse.Namespace) -> AblationConfig:
+    return AblationConfig(
         data=args.data,
         out=args.out,
         steps=args.steps,
@@ -59,8 +64,13 @@ def main(argv: list[str] | None = None) -> int:
             "crop": args.crop,
             "dcm_first": args.dcm_first,
             "lambda_dcm": args.lambda_dcm,
+            "init_colour": args.init_colour,
         },
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg = config(parser().parse_args(argv))
     try:
         outcome = run_ablation(cfg)
     except (ValueError, FileNotFoundError) as exc:

@@ -35,7 +35,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--init-colour",
         type=Path,
-        help="a colour_coordinates checkpoint whose PSPNet starts W-PoseNet's colour encoder",
+        help="a colour_coordinates checkpoint whose PSPNet starts the colour encoder"
+        " (W-PoseNet's or DenseFusion's), trained on every object of this run",
     )
     p.add_argument("--estimator", type=Path, help="frozen estimator checkpoint (--stage refiner)")
     p.add_argument("--pair-encoding", choices=("lrbp", "els", "con"), default="lrbp")

@@ -200,3 +200,49 @@ def test_the_ablation_shares_a_recipe_across_its_variants(tmp_path):
     assert sorted((r.dcm, r.dcm_first) for r in runs) == [(False, 0)] * 3 + [(True, 10)] * 3
     with pytest.raises(ValueError, match="unknown options"):
         variants(AblationConfig(tmp_path, tmp_path / "runs", recipe={"rotaton": "6d"}))
+
+
+@pytest.mark.slow
+def test_the_colour_encoder_starts_either_estimator_and_must_know_its_objects(tiny_bop, tmp_path):
+    from perception.training.pose_training import PoseTask
+
+    colour = tmp_path / "colour"
+    short = ["--steps", "2", "--batch", "4", "--eval-every", "2", "--width", "0.25", "--quiet"]
+    base = ["--data", str(tiny_bop), "--objects", "2", "3", *short]
+    train_args([*base, "--out", str(colour), "--model", "colour_coordinates"])
+    pretrained = checkpoint.load(colour / "last.pt", "colour_coordinates")["model"]
+    for model in ("wposenet", "densefusion"):
+        argv = [*base, "--out", str(tmp_path / model), "--model", model]
+        net = PoseTask(
+            config(parser().parse_args([*argv, "--init-colour", str(colour / "last.pt")]))
+        )
+        state = net.network(torch.device("cpu")).state_dict()
+        for name, value in pretrained.items():
+            if name.startswith("cnn."):
+                assert torch.equal(state[f"encoder.{name}"], value), (model, name)
+    more = [
+        "--data",
+        str(tiny_bop),
+        "--objects",
+        "2",
+        "3",
+        "5",
+        *short,
+        "--out",
+        str(tmp_path / "x"),
+    ]
+    task = PoseTask(config(parser().parse_args([*more, "--init-colour", str(colour / "last.pt")])))
+    with pytest.raises(TrainingError, match="not trained on 006_mustard_bottle"):
+        task.network(torch.device("cpu"))
+    with pytest.raises(TrainingError, match="not of the colour network itself"):
+        config(parser().parse_args([*more, "--model", "colour_coordinates", "--init-colour", "c"]))
+
+
+def test_the_ablation_command_passes_the_colour_encoder_to_every_variant(tmp_path):
+    from perception.ablation import config as ablation_config
+    from perception.ablation import parser as ablation_parser
+    from perception.training.ablation import variants
+
+    argv = ["--data", str(tmp_path), "--out", str(tmp_path / "runs"), "--init-colour", "c.pt"]
+    runs = variants(ablation_config(ablation_parser().parse_args(argv)))
+    assert {str(r.init_colour) for r in runs} == {"c.pt"} and len(runs) == 6

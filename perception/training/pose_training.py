@@ -39,7 +39,8 @@ class PoseTrainConfig:
     val_split: str = "val"  # chooses best.pt ("" for none)
     stage: str = "estimator"  # or "refiner" (on the frozen `estimator`)
     model: str = "wposenet"  # or "densefusion", "colour_coordinates"
-    # A colour_coordinates checkpoint whose PSPNet starts W-PoseNet's colour encoder.
+    # A colour_coordinates checkpoint whose PSPNet starts the colour encoder (W-PoseNet's or
+    # the DenseFusion baseline's: the same PixelEncoder).
     init_colour: Path | None = None
     estimator: Path | None = None
     pair_encoding: str = "lrbp"  # or "els", "con"
@@ -69,8 +70,13 @@ class PoseTrainConfig:
             raise TrainingError(f"stage must be 'estimator' or 'refiner', got {self.stage!r}")
         if self.model not in registry.TRAINABLE:
             raise TrainingError(f"model must be one of {registry.TRAINABLE}, got {self.model!r}")
-        if self.init_colour is not None and self.model != "wposenet":
-            raise TrainingError("--init-colour initialises W-PoseNet's colour encoder")
+        if self.init_colour is not None and (
+            self.stage != "estimator" or self.model not in ("wposenet", "densefusion")
+        ):
+            raise TrainingError(
+                "--init-colour initialises the colour encoder of W-PoseNet or the DenseFusion"
+                " baseline, not of the colour network itself or the refiner"
+            )
         if self.stage == "refiner" and self.estimator is None:
             raise TrainingError(
                 "the refiner stage needs a frozen estimator: --estimator CHECKPOINT"
@@ -292,10 +298,21 @@ class PoseTask(TrainingTask):
             from perception.nn.colour_coordinates import colour_encoder_state
 
             ckpt = checkpoint.load(self.cfg.init_colour, "colour_coordinates", device)
-            if ckpt["objects"] != self.objects:
-                raise TrainingError(f"{self.cfg.init_colour} was trained on another object set")
-            missing = net.load_state_dict(colour_encoder_state(ckpt), strict=False)
-            assert not missing.unexpected_keys, missing.unexpected_keys
+            # Only the encoder is taken, and it serves any object it was trained on.
+            missing = [o["name"] for o in self.objects if o not in ckpt["objects"]]
+            if missing:
+                raise TrainingError(
+                    f"{self.cfg.init_colour} was not trained on {', '.join(missing)}: train"
+                    " the colour network on a set that holds every object of this run"
+                )
+            width = ckpt["config"]["encoder"]["width"]
+            if width != self.cfg.width:
+                raise TrainingError(
+                    f"{self.cfg.init_colour} has a colour encoder of width {width}, this run"
+                    f" {self.cfg.width}: pass --width {width}"
+                )
+            loaded = net.load_state_dict(colour_encoder_state(ckpt), strict=False)
+            assert not loaded.unexpected_keys, loaded.unexpected_keys
         return net.to(memory_format=torch.channels_last) if device.type == "cpu" else net
 
     def optimizer(self, net: torch.nn.Module, lr: float) -> torch.optim.Optimizer:
