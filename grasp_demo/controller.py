@@ -68,6 +68,18 @@ def robot_collision_geoms(model: mujoco.MjModel, bodies: tuple[str, ...]) -> lis
     return ids
 
 
+# The tool on the flange (whichever hand is mounted) and the wrist behind it: what the IK keeps
+# away from obstacles, and what the planner checks against the table.
+TOOL_BODIES = (names.HAND, *names.FINGERS, names.SUCTION_TOOL, names.SUCTION_CUP)
+WRIST_BODIES = ("link7", "link6")
+
+
+def hand_collision_geoms(model: mujoco.MjModel) -> list[int]:
+    """The collision geoms of the mounted tool and of the wrist links."""
+    present = tuple(b for b in TOOL_BODIES if _find(model, mujoco.mjtObj.mjOBJ_BODY, b) is not None)
+    return robot_collision_geoms(model, present + WRIST_BODIES)
+
+
 class ArmController:
     def __init__(
         self,
@@ -113,12 +125,7 @@ class ArmController:
         ]
         self.limits = list(self.base_limits)
         self.q_cmd = data.qpos.copy()
-        tool = (names.HAND, *names.FINGERS, names.SUCTION_TOOL, names.SUCTION_CUP)
-        self.hand_geoms = robot_collision_geoms(
-            model,
-            tuple(b for b in tool if _find(model, mujoco.mjtObj.mjOBJ_BODY, b) is not None)
-            + ("link7", "link6"),
-        )
+        self.hand_geoms = hand_collision_geoms(model)
 
     # --- collision avoidance ------------------------------------------------------------
     def avoid(self, obstacle_geoms: list[int]) -> None:

@@ -26,6 +26,7 @@ from perception.geometry import metrics
 from scenes import build_scene
 from scenes.robot import names
 from scenes.scene import Scene
+from scenes.ycb_table import TABLE_GEOM
 
 DROP_POSITION = np.array([0.25, -0.68, 1.05])  # beside the table: a dropped object leaves the scene
 
@@ -236,7 +237,7 @@ class Episode:
 
     def _obstacle_geoms(self, exclude: str | None) -> list[int]:
         m = self.scene.model
-        geoms = [m.geom("table_top").id]
+        geoms = [m.geom(TABLE_GEOM).id]
         for o in self.scene.objects:
             if o.name != exclude and self._in_workspace(o.name):
                 geoms += _body_geoms(m, o.names.body)

@@ -12,10 +12,12 @@ import mink
 import mujoco
 import numpy as np
 
+from grasp_demo.controller import hand_collision_geoms
 from grasp_demo.grasps import GraspSet
 from grasp_demo.hands import FrankaHand, Hand
 from scenes.objects.model import ObjectModel
 from scenes.robot import names
+from scenes.ycb_table import TABLE_GEOM
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,9 @@ class PlannerConfig:
     ik_iterations: int = 150
     ik_tolerance: tuple[float, float] = (0.003, np.radians(2.0))  # metres, radians
     joint_margin: float = 0.1  # radians kept from every joint limit, so the path can be tracked
+    # The tool and the wrist at the pre-grasp stay this far above the table: the controller's
+    # IK keeps 5 mm from it on the way there, so a pre-grasp nearer it is never reached.
+    wrist_clearance: float = 0.006
 
 
 @dataclass(frozen=True)
@@ -116,6 +121,25 @@ class GraspPlanner:
         self.constraints = [mink.DofFreezingTask(model, dof_indices=frozen)] if frozen else []
         self.arm_joints = np.array([model.joint(j).id for j in names.ARM_JOINTS])
         self.arm_qpos = model.jnt_qposadr[self.arm_joints]
+        table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TABLE_GEOM)
+        self.table_geom = table if table >= 0 else None
+        self.hand_geoms = hand_collision_geoms(model)
+        self._posed = mujoco.MjData(model)  # scratch for the configurations checked
+
+    def clear_of_table(self, q: np.ndarray) -> bool:
+        """Whether the tool and the wrist at configuration `q` (nq,) keep `wrist_clearance`
+        from the table (a world without a table: always)."""
+        if self.table_geom is None:
+            return True
+        d, gap = self._posed, self.cfg.wrist_clearance
+        if q.shape != d.qpos.shape or not np.all(np.isfinite(q)):
+            raise ValueError(f"a configuration of {d.qpos.shape[0]} finite joint values, got {q}")
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        return all(
+            mujoco.mj_geomDistance(self.model, d, g, self.table_geom, gap, None) >= gap
+            for g in self.hand_geoms
+        )
 
     def reachable(self, q_start: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """Arm configuration that puts the TCP at `target`, or None."""
@@ -216,7 +240,9 @@ class GraspPlanner:
             pre = world[k].copy()
             pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]
             q_pre = self.reachable(q_start, pre)
-            if q_pre is None or self.reachable(q_pre, world[k]) is None:
+            if q_pre is None or not self.clear_of_table(q_pre):
+                continue
+            if self.reachable(q_pre, world[k]) is None:
                 continue
             lift = world[k].copy()
             lift[2, 3] += self.cfg.lift_height

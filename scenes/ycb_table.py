@@ -23,6 +23,7 @@ from scenes.robot import build_robot_spec, names
 from scenes.scene import Scene, SceneObject
 
 TABLE_TOP = 0.75
+TABLE_GEOM = "table_top"  # the table top's collision geom: a stable name
 TABLE_X = (-0.2, 1.0)  # table extent, metres
 TABLE_Y = (-0.6, 0.6)
 WORKSPACE_X = (0.32, 0.70)  # where object centres are dropped
@@ -125,7 +126,7 @@ def _add_table(spec: mujoco.MjSpec, rng: np.random.Generator, rand: Randomizatio
     hx, hy = np.ptp(TABLE_X) / 2, np.ptp(TABLE_Y) / 2
     table = spec.worldbody.add_body(name="table", pos=[cx, cy, TABLE_TOP])
     table.add_geom(
-        name="table_top",
+        name=TABLE_GEOM,
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[hx, hy, 0.02],
         pos=[0, 0, -0.02],

@@ -17,3 +17,25 @@ def test_a_mirror_image_pose_is_refused_with_the_reason():
     turn[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
     world = candidates_in_world(grasps, turn)
     assert np.allclose(np.linalg.det(world[:, :3, :3]), 1.0)
+
+
+@pytest.mark.parametrize("hand", ["franka", "suction"])
+def test_a_pre_grasp_that_puts_the_wrist_on_the_table_is_not_planned(hand):
+    from grasp_demo.planner import GraspPlanner
+    from scenes import build_scene
+
+    scene = build_scene("ycb_table", seed=1, objects=("061_foam_brick",), hand=hand)
+    planner = GraspPlanner(scene.model, scene.table_top_z)
+    home = scene.data.qpos.copy()
+    assert planner.clear_of_table(home)
+    # The TCP a centimetre above the table, approaching sideways (z along world y): the tool
+    # and the wrist behind it reach down to the table top; 16 cm higher they clear it.
+    side = np.eye(4)
+    side[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]
+    side[:3, 3] = [0.5, 0.0, scene.table_top_z + 0.01]
+    low = planner.reachable(home, side)
+    side[2, 3] += 0.15
+    high = planner.reachable(home, side)
+    assert low is not None and high is not None
+    assert not planner.clear_of_table(low)
+    assert planner.clear_of_table(high)
