@@ -113,7 +113,6 @@ while True:
 
 
 @pytest.mark.slow
-@pytest.mark.slow
 def test_a_killed_run_resumes_from_last_pt_written_between_evaluations(tiny_bop, tmp_path):
     out = tmp_path / "run"
     base = ["--data", str(tiny_bop), "--out", str(out), *ARGS, "--save-every", "3"]
@@ -132,6 +131,7 @@ def test_a_killed_run_resumes_from_last_pt_written_between_evaluations(tiny_bop,
     assert train_args([*base, "--steps", str(step + 2), "--eval-every", "1000"])["step"] == step + 2
 
 
+@pytest.mark.slow
 def test_a_checkpoint_killed_mid_write_is_never_half_written(tmp_path):
     path = tmp_path / "last.pt"
     checkpoint.save(path, {"step": 0, "model": {"w": torch.zeros(2_000_000)}})

@@ -61,7 +61,10 @@ def add_arguments(
     p.add_argument("--lr", type=float, default=lr)
     p.add_argument("--eval-every", type=int, default=eval_every)
     p.add_argument(
-        "--save-every", type=int, default=100, help="steps between writes of last.pt (0: never)"
+        "--save-every",
+        type=int,
+        default=LoopConfig.save_every,
+        help="steps between writes of last.pt besides the evaluations' (0: at evaluations only)",
     )
     p.add_argument("--log-every", type=int, default=25)
     p.add_argument("--seed", type=int, default=0)
