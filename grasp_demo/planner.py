@@ -25,7 +25,6 @@ class PlannerConfig:
     approach_offset: float = 0.10  # pre-grasp distance back along the approach, metres
     lift_height: float = 0.15
     max_tilt_deg: float = 100.0  # approach at most this far from straight down (90 = side)
-    table_clearance: float = 0.004  # fingertips stay this far above the table
     collision_candidates: int = 150  # best-ranked candidates checked against other objects
     ik_candidates: int = 25  # best collision-free candidates checked for reach, in order
     ik_iterations: int = 150
@@ -197,7 +196,7 @@ class GraspPlanner:
         pre = world.copy()
         pre[:, :3, 3] -= self.cfg.approach_offset * world[:, :3, 2]
         lowest = np.minimum(_lowest_corner(world, hand.corners), _lowest_corner(pre, hand.corners))
-        on_table = ok & (lowest < self.table_z + self.cfg.table_clearance)
+        on_table = ok & (lowest < self.table_z + hand.table_clearance)
         reasons["table"] = int(on_table.sum())
         ok &= ~on_table
         if obj is not None:

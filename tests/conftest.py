@@ -74,6 +74,13 @@ def lying_can_scene():
     return _lying_can_scene
 
 
+@pytest.fixture
+def resting_scene():
+    """A function of the hand, the object's name and its turn (w, x, y, z): that object alone
+    at rest in the middle of the workspace."""
+    return _resting_scene
+
+
 @pytest.fixture(params=ROBOTS)
 def robot(request) -> str:
     if request.param == "menagerie":

@@ -39,3 +39,26 @@ def test_a_pre_grasp_that_puts_the_wrist_on_the_table_is_not_planned(hand):
     assert low is not None and high is not None
     assert not planner.clear_of_table(low)
     assert planner.clear_of_table(high)
+
+
+def test_the_cup_plans_on_an_upright_bowls_inside_bottom_a_few_millimetres_above_the_table(
+    resting_scene,
+):
+    from grasp_demo.hands import SuctionHand
+    from grasp_demo.planner import GraspPlanner
+
+    scene = resting_scene("suction", "024_bowl", [1.0, 0, 0, 0])  # standing on its foot
+    pose = scene.object_pose("024_bowl")
+    hand = SuctionHand()
+    planner = GraspPlanner(scene.model, scene.table_top_z, hand=hand)
+    plan, why = planner.plan(
+        hand.grasps(scene.objects[0].model),
+        pose,
+        [],
+        scene.data.qpos.copy(),
+        obj=scene.objects[0].model,
+    )
+    assert plan is not None, why
+    # Straight down onto the bottom inside the bowl: its only flat patch for a 32 mm rim.
+    assert plan.grasp[2, 2] < -0.95
+    assert plan.grasp[2, 3] - scene.table_top_z < 0.01

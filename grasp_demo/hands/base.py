@@ -48,8 +48,10 @@ class Hand(abc.ABC):
 
     name: str
     bodies: tuple[str, ...]  # the robot's bodies that touch what the hand holds
-    # TCP-frame points at the hand's extremities: the lowest must clear the table.
+    # TCP-frame points at the hand's extremities: the lowest must clear the table by
+    # `table_clearance`, metres.
     corners: np.ndarray
+    table_clearance: float
     # A turn about the approach changes nothing (a round cup): the planner picks the turn.
     axisymmetric: bool = False
     # The arm may stall on the object on its way to the grasp (a cup meeting its surface).

@@ -27,6 +27,8 @@ class FrankaHand(Hand):
     name = "franka"
     bodies = (names.HAND, *names.FINGERS)
     corners = CORNERS
+    # The fingertips pass beside the object, below the grasp: they must not scrape the table.
+    table_clearance = 0.004
 
     def __init__(self, config: GraspConfig | None = None, max_twist: float = MAX_TWIST):
         self.config = config or GraspConfig()

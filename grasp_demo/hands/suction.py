@@ -34,6 +34,10 @@ class SuctionHand(Hand):
     bodies = (names.SUCTION_CUP, names.SUCTION_TOOL)
     axisymmetric = True
     stops_on_contact = True
+    # The cup's face rests on the object, which rests on the table: a face down to a millimetre
+    # above the table lies on the object (the upright bowl's inside bottom is 4 mm up), and only
+    # the object's own underside is lower.
+    table_clearance = 0.001
 
     def __init__(self, config: SuctionHandConfig | None = None):
         self.config = config = config or SuctionHandConfig()
