@@ -66,12 +66,22 @@ def plannable(scene: Scene, hand_name: str) -> dict[str, str]:
         if poses[o.name][2, 3] < scene.table_top_z - 0.05:
             continue  # fell off the table while the scene settled
         obstacles = [
-            Obstacle(p.name, p.model.points @ poses[p.name][:3, :3].T + poses[p.name][:3, 3])
+            Obstacle(
+                p.name,
+                p.model.points @ poses[p.name][:3, :3].T + poses[p.name][:3, 3],
+                p.names.body,
+                poses[p.name],
+            )
             for p in scene.objects
             if p.name != o.name
         ]
         plan, reason = planner.plan(
-            hand.grasps(o.model), poses[o.name], obstacles, scene.data.qpos.copy(), obj=o.model
+            hand.grasps(o.model),
+            poses[o.name],
+            obstacles,
+            scene.data.qpos.copy(),
+            obj=o.model,
+            body=o.names.body,
         )
         out[o.name] = "ok" if plan is not None else reason_kind(reason)
     return out

@@ -287,11 +287,13 @@ class Episode:
         for k, pts in observed.items():
             if k == name:
                 continue
-            pose = poses.get(k)
+            pose, body = poses.get(k), None
             if pose is not None and k in in_scene:
-                pts = self.scene.object(k).model.points @ pose[:3, :3].T + pose[:3, 3]
+                obj = self.scene.object(k)
+                pts = obj.model.points @ pose[:3, :3].T + pose[:3, 3]
+                body = obj.names.body
             if len(pts):
-                obstacles.append(Obstacle(k, pts))
+                obstacles.append(Obstacle(k, pts, body, pose if body else None))
         return obstacles
 
     def _score(self, record: PickRecord, obj, est: np.ndarray, true: np.ndarray) -> None:
@@ -343,6 +345,7 @@ class Episode:
             exclude=exclude,
             allowed=allowed,
             obj=obj.model,
+            body=obj.names.body,
         )
         self.recorder.grasps(
             name,

@@ -87,24 +87,25 @@ def _frames_around(axis: np.ndarray, n: int) -> np.ndarray:
 
 
 def hand_collides(
-    points_tcp: np.ndarray, clearance: float, opening: float = MAX_OPENING
+    points_tcp: np.ndarray, clearance: float, opening: float = MAX_OPENING, margin: float = 0.0
 ) -> np.ndarray:
     """Whether the hand open to `opening` at a TCP pose, and its fingers swept in from `clearance`
-    back along the approach, would pass through any of `points_tcp` (..., N, 3) in TCP frames."""
+    back along the approach, would pass within `margin` of any of `points_tcp` (..., N, 3) in
+    TCP frames."""
     x, y, z = points_tcp[..., 0], points_tcp[..., 1], points_tcp[..., 2]
     inner = opening / 2
     fingers = (
-        (np.abs(x) < FINGER_HALF_DEPTH + 0.002)
-        & (np.abs(y) > inner - 0.001)
-        & (np.abs(y) < inner + FINGER_THICKNESS)
-        & (z < FINGERTIP)
+        (np.abs(x) < FINGER_HALF_DEPTH + 0.002 + margin)
+        & (np.abs(y) > inner - 0.001 - margin)
+        & (np.abs(y) < inner + FINGER_THICKNESS + margin)
+        & (z < FINGERTIP + margin)
         & (z > -clearance - FINGER_LENGTH)
     )
     palm_front = FINGERTIP - FINGER_LENGTH
     palm = (
-        (np.abs(x) < PALM[0])
-        & (np.abs(y) < PALM[1])
-        & (z < palm_front)
+        (np.abs(x) < PALM[0] + margin)
+        & (np.abs(y) < PALM[1] + margin)
+        & (z < palm_front + margin)
         & (z > palm_front - PALM[2] - clearance)
     )
     return (fingers | palm).any(axis=-1)

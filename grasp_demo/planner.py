@@ -12,7 +12,7 @@ import mink
 import mujoco
 import numpy as np
 
-from grasp_demo.controller import hand_collision_geoms
+from grasp_demo.controller import WRIST_BODIES, hand_collision_geoms, robot_collision_geoms
 from grasp_demo.grasps import GraspSet
 from grasp_demo.hands import FrankaHand, Hand
 from scenes.objects.model import ObjectModel
@@ -30,9 +30,17 @@ class PlannerConfig:
     ik_iterations: int = 150
     ik_tolerance: tuple[float, float] = (0.003, np.radians(2.0))  # metres, radians
     joint_margin: float = 0.1  # radians kept from every joint limit, so the path can be tracked
-    # The tool and the wrist at the pre-grasp stay this far above the table: the controller's
-    # IK keeps 5 mm from it on the way there, so a pre-grasp nearer it is never reached.
-    wrist_clearance: float = 0.006
+    # The tool and the wrist at the planned configurations stay this far from the table and the
+    # objects whose poses are known: the controller's IK keeps 5 mm from them on its way, so a
+    # plan nearer than that is never reached.
+    arm_clearance: float = 0.006
+    # The hand passes at least this far from the other objects' points: the controller's IK
+    # keeps 5 mm from their collision shapes on the way in and stalls a plan that comes nearer;
+    # 2 mm more for the points' spacing and for the shapes' hulls standing off the mesh.
+    obstacle_clearance: float = 0.007
+    # After a failed attempt the candidates like it are not tried either (`like_tried`).
+    retry_distance: float = 0.03  # metres
+    retry_angle: float = 30.0  # degrees
 
 
 @dataclass(frozen=True)
@@ -47,10 +55,13 @@ class GraspPlan:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """What the hand must not touch: an object's model points posed in the world."""
+    """What the hand must not touch: an object's model points posed in the world, and where its
+    pose is known, its body in the model and that pose (for the arm's own clearance)."""
 
     name: str
     points_world: np.ndarray
+    body: str | None = None
+    pose: np.ndarray | None = None
 
 
 HOME_X = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
@@ -65,6 +76,29 @@ def check_pose(pose: np.ndarray) -> None:
             f"the object pose is not a rotation and a translation (det {np.linalg.det(R):.3f}): "
             "a pose source must return proper rotations, never a mirror image"
         )
+
+
+def like_tried(
+    poses: np.ndarray, tried: list[int], cfg: PlannerConfig, axisymmetric: bool = False
+) -> np.ndarray:
+    """(K,) the candidates (K, 4, 4 TCP poses in the object frame) that are a tried one or
+    like it: within `retry_distance` of it, approaching within `retry_angle` of its approach
+    and, for a hand with jaws, closing within `retry_angle` of its closing axis (either way).
+    The best-ranked candidates come in families a millimetre apart, and what failed one (an
+    unseen neighbour in the fingers' way, a slippery pair of faces) fails its family too."""
+    near = np.zeros(len(poses), bool)
+    if not tried:
+        return near
+    cos = np.cos(np.radians(cfg.retry_angle))
+    for t in tried:
+        ref = poses[t]
+        like = np.linalg.norm(poses[:, :3, 3] - ref[:3, 3], axis=1) < cfg.retry_distance
+        like &= poses[:, :3, 2] @ ref[:3, 2] > cos
+        if not axisymmetric:
+            like &= np.abs(poses[:, :3, 1] @ ref[:3, 1]) > cos
+        near |= like
+    near[tried] = True
+    return near
 
 
 def candidates_in_world(
@@ -123,22 +157,62 @@ class GraspPlanner:
         table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TABLE_GEOM)
         self.table_geom = table if table >= 0 else None
         self.hand_geoms = hand_collision_geoms(model)
+        self.wrist_geoms = robot_collision_geoms(model, WRIST_BODIES)
         self._posed = mujoco.MjData(model)  # scratch for the configurations checked
+        self._geoms_of: dict[int, list[int]] = {}
 
-    def clear_of_table(self, q: np.ndarray) -> bool:
-        """Whether the tool and the wrist at configuration `q` (nq,) keep `wrist_clearance`
-        from the table (a world without a table: always)."""
-        if self.table_geom is None:
-            return True
-        d, gap = self._posed, self.cfg.wrist_clearance
+    def _configure(self, q: np.ndarray) -> mujoco.MjData:
+        d = self._posed
         if q.shape != d.qpos.shape or not np.all(np.isfinite(q)):
             raise ValueError(f"a configuration of {d.qpos.shape[0]} finite joint values, got {q}")
         d.qpos[:] = q
+        return d
+
+    def clear_of_table(self, q: np.ndarray) -> bool:
+        """Whether the tool and the wrist at configuration `q` (nq,) keep `arm_clearance`
+        from the table (a world without a table: always)."""
+        if self.table_geom is None:
+            return True
+        d, gap = self._configure(q), self.cfg.arm_clearance
         mujoco.mj_kinematics(self.model, d)
         return all(
             mujoco.mj_geomDistance(self.model, d, g, self.table_geom, gap, None) >= gap
             for g in self.hand_geoms
         )
+
+    def clear_of_objects(
+        self, q: np.ndarray, robot_geoms: list[int], placed: list[tuple[str, np.ndarray]]
+    ) -> bool:
+        """Whether `robot_geoms` at configuration `q` (nq,) keep `arm_clearance` from each
+        object body in `placed`, set at its pose (4x4: its estimate, not where it really is)."""
+        d, gap = self._configure(q), self.cfg.arm_clearance
+        geoms = []
+        for body, pose in placed:
+            bid = self.model.body(body).id
+            joint = self.model.body_jntadr[bid]
+            if joint < 0 or self.model.jnt_type[joint] != mujoco.mjtJoint.mjJNT_FREE:
+                raise ValueError(f"{body!r} is not a free object: its pose cannot be set")
+            adr = self.model.jnt_qposadr[joint]
+            d.qpos[adr : adr + 3] = pose[:3, 3]
+            mat = np.ascontiguousarray(pose[:3, :3], dtype=float).ravel()
+            mujoco.mju_mat2Quat(d.qpos[adr + 3 : adr + 7], mat)
+            geoms += self._body_geoms(bid)
+        mujoco.mj_kinematics(self.model, d)
+        return all(
+            mujoco.mj_geomDistance(self.model, d, r, g, gap, None) >= gap
+            for r in robot_geoms
+            for g in geoms
+        )
+
+    def _body_geoms(self, bid: int) -> list[int]:
+        if bid not in self._geoms_of:
+            m = self.model
+            self._geoms_of[bid] = [
+                g
+                for g in range(m.ngeom)
+                if m.geom_bodyid[g] == bid and (m.geom_contype[g] or m.geom_conaffinity[g])
+            ]
+        return self._geoms_of[bid]
 
     def reachable(self, q_start: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """Arm configuration that puts the TCP at `target`, or None."""
@@ -180,12 +254,14 @@ class GraspPlanner:
         exclude: frozenset[int] = frozenset(),
         allowed: np.ndarray | None = None,
         obj: ObjectModel | None = None,
+        body: str | None = None,
     ) -> tuple[GraspPlan | None, str]:
         """The best feasible plan, or None and the reason none was found; candidates in
         `exclude` (indices in `grasps`: those that already failed) are not planned again,
         where `allowed` (K,) is given only those it marks are (the grasps that hold whichever
-        pose hypothesis is right), and where `obj` is given only those from which the hand can
-        carry its weight."""
+        pose hypothesis is right), where `obj` is given only those from which the hand can
+        carry its weight, and where `body` (the object's body in the model) is given only those
+        at which the wrist keeps clear of the object."""
         if not grasps.feasible:
             return None, "no feasible grasp for this object"
         hand = self.hand
@@ -207,9 +283,8 @@ class GraspPlanner:
             reasons["depends on which pose is right"] = int((ok & ~allowed).sum())
             ok &= allowed
         if exclude:
-            tried = np.zeros(len(ok), bool)
-            tried[list(exclude)] = True
-            reasons["tried before"] = int((ok & tried).sum())
+            tried = like_tried(grasps.poses, sorted(exclude), self.cfg, hand.axisymmetric)
+            reasons["tried before, or like it"] = int((ok & tried).sum())
             ok &= ~tried
         rank = grasps.scores * (0.5 + 0.5 * np.clip(down, 0, 1))
         checked = 0
@@ -225,7 +300,9 @@ class GraspPlanner:
             checked += 1
             for name, pts in obstacle_points:
                 local = (pts - world[k][:3, 3]) @ world[k][:3, :3]
-                if hand.collides(local[None], self.cfg.approach_offset)[0]:
+                if hand.collides(
+                    local[None], self.cfg.approach_offset, self.cfg.obstacle_clearance
+                )[0]:
                     ok[k] = False
                     reasons[f"hits {name}"] = reasons.get(f"hits {name}", 0) + 1
                     break
@@ -235,13 +312,35 @@ class GraspPlanner:
             ) + ")"
         # Prefer robust grasps from above: they need the least of the arm.
         order = [k for k in np.argsort(rank)[::-1] if ok[k]][: self.cfg.ik_candidates]
+        # The controller keeps the hand and the wrist off every object on the way to the
+        # pre-grasp, and off the others on the way in (not the wrist off the target: it does
+        # not know it is there): a plan that needs them nearer stalls.
+        target = [(body, object_pose)] if body is not None else []
+        others = [(o.body, o.pose) for o in obstacles if o.body is not None and o.pose is not None]
+        wrist = {"on the table": 0, "on the object": 0, "on a neighbour": 0}
         for k in order:
             pre = world[k].copy()
             pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]
             q_pre = self.reachable(q_start, pre)
-            if q_pre is None or not self.clear_of_table(q_pre):
+            if q_pre is None:
                 continue
-            if self.reachable(q_pre, world[k]) is None:
+            if not self.clear_of_table(q_pre):
+                wrist["on the table"] += 1
+                continue
+            if not self.clear_of_objects(q_pre, self.hand_geoms, target):
+                wrist["on the object"] += 1
+                continue
+            if not self.clear_of_objects(q_pre, self.hand_geoms, others):
+                wrist["on a neighbour"] += 1
+                continue
+            q_grasp = self.reachable(q_pre, world[k])
+            if q_grasp is None:
+                continue
+            if not self.clear_of_objects(q_grasp, self.wrist_geoms, target):
+                wrist["on the object"] += 1
+                continue
+            if not self.clear_of_objects(q_grasp, self.hand_geoms, others):
+                wrist["on a neighbour"] += 1
                 continue
             lift = world[k].copy()
             lift[2, 3] += self.cfg.lift_height
@@ -250,4 +349,7 @@ class GraspPlanner:
             return GraspPlan(
                 world[k], pre, lift, float(grasps.widths[k]), float(grasps.scores[k]), int(k)
             ), "ok"
-        return None, f"none of the {len(order)} best collision-free grasps is reachable"
+        why = ", ".join(f"{v} put the arm {k}" for k, v in wrist.items() if v)
+        return None, f"none of the {len(order)} best collision-free grasps is reachable" + (
+            f" ({why})" if why else ""
+        )

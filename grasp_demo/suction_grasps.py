@@ -41,13 +41,18 @@ class SuctionConfig:
     seed: int = 0
 
 
-def cup_collides(points_tcp: np.ndarray, clearance: float) -> np.ndarray:
+def cup_collides(points_tcp: np.ndarray, clearance: float, margin: float = 0.0) -> np.ndarray:
     """Whether the tool (the cup and its shaft back to the flange), swept in from `clearance`
-    back along the approach, would pass through any of `points_tcp` (..., N, 3) in TCP frames;
-    the surface under the cup's face (z about 0) is where it should touch."""
+    back along the approach, would pass within `margin` of any of `points_tcp` (..., N, 3) in
+    TCP frames; the surface under the cup's face (z about 0) is where it should touch, so a
+    margin of 4 mm or more makes the face itself collide (what an obstacle must not be under)."""
     radial = np.linalg.norm(points_tcp[..., :2], axis=-1)
     z = points_tcp[..., 2]
-    tool = (radial < CUP.shaft_radius + 0.003) & (z < -0.004) & (z > -CUP.length - clearance)
+    tool = (
+        (radial < CUP.shaft_radius + 0.003 + margin)
+        & (z < -0.004 + margin)
+        & (z > -CUP.length - clearance)
+    )
     return tool.any(axis=-1)
 
 

@@ -58,6 +58,13 @@ def test_the_open_hand_collides_with_points_under_its_fingers_only():
     assert hand_collides(behind_palm, 0.1)[0]
 
 
+def test_a_margin_keeps_points_beside_the_hand_off_it():
+    beside_finger = np.array([[[0.0, 0.065, -0.02]]])  # 5 mm outside the open finger
+    assert not hand_collides(beside_finger, 0.1)[0]
+    assert hand_collides(beside_finger, 0.1, margin=0.007)[0]
+    assert not hand_collides(beside_finger, 0.1, margin=0.003)[0]
+
+
 @pytest.mark.slow
 def test_grasps_are_cached_by_content(tmp_path):
     model = build_object("061_foam_brick")

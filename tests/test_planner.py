@@ -1,8 +1,9 @@
+import mujoco
 import numpy as np
 import pytest
 
 from grasp_demo.hands import FrankaHand
-from grasp_demo.planner import candidates_in_world, check_pose
+from grasp_demo.planner import PlannerConfig, candidates_in_world, check_pose, like_tried
 from scenes.objects.object_set import ObjectSet
 
 
@@ -62,3 +63,83 @@ def test_the_cup_plans_on_an_upright_bowls_inside_bottom_a_few_millimetres_above
     # Straight down onto the bottom inside the bowl: its only flat patch for a 32 mm rim.
     assert plan.grasp[2, 2] < -0.95
     assert plan.grasp[2, 3] - scene.table_top_z < 0.01
+
+
+def test_after_a_failure_the_candidates_like_it_are_not_tried_again():
+    def pose(pos, approach, closing):
+        T = np.eye(4)
+        z, y = np.asarray(approach, float), np.asarray(closing, float)
+        T[:3, :3] = np.stack([np.cross(y, z), y, z], axis=1)
+        T[:3, 3] = pos
+        return T
+
+    down, side = [0, 0, -1], [1, 0, 0]
+    poses = np.stack(
+        [
+            pose([0, 0, 0.003], down, [0, 1, 0]),  # the one that failed
+            pose([0, 0, 0.013], down, [0, -1, 0]),  # a centimetre deeper, jaws swapped: alike
+            pose([0, 0.08, 0.003], down, [0, 1, 0]),  # 8 cm along: another place
+            pose([0, 0, 0.003], down, [1, 0, 0]),  # closing across: another grasp
+            pose([0, 0, 0.003], side, [0, 1, 0]),  # from the side
+        ]
+    )
+    cfg = PlannerConfig()
+    assert like_tried(poses, [0], cfg).tolist() == [True, True, False, False, False]
+    # a round cup has no closing axis: the turn about the approach does not tell grasps apart
+    assert like_tried(poses, [0], cfg, axisymmetric=True).tolist() == [
+        True,
+        True,
+        False,
+        True,
+        False,
+    ]
+    assert not like_tried(poses, [], cfg).any()
+
+
+def test_the_arm_keeps_clear_of_an_object_where_its_estimate_puts_it():
+    from grasp_demo.controller import hand_collision_geoms
+    from grasp_demo.planner import GraspPlanner
+    from scenes import build_scene
+
+    scene = build_scene("ycb_table", seed=1, objects=("061_foam_brick",), hand="franka")
+    planner = GraspPlanner(scene.model, scene.table_top_z)
+    body = scene.objects[0].names.body
+    home = scene.data.qpos.copy()
+    tool = hand_collision_geoms(scene.model)
+    assert planner.clear_of_objects(home, tool, [(body, scene.object_pose("061_foam_brick"))])
+    # the same brick estimated to sit at the wrist: the arm would run into it there
+    mujoco.mj_kinematics(scene.model, scene.data)
+    at_wrist = np.eye(4)
+    at_wrist[:3, 3] = scene.data.body("link7").xpos
+    assert not planner.clear_of_objects(home, tool, [(body, at_wrist)])
+    with pytest.raises(ValueError, match="not a free object"):
+        planner.clear_of_objects(home, tool, [("link7", at_wrist)])
+
+
+@pytest.mark.slow
+def test_a_grasp_that_puts_the_wrist_on_the_object_itself_is_not_planned(resting_scene):
+    from grasp_demo.controller import WRIST_BODIES, robot_collision_geoms
+    from grasp_demo.episode import Episode, EpisodeConfig
+    from grasp_demo.planner import GraspPlanner
+
+    # The drill lying on its side, handle towards the arm (as on held-out table 3037): the
+    # best-ranked grasp on its handle brings link 7 down onto the drill's body, where the arm
+    # stalled three attempts in a row.
+    drill = "035_power_drill"
+    scene = resting_scene("franka", drill, [-0.0341, 0.0198, -0.5021, 0.8639])
+    obj, pose = scene.objects[0], scene.object_pose(drill)
+    planner = GraspPlanner(scene.model, scene.table_top_z)
+    grasps, home = planner.hand.grasps(obj.model), scene.data.qpos.copy()
+    wrist = robot_collision_geoms(scene.model, WRIST_BODIES)
+
+    def wrist_clear(plan) -> bool:
+        q = planner.reachable(planner.reachable(home, plan.pregrasp), plan.grasp)
+        return planner.clear_of_objects(q, wrist, [(obj.names.body, pose)])
+
+    blind, _ = planner.plan(grasps, pose, [], home, obj=obj.model)
+    plan, why = planner.plan(grasps, pose, [], home, obj=obj.model, body=obj.names.body)
+    assert blind is not None and not wrist_clear(blind)
+    assert plan is not None and wrist_clear(plan), why
+    ep = Episode(EpisodeConfig(target=drill, max_attempts=1), scene=scene)
+    record = ep.pick(drill)
+    assert record.outcome == "success", record.reason

@@ -64,3 +64,5 @@ def test_the_tool_collides_behind_the_cup_face_only():
     assert not cup_collides(in_front, 0.1)[0]
     assert cup_collides(behind, 0.1)[0]
     assert not cup_collides(beside, 0.1)[0]
+    # with a margin, as for another object, what lies under the cup's face collides too
+    assert cup_collides(np.array([[[0.0, 0.0, 0.002]]]), 0.1, margin=0.007)[0]

@@ -62,9 +62,10 @@ class Hand(abc.ABC):
         """The candidates for this object, TCP poses in its frame, best first."""
 
     @abc.abstractmethod
-    def collides(self, points_tcp: np.ndarray, clearance: float) -> np.ndarray:
+    def collides(self, points_tcp: np.ndarray, clearance: float, margin: float = 0.0) -> np.ndarray:
         """(...,) whether the hand at a TCP pose, swept in from `clearance` back along the
-        approach, would pass through any of the points (..., N, 3) in that TCP frame."""
+        approach, would pass within `margin` of any of the points (..., N, 3) in that TCP
+        frame."""
 
     def twist(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
         """(K,) the torque of the object's weight, N m, about the axis the hand holds worst at

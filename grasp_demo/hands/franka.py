@@ -45,8 +45,8 @@ class FrankaHand(Hand):
     def can_hold(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
         return self.twist(world, model, pose) <= self.max_twist
 
-    def collides(self, points_tcp: np.ndarray, clearance: float) -> np.ndarray:
-        return hand_collides(points_tcp, clearance)
+    def collides(self, points_tcp: np.ndarray, clearance: float, margin: float = 0.0) -> np.ndarray:
+        return hand_collides(points_tcp, clearance, margin=margin)
 
     def take(self, ctl: ArmController, body: str) -> None:
         if ctl.gripper(close=True) < 0.002:

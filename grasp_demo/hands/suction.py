@@ -50,8 +50,8 @@ class SuctionHand(Hand):
     def grasps(self, model: ObjectModel) -> GraspSet:
         return cached_suction_grasps(model, self.config.candidates)
 
-    def collides(self, points_tcp: np.ndarray, clearance: float) -> np.ndarray:
-        return cup_collides(points_tcp, clearance)
+    def collides(self, points_tcp: np.ndarray, clearance: float, margin: float = 0.0) -> np.ndarray:
+        return cup_collides(points_tcp, clearance, margin=margin)
 
     def can_hold(self, world: np.ndarray, model: ObjectModel, pose: np.ndarray) -> np.ndarray:
         """The weight pulling the object off the cup (along the cup's axis, and as a peeling
