@@ -4,8 +4,9 @@ is `python -m grasp_demo.evaluate`).
 Episode k uses scene seed S + k for every pose source, so all sources face the same
 scenes. The headline is clearance: the share of the objects on the table at the start that
 end up picked (lifted and held). Beside it: success per attempted object at the first attempt
-and within the episode's attempts (a failure is followed by the next plan), objects without
-any feasible grasp, and objects not perceived. Writes grasp_results.md, .json and a PNG plot.
+and within the episode's attempts (a failure is followed by the next plan), success per
+executed attempt, objects without any feasible grasp, and objects not perceived. Writes
+grasp_results.md, .json and a PNG plot.
 """
 
 from __future__ import annotations
@@ -184,16 +185,27 @@ def _why(pick: dict) -> str:
     return f"{pick['outcome']}: {why}"
 
 
+def _attempt_why(name: str, outcome: str) -> str:
+    """ "object: outcome: reason" of one failed attempt (its distances and what later attempts
+    found left out)."""
+    why = re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", outcome.split(";")[0])
+    return f"{name}: {why}"
+
+
 def _object_row(picks: list[dict], errors: list[float]) -> dict:
     c = Counter(p["outcome"] for p in picks)
     attempted = [p for p in picks if p["outcome"] in ("success", "failed")]
     first = sum(p.get("first_attempt", p["outcome"]) == "success" for p in attempted)
+    # A pick's `attempts` counts the attempts that moved the arm: one that found no plan or
+    # did not see the object ends the pick without counting.
+    executed = sum(p.get("attempts", 1) for p in attempted)
     return {
         "on_table": len(picks),
         "clearance": _rate(c["success"], len(picks)),
         "attempted": len(attempted),
         "first_attempt": _rate(first, len(attempted)),
         "within_attempts": _rate(c["success"], len(attempted)),
+        "per_attempt": _rate(c["success"], executed),
         "no_grasp": c["no grasp"],
         "not_perceived": c["not perceived"],
         "left_the_table": c["left the table"],
@@ -214,9 +226,14 @@ def aggregate(episodes: list[dict]) -> dict:
         per_obj: dict[str, list[dict]] = defaultdict(list)
         errors: dict[str, list[float]] = defaultdict(list)
         reasons: Counter = Counter()
+        attempt_failures: Counter = Counter()
         for ep in eps:
             for p in ep["picks"]:
                 per_obj[p["object"]].append(p)
+                for earlier in p.get("earlier", []):
+                    attempt_failures[_attempt_why(p["object"], earlier)] += 1
+                if p["outcome"] == "failed":
+                    attempt_failures[_attempt_why(p["object"], f"failed: {p['reason']}")] += 1
                 if p["outcome"] in ("success", "failed") and p["pose_error"] is not None:
                     errors[p["object"]].append(p["pose_error"])
                 if p["outcome"] != "success":
@@ -227,6 +244,7 @@ def aggregate(episodes: list[dict]) -> dict:
             "per_object": {o: _object_row(ps, errors[o]) for o, ps in sorted(per_obj.items())},
             "overall": _object_row(every, [e for v in errors.values() for e in v]),
             "failure_reasons": dict(reasons.most_common()),
+            "failed_attempts": dict(attempt_failures.most_common()),
             "seconds_per_episode": float(np.mean([e["wall_seconds"] for e in eps])),
         }
     return out
@@ -254,18 +272,19 @@ def markdown(results: dict, title: str) -> str:
         "",
         "Clearance: the share of the objects on the table at the start that end up picked, "
         "with 95% Wilson intervals. Per attempted object: success at the first attempt and "
-        "within the attempts allowed; objects without a feasible grasp and not perceived are "
-        "counted apart.",
+        "within the attempts allowed; per attempt: the successes over every attempt that moved "
+        "the arm; objects without a feasible grasp and not perceived are counted apart.",
         "",
-        "| pose source | clearance | first attempt | within attempts | no grasp | "
+        "| pose source | clearance | first attempt | within attempts | per attempt | no grasp | "
         "not perceived | left the table | episodes | s per episode |",
-        "|---|---|---|---|---:|---:|---:|---:|---:|",
+        "|---|---|---|---|---|---:|---:|---:|---:|---:|",
     ]
     for s in sources:
         r, o = results[s], results[s]["overall"]
         lines.append(
             f"| {s} | {_interval(o['clearance'])} | {_interval(o['first_attempt'])} | "
-            f"{_interval(o['within_attempts'])} | {o['no_grasp']} | {o['not_perceived']} | "
+            f"{_interval(o['within_attempts'])} | {_interval(o['per_attempt'])} | "
+            f"{o['no_grasp']} | {o['not_perceived']} | "
             f"{o['left_the_table']} | {r['episodes']} | {r['seconds_per_episode']:.1f} |"
         )
     if any(len(results[src]["overall"].get("picked_by", {})) > 1 for src in sources):
@@ -294,6 +313,10 @@ def markdown(results: dict, title: str) -> str:
     for s in sources:
         lines += ["", f"Why objects were not picked ({s}):", ""]
         lines += [f"- {k}: {v}" for k, v in results[s]["failure_reasons"].items()] or ["- none"]
+    for s in sources:
+        failed = results[s].get("failed_attempts", {})
+        lines += ["", f"Failed attempts, each one, retried or not ({s}):", ""]
+        lines += [f"- {k}: {v}" for k, v in failed.items()] or ["- none"]
     return "\n".join(lines) + "\n"
 
 

@@ -182,13 +182,15 @@ def test_evaluation_statistics():
     lo, hi = wilson_interval(19, 20)
     assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)
 
-    def pick(obj, outcome, first=None, error=0.0):
+    def pick(obj, outcome, first=None, error=0.0, attempts=1, earlier=()):
         return {
             "object": obj,
             "outcome": outcome,
             "first_attempt": first or outcome,
             "reason": "slipped" if outcome == "failed" else "",
             "pose_error": error,
+            "attempts": attempts,
+            "earlier": list(earlier),
         }
 
     episodes = [
@@ -198,7 +200,8 @@ def test_evaluation_statistics():
             "picks": [
                 pick("a", "success"),
                 pick("a", "failed", error=0.01),
-                pick("a", "success", first="failed"),  # picked at its second attempt
+                # picked at its second attempt, the first stalled 7 mm short
+                pick("a", "success", "failed", 0, 2, ["failed: the arm stalled 7 mm short"]),
                 pick("b", "no grasp"),
             ],
         }
@@ -208,6 +211,11 @@ def test_evaluation_statistics():
     assert o["clearance"]["successes"] == 2 and o["clearance"]["n"] == 4  # 2 of 4 on the table
     assert o["attempted"] == 3 and o["no_grasp"] == 1
     assert o["first_attempt"]["successes"] == 1 and o["within_attempts"]["successes"] == 2
+    assert o["per_attempt"]["successes"] == 2 and o["per_attempt"]["n"] == 4  # 1 + 1 + 2 made
+    assert r["failed_attempts"] == {
+        "a: failed: slipped": 1,
+        "a: failed: the arm stalled N mm short": 1,
+    }
     assert r["per_object"]["a"]["clearance"]["rate"] == pytest.approx(2 / 3)
     assert np.isclose(r["per_object"]["a"]["mean_pose_error_mm"], 10 / 3)
     assert "**50.0%**" in markdown({"oracle": r}, "t")  # the clearance, with its interval
