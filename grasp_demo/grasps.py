@@ -9,7 +9,9 @@ so that small parts a hand can take (a bottle's cap, a handle, a rim) keep
 pairs beside the many across a large body; every candidate of those pairs is
 kept.
 Candidates whose hand or swept fingers would pass through the object are
-dropped; the rest are scored for robustness. Results are cached on disk by
+dropped, and so are those whose closing fingers would meet the object far from the
+contacts first (a mug's foot, whose edge gives a narrow pair beside the body that
+fills the fingers' way); the rest are scored for robustness. Results are cached on disk by
 the model's content, so any object set in the YCB-Video layout works.
 """
 
@@ -33,7 +35,7 @@ FINGER_HALF_DEPTH = 0.0105  # finger half-extent along the hand's x
 FINGERTIP = 0.011  # fingertips past the TCP along the approach
 FINGER_LENGTH = 0.056  # finger base to fingertip
 PALM = (0.025, 0.1, 0.058)  # half x, half y, depth of the palm behind the fingers
-VERSION = 5  # part of the cache key: bump when the sampling or the checks change
+VERSION = 6  # part of the cache key: bump when the sampling or the checks change
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,9 @@ class GraspConfig:
     # depth offsets). A cut by score alone would drop the grasps a pose needs: the score does not
     # see the table, and a marker lying down is taken only from above with the contact low.
     keep: int | None = None
+    # metres: a candidate is dropped where the object's spread between the closing fingers
+    # exceeds the contacts' width by more (`closing_width`)
+    closing_excess: float = 0.02
     seed: int = 0
 
 
@@ -111,6 +116,23 @@ def hand_collides(
     return (fingers | palm).any(axis=-1)
 
 
+def closing_width(points_tcp: np.ndarray, opening: float = MAX_OPENING) -> np.ndarray:
+    """(...,) where the open fingers closing on the points (..., N, 3) in TCP frames stop: the
+    spread along the closing axis (y) of the points in the fingers' way (between their inner
+    faces, over their depth and length); 0 where there are none. The contacts' width where
+    the fingers meet the contacts first, more where something else is in their way."""
+    x, y, z = points_tcp[..., 0], points_tcp[..., 1], points_tcp[..., 2]
+    between = (
+        (np.abs(x) < FINGER_HALF_DEPTH)
+        & (np.abs(y) < opening / 2)
+        & (z < FINGERTIP)
+        & (z > FINGERTIP - FINGER_LENGTH)
+    )
+    top = np.where(between, y, -np.inf).max(axis=-1, initial=-np.inf)
+    bottom = np.where(between, y, np.inf).min(axis=-1, initial=np.inf)
+    return np.where(between.any(axis=-1), top - bottom, 0.0)
+
+
 def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> GraspSet:
     mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
     pts, face = trimesh.sample.sample_surface(mesh, cfg.surface_samples, seed=cfg.seed)
@@ -148,14 +170,14 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
             centres = contact - depth * rots[:, :, 2]  # (K, 3): backed off along each approach
             local = np.einsum("kji,knj->kni", rots, check[None] - centres[:, None])
             free = ~hand_collides(local, cfg.approach_clearance)
+            free[free] = closing_width(local[free]) - width <= cfg.closing_excess
             for R, c in zip(rots[free], centres[free], strict=True):
                 T = np.eye(4)
                 T[:3, :3], T[:3, 3] = R, c
                 poses.append(T)
                 widths.append(width)
-                scores.append(
-                    score * (1.0 - 2.0 * depth)
-                )  # contacts off the pad centre: a bit worse
+                # contacts off the pad centre: a bit worse
+                scores.append(score * (1.0 - 2.0 * depth))
     if not poses:
         return empty
     order = np.argsort(scores)[::-1][: cfg.keep]

@@ -5,6 +5,7 @@ from grasp_demo.grasps import (
     GraspConfig,
     cached_grasps,
     cells,
+    closing_width,
     compute_grasps,
     hand_collides,
     spread,
@@ -72,3 +73,29 @@ def test_grasps_are_cached_by_content(tmp_path):
     assert len(list(tmp_path.glob("*.npz"))) == 1
     b = cached_grasps(model, CFG, cache=tmp_path)
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.scores, b.scores)
+
+
+def test_the_closing_fingers_stop_at_whatever_is_first_in_their_way():
+    rng = np.random.default_rng(0)
+    plate = rng.uniform([-0.01, -0.005, -0.02], [0.01, 0.005, 0.0], (200, 3))  # 10 mm thick
+    assert closing_width(plate[None])[0] == pytest.approx(0.01, abs=0.001)
+    # a body 3 cm to one side, inside the open hand, meets its finger first
+    body = rng.uniform([-0.01, -0.035, -0.02], [0.01, -0.03, 0.0], (200, 3))
+    assert closing_width(np.concatenate([plate, body])[None])[0] > 0.035
+    # behind the fingers' length or beside their depth it is out of their way
+    behind = body + [0, 0, -0.06]
+    assert closing_width(np.concatenate([plate, behind])[None])[0] == pytest.approx(0.01, abs=1e-3)
+    assert closing_width(np.zeros((1, 0, 3)))[0] == 0.0
+
+
+def test_no_mug_grasp_has_the_body_in_the_closing_fingers_way():
+    # Without the closing check the best-ranked mug candidates were narrow pairs at the edge
+    # of its foot, where the body fills the fingers' way: they slipped on every attempt.
+    model = build_object("025_mug")
+    grasps = compute_grasps(model, CFG)
+    local = np.einsum(
+        "kji,knj->kni", grasps.poses[:, :3, :3], model.points[None] - grasps.poses[:, None, :3, 3]
+    )
+    excess = closing_width(local) - grasps.widths
+    # the check allows 20 mm on its sparser points; without it some exceed 45 mm
+    assert grasps.feasible and np.all(excess < 0.03)
