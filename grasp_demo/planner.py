@@ -245,6 +245,67 @@ class GraspPlanner:
             cfgn.integrate_inplace(v, 0.05)
         return None
 
+    def _drop_colliding(
+        self,
+        world: np.ndarray,
+        ok: np.ndarray,
+        rank: np.ndarray,
+        obstacles: list[Obstacle],
+        reasons: dict[str, int],
+    ) -> None:
+        """Clear `ok` (K,) in place for the best-ranked candidates whose hand would pass within
+        `obstacle_clearance` of another object, and for those below the best
+        `collision_candidates` (not examined: only the best-ranked are worth the checks)."""
+        checked = 0
+        obstacle_points = [
+            (o.name, o.points_world[:: max(1, len(o.points_world) // 1500)]) for o in obstacles
+        ]
+        for k in np.argsort(rank)[::-1]:
+            if not ok[k]:
+                continue
+            if checked >= self.cfg.collision_candidates:
+                ok[k] = False
+                continue
+            checked += 1
+            for name, pts in obstacle_points:
+                local = (pts - world[k][:3, 3]) @ world[k][:3, :3]
+                if self.hand.collides(
+                    local[None], self.cfg.approach_offset, self.cfg.obstacle_clearance
+                )[0]:
+                    ok[k] = False
+                    reasons[f"hits {name}"] = reasons.get(f"hits {name}", 0) + 1
+                    break
+
+    def _arm_reaches(
+        self,
+        q_start: np.ndarray,
+        pre: np.ndarray,
+        grasp: np.ndarray,
+        target: list[tuple[str, np.ndarray]],
+        others: list[tuple[str, np.ndarray]],
+    ) -> tuple[np.ndarray | None, str]:
+        """The pre-grasp's configuration and "ok", or None and what stops the arm: the
+        controller keeps the tool and the wrist off the table and every object on the way to
+        the pre-grasp, and off the others on the way in (not the wrist off the target: it does
+        not know it is there), so a plan that needs them nearer stalls."""
+        q_pre = self.reachable(q_start, pre)
+        if q_pre is None:
+            return None, "unreachable"
+        if not self.clear_of_table(q_pre):
+            return None, "on the table"
+        if not self.clear_of_objects(q_pre, self.hand_geoms, target):
+            return None, "on the object"
+        if not self.clear_of_objects(q_pre, self.hand_geoms, others):
+            return None, "on a neighbour"
+        q_grasp = self.reachable(q_pre, grasp)
+        if q_grasp is None:
+            return None, "unreachable"
+        if not self.clear_of_objects(q_grasp, self.wrist_geoms, target):
+            return None, "on the object"
+        if not self.clear_of_objects(q_grasp, self.hand_geoms, others):
+            return None, "on a neighbour"
+        return q_pre, "ok"
+
     def plan(
         self,
         grasps: GraspSet,
@@ -287,60 +348,22 @@ class GraspPlanner:
             reasons["tried before, or like it"] = int((ok & tried).sum())
             ok &= ~tried
         rank = grasps.scores * (0.5 + 0.5 * np.clip(down, 0, 1))
-        checked = 0
-        obstacle_points = [
-            (o.name, o.points_world[:: max(1, len(o.points_world) // 1500)]) for o in obstacles
-        ]
-        for k in np.argsort(rank)[::-1]:
-            if not ok[k]:
-                continue
-            if checked >= self.cfg.collision_candidates:
-                ok[k] = False  # not examined: only the best-ranked are worth the checks
-                continue
-            checked += 1
-            for name, pts in obstacle_points:
-                local = (pts - world[k][:3, 3]) @ world[k][:3, :3]
-                if hand.collides(
-                    local[None], self.cfg.approach_offset, self.cfg.obstacle_clearance
-                )[0]:
-                    ok[k] = False
-                    reasons[f"hits {name}"] = reasons.get(f"hits {name}", 0) + 1
-                    break
+        self._drop_colliding(world, ok, rank, obstacles, reasons)
         if not ok.any():
             return None, "no collision-free grasp (" + ", ".join(
                 f"{k}: {v}" for k, v in reasons.items() if v
             ) + ")"
         # Prefer robust grasps from above: they need the least of the arm.
         order = [k for k in np.argsort(rank)[::-1] if ok[k]][: self.cfg.ik_candidates]
-        # The controller keeps the hand and the wrist off every object on the way to the
-        # pre-grasp, and off the others on the way in (not the wrist off the target: it does
-        # not know it is there): a plan that needs them nearer stalls.
         target = [(body, object_pose)] if body is not None else []
         others = [(o.body, o.pose) for o in obstacles if o.body is not None and o.pose is not None]
-        wrist = {"on the table": 0, "on the object": 0, "on a neighbour": 0}
+        arm: dict[str, int] = {}
         for k in order:
             pre = world[k].copy()
             pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]
-            q_pre = self.reachable(q_start, pre)
+            q_pre, why = self._arm_reaches(q_start, pre, world[k], target, others)
             if q_pre is None:
-                continue
-            if not self.clear_of_table(q_pre):
-                wrist["on the table"] += 1
-                continue
-            if not self.clear_of_objects(q_pre, self.hand_geoms, target):
-                wrist["on the object"] += 1
-                continue
-            if not self.clear_of_objects(q_pre, self.hand_geoms, others):
-                wrist["on a neighbour"] += 1
-                continue
-            q_grasp = self.reachable(q_pre, world[k])
-            if q_grasp is None:
-                continue
-            if not self.clear_of_objects(q_grasp, self.wrist_geoms, target):
-                wrist["on the object"] += 1
-                continue
-            if not self.clear_of_objects(q_grasp, self.hand_geoms, others):
-                wrist["on a neighbour"] += 1
+                arm[why] = arm.get(why, 0) + 1
                 continue
             lift = world[k].copy()
             lift[2, 3] += self.cfg.lift_height
@@ -349,7 +372,7 @@ class GraspPlanner:
             return GraspPlan(
                 world[k], pre, lift, float(grasps.widths[k]), float(grasps.scores[k]), int(k)
             ), "ok"
-        why = ", ".join(f"{v} put the arm {k}" for k, v in wrist.items() if v)
+        why = ", ".join(f"{v} put the arm {k}" for k, v in arm.items() if k != "unreachable")
         return None, f"none of the {len(order)} best collision-free grasps is reachable" + (
             f" ({why})" if why else ""
         )
