@@ -56,7 +56,8 @@ def _find(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int | None:
     return None if i < 0 else i
 
 
-def robot_collision_geoms(model: mujoco.MjModel, bodies: tuple[str, ...]) -> list[int]:
+def collision_geoms(model: mujoco.MjModel, bodies: tuple[str, ...]) -> list[int]:
+    """The geoms of these bodies (the robot's links, an object) that take part in contacts."""
     ids = []
     for b in bodies:
         bid = model.body(b).id
@@ -77,7 +78,7 @@ WRIST_BODIES = ("link7", "link6")
 def hand_collision_geoms(model: mujoco.MjModel) -> list[int]:
     """The collision geoms of the mounted tool and of the wrist links."""
     present = tuple(b for b in TOOL_BODIES if _find(model, mujoco.mjtObj.mjOBJ_BODY, b) is not None)
-    return robot_collision_geoms(model, present + WRIST_BODIES)
+    return collision_geoms(model, present + WRIST_BODIES)
 
 
 class ArmController:

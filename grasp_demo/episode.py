@@ -16,7 +16,7 @@ import numpy as np
 
 from grasp_demo import ambiguity
 from grasp_demo.ambiguity import AmbiguityConfig
-from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig
+from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig, collision_geoms
 from grasp_demo.hands import HANDS, make_hand
 from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
@@ -151,15 +151,6 @@ def _plain(value):
     return value
 
 
-def _body_geoms(model: mujoco.MjModel, body: str) -> list[int]:
-    bid = model.body(body).id
-    return [
-        g
-        for g in range(model.ngeom)
-        if model.geom_bodyid[g] == bid and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]
-
-
 class Episode:
     def __init__(self, config: EpisodeConfig, scene: Scene | None = None):
         self.cfg = config
@@ -240,7 +231,7 @@ class Episode:
         geoms = [m.geom(TABLE_GEOM).id]
         for o in self.scene.objects:
             if o.name != exclude and self._in_workspace(o.name):
-                geoms += _body_geoms(m, o.names.body)
+                geoms += collision_geoms(m, (o.names.body,))
         return geoms
 
     def _in_workspace(self, name: str) -> bool:

@@ -12,7 +12,7 @@ import mink
 import mujoco
 import numpy as np
 
-from grasp_demo.controller import WRIST_BODIES, hand_collision_geoms, robot_collision_geoms
+from grasp_demo.controller import WRIST_BODIES, collision_geoms, hand_collision_geoms
 from grasp_demo.grasps import GraspSet
 from grasp_demo.hands import FrankaHand, Hand
 from scenes.objects.model import ObjectModel
@@ -157,9 +157,9 @@ class GraspPlanner:
         table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TABLE_GEOM)
         self.table_geom = table if table >= 0 else None
         self.hand_geoms = hand_collision_geoms(model)
-        self.wrist_geoms = robot_collision_geoms(model, WRIST_BODIES)
+        self.wrist_geoms = collision_geoms(model, WRIST_BODIES)
         self._posed = mujoco.MjData(model)  # scratch for the configurations checked
-        self._geoms_of: dict[int, list[int]] = {}
+        self._geoms_of: dict[str, list[int]] = {}  # each object body's collision geoms
 
     def _configure(self, q: np.ndarray) -> mujoco.MjData:
         d = self._posed
@@ -196,23 +196,15 @@ class GraspPlanner:
             d.qpos[adr : adr + 3] = pose[:3, 3]
             mat = np.ascontiguousarray(pose[:3, :3], dtype=float).ravel()
             mujoco.mju_mat2Quat(d.qpos[adr + 3 : adr + 7], mat)
-            geoms += self._body_geoms(bid)
+            if body not in self._geoms_of:
+                self._geoms_of[body] = collision_geoms(self.model, (body,))
+            geoms += self._geoms_of[body]
         mujoco.mj_kinematics(self.model, d)
         return all(
             mujoco.mj_geomDistance(self.model, d, r, g, gap, None) >= gap
             for r in robot_geoms
             for g in geoms
         )
-
-    def _body_geoms(self, bid: int) -> list[int]:
-        if bid not in self._geoms_of:
-            m = self.model
-            self._geoms_of[bid] = [
-                g
-                for g in range(m.ngeom)
-                if m.geom_bodyid[g] == bid and (m.geom_contype[g] or m.geom_conaffinity[g])
-            ]
-        return self._geoms_of[bid]
 
     def reachable(self, q_start: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """Arm configuration that puts the TCP at `target`, or None."""

@@ -118,7 +118,7 @@ def test_the_arm_keeps_clear_of_an_object_where_its_estimate_puts_it():
 
 @pytest.mark.slow
 def test_a_grasp_that_puts_the_wrist_on_the_object_itself_is_not_planned(resting_scene):
-    from grasp_demo.controller import WRIST_BODIES, robot_collision_geoms
+    from grasp_demo.controller import WRIST_BODIES, collision_geoms
     from grasp_demo.episode import Episode, EpisodeConfig
     from grasp_demo.planner import GraspPlanner
 
@@ -130,7 +130,7 @@ def test_a_grasp_that_puts_the_wrist_on_the_object_itself_is_not_planned(resting
     obj, pose = scene.objects[0], scene.object_pose(drill)
     planner = GraspPlanner(scene.model, scene.table_top_z)
     grasps, home = planner.hand.grasps(obj.model), scene.data.qpos.copy()
-    wrist = robot_collision_geoms(scene.model, WRIST_BODIES)
+    wrist = collision_geoms(scene.model, WRIST_BODIES)
 
     def wrist_clear(plan) -> bool:
         q = planner.reachable(planner.reachable(home, plan.pregrasp), plan.grasp)
