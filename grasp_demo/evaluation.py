@@ -179,17 +179,20 @@ def _rate(successes: int, n: int) -> dict:
     return {"n": n, "successes": successes, "rate": successes / n if n else None, "ci95": [lo, hi]}
 
 
+def _distances_as_n(text: str) -> str:
+    """`text` up to its first ";" (what later attempts found), its distances written as N, so
+    that failures of one kind count together."""
+    return re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", text.split(";")[0])
+
+
 def _why(pick: dict) -> str:
     # Group by kind: drop the counts in brackets and the distances.
-    why = re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", pick["reason"].split(" (")[0].split(";")[0])
-    return f"{pick['outcome']}: {why}"
+    return f"{pick['outcome']}: {_distances_as_n(pick['reason'].split(' (')[0])}"
 
 
 def _attempt_why(name: str, outcome: str) -> str:
-    """ "object: outcome: reason" of one failed attempt (its distances and what later attempts
-    found left out)."""
-    why = re.sub(r"\d+(\.\d+)? (mm|cm)", r"N \2", outcome.split(";")[0])
-    return f"{name}: {why}"
+    """ "object: outcome: reason" of one failed attempt, grouped by kind."""
+    return f"{name}: {_distances_as_n(outcome)}"
 
 
 def _object_row(picks: list[dict], errors: list[float]) -> dict:

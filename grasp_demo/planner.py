@@ -322,9 +322,11 @@ class GraspPlanner:
         down = -world[:, 2, 2]  # cos of the approach's angle from straight down
         ok = down >= np.cos(np.radians(self.cfg.max_tilt_deg))
         reasons = {"approach from below": int((~ok).sum())}
-        pre = world.copy()
-        pre[:, :3, 3] -= self.cfg.approach_offset * world[:, :3, 2]
-        lowest = np.minimum(_lowest_corner(world, hand.corners), _lowest_corner(pre, hand.corners))
+        pregrasps = world.copy()
+        pregrasps[:, :3, 3] -= self.cfg.approach_offset * world[:, :3, 2]
+        lowest = np.minimum(
+            _lowest_corner(world, hand.corners), _lowest_corner(pregrasps, hand.corners)
+        )
         on_table = ok & (lowest < self.table_z + hand.table_clearance)
         reasons["table"] = int(on_table.sum())
         ok &= ~on_table
@@ -351,9 +353,7 @@ class GraspPlanner:
         others = [(o.body, o.pose) for o in obstacles if o.body is not None and o.pose is not None]
         arm: dict[str, int] = {}
         for k in order:
-            pre = world[k].copy()
-            pre[:3, 3] -= self.cfg.approach_offset * world[k][:3, 2]
-            q_pre, why = self._arm_reaches(q_start, pre, world[k], target, others)
+            q_pre, why = self._arm_reaches(q_start, pregrasps[k], world[k], target, others)
             if q_pre is None:
                 arm[why] = arm.get(why, 0) + 1
                 continue
@@ -362,7 +362,12 @@ class GraspPlanner:
             if self.reachable(q_pre, lift) is None:
                 continue
             return GraspPlan(
-                world[k], pre, lift, float(grasps.widths[k]), float(grasps.scores[k]), int(k)
+                world[k],
+                pregrasps[k],
+                lift,
+                float(grasps.widths[k]),
+                float(grasps.scores[k]),
+                int(k),
             ), "ok"
         why = ", ".join(f"{v} put the arm {k}" for k, v in arm.items() if k != "unreachable")
         return None, f"none of the {len(order)} best collision-free grasps is reachable" + (
