@@ -62,10 +62,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not args.report_only:
             run(cfg, args.only or [e.name for e in EXPERIMENTS])
+        rows = report(cfg, args.report)
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    rows = report(cfg, args.report)
+    kept = [name for name in rows if not (cfg.runs / name / "log.jsonl").exists()]
+    if kept:
+        print(f"kept from the earlier report (no run in {cfg.runs}): {', '.join(kept)}")
     print(f"{len(rows)} experiments reported in {args.report}/experiments.md")
     return 0
 

@@ -1,5 +1,6 @@
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -188,6 +189,39 @@ def test_an_experiment_trains_its_run_and_is_reported(tiny_bop, tmp_path):
     table = (tmp_path / "report" / "experiments.md").read_text()
     assert "| 6d | the continuous 6D rotation" in table
     assert (tmp_path / "report" / "experiments.png").stat().st_size > 1000
+
+
+def _write_run_log(folder, auc: float) -> None:
+    folder.mkdir(parents=True)
+    entries = [
+        {"kind": "train", "step": 10, "samples_per_s": 8.0},
+        {"kind": "val", "step": 10, "add_s_auc": auc, "rotation_median": 90.0},
+    ]
+    (folder / "log.jsonl").write_text("".join(json.dumps(e) + "\n" for e in entries))
+
+
+def test_a_report_keeps_the_rows_of_runs_it_can_no_longer_find(tmp_path):
+    from perception.training.experiments import ExperimentConfig, report
+
+    cfg = ExperimentConfig(tmp_path, tmp_path / "runs", steps=10, batch=4, objects=(2, 15))
+    _write_run_log(cfg.runs / "baseline", 40.0)
+    _write_run_log(cfg.runs / "6d", 30.0)
+    report(cfg, tmp_path / "report")
+    # a new machine: the runs are gone, one experiment is rerun and a new one added
+    shutil.rmtree(cfg.runs)
+    _write_run_log(cfg.runs / "6d", 35.0)
+    _write_run_log(cfg.runs / "allocentric", 50.0)
+    rows = report(cfg, tmp_path / "report")
+    assert {k: r["last"]["add_s_auc"] for k, r in rows.items()} == {
+        "baseline": 40.0,
+        "6d": 35.0,
+        "allocentric": 50.0,
+    }
+    assert "| baseline |" in (tmp_path / "report" / "experiments.md").read_text()
+    other = ExperimentConfig(tmp_path, cfg.runs, steps=10, batch=4, objects=(2, 3))
+    with pytest.raises(TrainingError, match="another folder"):
+        report(other, tmp_path / "report")
+    assert json.loads((tmp_path / "report" / "experiments.json").read_text())["objects"] == [2, 15]
 
 
 def test_the_ablation_shares_a_recipe_across_its_variants(tmp_path):

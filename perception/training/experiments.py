@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from perception.data.bop import atomic_write_json
 from perception.training.ablation import DEFAULT_OBJECTS
-from perception.training.loop import LoopConfig
+from perception.training.loop import LoopConfig, TrainingError
 from perception.training.pose_training import PoseTrainConfig
 
 
@@ -90,6 +91,18 @@ EXPERIMENTS = (
         "the DCM head trained alone for the first 300 steps",
         {"dcm_first": 300},
     ),
+    Experiment(
+        "init_colour_allocentric",
+        "the colour encoder started from colour_coordinates' and the rotation relative to the "
+        "viewing ray",
+        {"init_colour": "{runs}/colour_coordinates/best.pt", "allocentric": True},
+    ),
+    Experiment(
+        "init_colour_dcm_first",
+        "the colour encoder started from colour_coordinates' and the DCM head trained alone "
+        "for the first 300 steps",
+        {"init_colour": "{runs}/colour_coordinates/best.pt", "dcm_first": 300},
+    ),
 )
 BY_NAME = {e.name: e for e in EXPERIMENTS}
 
@@ -158,17 +171,43 @@ def summarise(folder: Path, batch: int) -> dict | None:
     }
 
 
+def _settings(cfg: ExperimentConfig) -> dict:
+    return {"objects": list(cfg.objects), "batch": cfg.batch, "crop": cfg.crop, "seed": cfg.seed}
+
+
+def earlier_rows(cfg: ExperimentConfig, path: Path) -> dict:
+    """The rows of the report already at PATH, checked to share these runs' settings.
+
+    Runs live outside the work tree and may be gone (another machine, a cleaned folder) while
+    the report that measured them is kept: its rows stay in the report until rerun.
+    """
+    if not path.exists():
+        return {}
+    earlier = json.loads(path.read_text())
+    mine = _settings(cfg)
+    theirs = {k: earlier.get(k, v) for k, v in mine.items()}  # older reports lack crop, seed
+    if theirs != mine:
+        raise TrainingError(
+            f"{path} reports experiments run with {theirs}, these runs have {mine}: write this "
+            "report to another folder (--report) so that neither overwrites the other"
+        )
+    return earlier["runs"]
+
+
 def report(cfg: ExperimentConfig, out: Path) -> dict:
-    """Write OUT/experiments.md, .json and .png from every experiment run found."""
+    """Write OUT/experiments.md, .json and .png from every experiment run found, keeping the
+    earlier report's rows for experiments whose runs are not in RUNS."""
     out.mkdir(parents=True, exist_ok=True)
+    earlier = earlier_rows(cfg, out / "experiments.json")
     rows = {}
     for e in EXPERIMENTS:
         s = summarise(cfg.runs / e.name, cfg.batch)
         if s is not None:
             rows[e.name] = {"question": e.question, "options": e.options, **s}
-    (out / "experiments.json").write_text(
-        json.dumps({"objects": list(cfg.objects), "batch": cfg.batch, "runs": rows}, indent=1)
-    )
+        elif e.name in earlier:
+            rows[e.name] = earlier[e.name]
+    rows |= {name: r for name, r in earlier.items() if name not in rows}
+    atomic_write_json(out / "experiments.json", {**_settings(cfg), "runs": rows})
     (out / "experiments.md").write_text(_markdown(cfg, rows))
     _plot(rows, out / "experiments.png")
     return rows
