@@ -63,6 +63,27 @@ def test_wposenet_rotation_options_give_rotations(rotation, allocentric):
     assert torch.allclose(R @ R.transpose(1, 2), torch.eye(3).expand(2, -1, -1), atol=1e-4)
 
 
+def test_an_allocentric_wposenet_turns_its_pose_with_an_object_moved_along_the_image():
+    """An object carried about the camera centre, from one ray to another, looks the same
+    in its crop; the allocentric network's pose turns with it: R' = Q R, t' = Q t."""
+    from perception.nn.encoder import EncoderConfig
+    from perception.nn.rotation import ray_rotation
+
+    torch.manual_seed(0)
+    enc = EncoderConfig(width=0.125, crop=32, n_points=200)
+    net = WPoseNet(WPoseNetConfig(n_objects=3, encoder=enc, allocentric=True)).eval()
+    rgb, points, choose, obj = _inputs()
+    to = torch.tensor([[0.25, -0.15, 0.8], [-0.3, 0.2, 0.9]])  # two rays off the optical axis
+    Q = ray_rotation(to) @ ray_rotation(points.mean(dim=1)).transpose(1, 2)
+    moved = points @ Q.transpose(1, 2)
+    with torch.no_grad():
+        R, t = net(rgb, points, choose, obj)[:2]
+        R2, t2 = net(rgb, moved, choose, obj)[:2]
+    assert torch.allclose(R2, Q @ R, atol=1e-4)
+    assert torch.allclose(t2, (Q @ t.unsqueeze(-1)).squeeze(-1), atol=1e-4)
+    assert not torch.allclose(R2, R, atol=1e-2)  # the rays are far apart: the pose did turn
+
+
 def test_wposenet_refuses_an_unknown_rotation_representation():
     from perception.nn.encoder import EncoderConfig
 

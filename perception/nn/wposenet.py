@@ -82,6 +82,11 @@ class WPoseNet(nn.Module):
         """
         centre = points.mean(dim=1, keepdim=True)
         local = points - centre  # centring makes the features translation invariant
+        ray = ray_rotation(centre.squeeze(1).float()) if self.cfg.allocentric else None
+        if ray is not None:
+            # The points seen looking straight at the object, as the crop shows it: colour and
+            # geometry then agree on one frame, the one the rotation is regressed in.
+            local = local @ ray.to(local.dtype)
         feat, emb = self.encoder(rgb, local, choose)
         x0 = self.fuse(feat)
         unit = local / self.cfg.encoder.point_scale  # PointNet++ groups in unit-scale space
@@ -99,9 +104,11 @@ class WPoseNet(nn.Module):
         sel = torch.arange(b, device=x.device)
         k = REPRESENTATIONS[self.cfg.rotation]
         R = to_matrix(self.rotation(h).view(b, -1, k)[sel, obj].float(), self.cfg.rotation)
-        if self.cfg.allocentric:
-            R = ray_rotation(centre.squeeze(1).float()) @ R
-        trans = self.trans(h).view(b, -1, 3)[sel, obj] + centre.squeeze(1)
+        offset = self.trans(h).view(b, -1, 3)[sel, obj]
+        if ray is not None:
+            R = ray @ R
+            offset = (ray @ offset.float().unsqueeze(-1)).squeeze(-1)
+        trans = offset + centre.squeeze(1)
         canon = None
         if self.dcm is not None:
             canon = self.dcm(x).view(b, -1, 3, n)[sel, obj].transpose(1, 2)
