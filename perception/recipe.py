@@ -1,0 +1,56 @@
+"""Train the shipped networks with the final recipe: the data, then each stage, resuming.
+
+    python -m perception.recipe --data data/vsynth --runs RUNS [--only STAGE ...] [--print]
+        [-- --threads 1 ...]
+
+Stages, in order: data, colour, wposenet, densefusion, wposenet_refiner, densefusion_refiner,
+ablation. Every command resumes where it stopped, and returns at once when its run is done, so
+rerunning this command after a stop loses at most 100 steps. On two cores run the two networks
+side by side once `colour` is done: `--only wposenet wposenet_refiner -- --threads 1` in one
+process, `--only densefusion densefusion_refiner -- --threads 1` in another. Options after `--`
+go to every `perception.train` command. `--print` prints the commands as a shell script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from perception.errors import PerceptionError
+from perception.training.recipe import BY_NAME, commands, run
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m perception.recipe", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--data", type=Path, required=True, help="BOP data root (made by `data`)")
+    p.add_argument("--runs", type=Path, required=True, help="run folders (outside the checkout)")
+    p.add_argument("--only", nargs="+", choices=list(BY_NAME), help="these stages, in order")
+    p.add_argument("--print", action="store_true", help="print the commands; run nothing")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra: list[str] = []
+    if "--" in argv:
+        argv, extra = argv[: argv.index("--")], argv[argv.index("--") + 1 :]
+    args = parser().parse_args(argv)
+    try:
+        todo = commands(args.data, args.runs, args.only, tuple(extra))
+        if args.print:
+            print("\n".join(c.shell() for c in todo))
+            return 0
+        for i, c in enumerate(todo, 1):
+            print(f"[recipe {i}/{len(todo)}] {c.shell()}", flush=True)
+            run(c, args.runs)
+    except (PerceptionError, ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
