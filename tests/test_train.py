@@ -217,7 +217,8 @@ def test_a_report_keeps_the_rows_of_runs_it_can_no_longer_find(tmp_path):
         "6d": 35.0,
         "allocentric": 50.0,
     }
-    assert "| baseline |" in (tmp_path / "report" / "experiments.md").read_text()
+    table = (tmp_path / "report" / "experiments.md").read_text()
+    assert "| baseline (earlier) |" in table and "| 6d |" in table
     other = ExperimentConfig(tmp_path, cfg.runs, steps=10, batch=4, objects=(2, 3))
     with pytest.raises(TrainingError, match="another folder"):
         report(other, tmp_path / "report")

@@ -205,8 +205,8 @@ def report(cfg: ExperimentConfig, out: Path) -> dict:
         if s is not None:
             rows[e.name] = {"question": e.question, "options": e.options, **s}
         elif e.name in earlier:
-            rows[e.name] = earlier[e.name]
-    rows |= {name: r for name, r in earlier.items() if name not in rows}
+            rows[e.name] = {**earlier[e.name], "earlier": True}
+    rows |= {name: {**r, "earlier": True} for name, r in earlier.items() if name not in rows}
     atomic_write_json(out / "experiments.json", {**_settings(cfg), "runs": rows})
     (out / "experiments.md").write_text(_markdown(cfg, rows))
     _plot(rows, out / "experiments.png")
@@ -232,8 +232,9 @@ def _markdown(cfg: ExperimentConfig, rows: dict) -> str:
             else ""
         )
         ratios = ", ".join(f"{k}: {v:.2f}" for k, v in last.get("dcm_ratio_by_object", {}).items())
+        label = f"{name} (earlier)" if r.get("earlier") else name
         lines.append(
-            f"| {name} | {r['question']} | {r['samples']:,} | {_fmt(best.get('add_s_auc'), '.1f')}"
+            f"| {label} | {r['question']} | {r['samples']:,} | {_fmt(best.get('add_s_auc'), '.1f')}"
             f" | {_fmt(last.get('add_s_auc'), '.1f')} | "
             f"{_fmt(last.get('rotation_median'), '.0f')} | {dcm} | {ratios} | "
             f"{_fmt(r['samples_per_s'], '.1f')} |"
@@ -242,7 +243,8 @@ def _markdown(cfg: ExperimentConfig, rows: dict) -> str:
         f"Objects {list(cfg.objects)} (BOP ids), batch {cfg.batch}, crop {cfg.crop} unless the "
         "experiment sets its own, validation split `val` (oracle masks). Rotation error: median "
         "over the non-symmetric instances, degrees. DCM ratio: the head's per-pixel error over "
-        "the best constant's (1: nothing learned).\n\n" + "\n".join(lines) + "\n"
+        "the best constant's (1: nothing learned). (earlier): kept from an earlier report, its "
+        "run not in this report's runs folder.\n\n" + "\n".join(lines) + "\n"
     )
 
 
