@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    kept = [name for name in rows if not (cfg.runs / name / "log.jsonl").exists()]
+    kept = [name for name, r in rows.items() if r.get("earlier")]
     if kept:
         print(f"kept from the earlier report (no run in {cfg.runs}): {', '.join(kept)}")
     print(f"{len(rows)} experiments reported in {args.report}/experiments.md")

@@ -231,7 +231,8 @@ def _markdown(cfg: ExperimentConfig, rows: dict) -> str:
             if "dcm_error" in last
             else ""
         )
-        ratios = ", ".join(f"{k}: {v:.2f}" for k, v in last.get("dcm_ratio_by_object", {}).items())
+        by_object = last.get("dcm_ratio_by_object", {})
+        ratios = ", ".join(f"{k}: {by_object[k]:.2f}" for k in sorted(by_object, key=int))
         label = f"{name} (earlier)" if r.get("earlier") else name
         lines.append(
             f"| {label} | {r['question']} | {r['samples']:,} | {_fmt(best.get('add_s_auc'), '.1f')}"
@@ -261,8 +262,9 @@ def _plot(rows: dict, path: Path) -> None:
         if "add_s_auc" not in r["last"]:
             continue  # no pose (colour_coordinates): its numbers are in the table
         samples = [h["step"] * r["samples"] / max(1, r["steps"]) for h in r["history"]]
-        ax[0].plot(samples, [h.get("add_s_auc", np.nan) for h in r["history"]], "o-", label=name)
-        ax[1].plot(samples, [h.get("rotation_median", np.nan) for h in r["history"]], "o-")
+        style, label = ("o--", f"{name} (earlier)") if r.get("earlier") else ("o-", name)
+        ax[0].plot(samples, [h.get("add_s_auc", np.nan) for h in r["history"]], style, label=label)
+        ax[1].plot(samples, [h.get("rotation_median", np.nan) for h in r["history"]], style)
     ax[0].set(xlabel="training samples seen", ylabel="validation ADD(S) AUC")
     ax[1].set(xlabel="training samples seen", ylabel="median rotation error (deg)")
     ax[0].legend(fontsize=8)
