@@ -29,24 +29,33 @@ _TRAIN = "--data {data} --split train+views_rest --crop 64 --seed 0"
 @dataclass(frozen=True)
 class Stage:
     name: str
-    module: str  # its command: `python -m MODULE ARGS`
-    args: str  # with {data} and {runs} to fill in
+    # Its commands, each `python -m MODULE ARGS`, ARGS with {data} and {runs} to fill in.
+    steps: tuple[tuple[str, str], ...]
     needs: tuple[str, ...] = ()  # files under RUNS that earlier stages write
 
 
 STAGES = (
-    Stage("data", "", ""),  # the DATA commands
+    Stage("data", DATA),
     Stage(
         "colour",
-        "perception.train",
-        f"{_TRAIN} --out {{runs}}/colour --model colour_coordinates --steps 6000 --eval-every 500",
+        (
+            (
+                "perception.train",
+                f"{_TRAIN} --out {{runs}}/colour --model colour_coordinates "
+                "--steps 6000 --eval-every 500",
+            ),
+        ),
     ),
     *(
         Stage(
             model,
-            "perception.train",
-            f"{_TRAIN} --out {{runs}}/{model} --model {model} --init-colour "
-            "{runs}/colour/best.pt --steps 12000 --eval-every 1000",
+            (
+                (
+                    "perception.train",
+                    f"{_TRAIN} --out {{runs}}/{model} --model {model} "
+                    "--init-colour {runs}/colour/best.pt --steps 12000 --eval-every 1000",
+                ),
+            ),
             needs=("colour/best.pt",),
         )
         for model in ("wposenet", "densefusion")
@@ -54,18 +63,26 @@ STAGES = (
     *(
         Stage(
             f"{model}_refiner",
-            "perception.train",
-            f"{_TRAIN} --out {{runs}}/{model}_refiner --stage refiner --estimator "
-            f"{{runs}}/{model}/best.pt --steps 3000 --eval-every 500",
+            (
+                (
+                    "perception.train",
+                    f"{_TRAIN} --out {{runs}}/{model}_refiner --stage refiner "
+                    f"--estimator {{runs}}/{model}/best.pt --steps 3000 --eval-every 500",
+                ),
+            ),
             needs=(f"{model}/best.pt",),
         )
         for model in ("wposenet", "densefusion")
     ),
     Stage(
         "ablation",
-        "perception.ablation",
-        "--data {data} --out {runs}/ablation --split train+views_rest --crop 64 "
-        "--init-colour {runs}/colour/best.pt",
+        (
+            (
+                "perception.ablation",
+                "--data {data} --out {runs}/ablation --split train+views_rest "
+                "--crop 64 --init-colour {runs}/colour/best.pt",
+            ),
+        ),
         needs=("colour/best.pt",),
     ),
 )
@@ -94,8 +111,7 @@ def commands(
     for stage in STAGES:
         if only and stage.name not in only:
             continue
-        parts = DATA if stage.name == "data" else ((stage.module, stage.args),)
-        for module, args in parts:
+        for module, args in stage.steps:
             argv = tuple(args.format(data=data, runs=runs).split())
             argv += extra if module == "perception.train" else ()
             out.append(Command(stage.name, module, argv))
