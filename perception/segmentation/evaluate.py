@@ -31,6 +31,13 @@ def parser() -> argparse.ArgumentParser:
         default=100,
         help="images on which to compare poses from learned and true masks",
     )
+    p.add_argument(
+        "--masks",
+        choices=("learned", "instances"),
+        default="learned",
+        help="the network's classes, or its foreground named by the data set's models "
+        "(docs/segmentation.md)",
+    )
     p.add_argument("--out", type=Path, default=Path("eval_segmentation"))
     p.add_argument("--force", action="store_true")
     guided_filter.add_arguments(p)
@@ -48,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         split=args.split,
         checkpoint=args.checkpoint,
         pose_check=args.pose_check,
+        masks=args.masks,
         guided=guided_filter.from_options(
             args.no_guided_filter, args.guided_radius, args.guided_eps
         ),

@@ -28,6 +28,11 @@ from perception.segmentation.training import iou_from_confusion
 OUTPUTS = ("segmentation.md", "segmentation.json", "segmentation_iou.png")
 
 
+@dataclass(frozen=True)
+class _Found:
+    mask: np.ndarray
+
+
 def _pose_error(points: np.ndarray, icp: PointToPlaneIcp, R, t, model_pts) -> float:
     if len(points) < 50:
         return float("inf")
@@ -44,14 +49,17 @@ class SegEvalConfig:
     pose_check: int = 100  # images on which poses from learned and true masks are compared
     guided: guided_filter.GuidedRefinement | None = guided_filter.DEFAULT
     progress: bool = True
+    # "learned": the network's classes; "instances": its foreground named by the data set's
+    # models (`perception.segmentation.instances`)
+    masks: str = "learned"
 
 
 class _Tally:
     """Confusion matrices of the class maps and of the post-processed masks, per-instance IoU,
     and the pose check, summed over the images."""
 
-    def __init__(self, seg: LearnedMasks, models: dict):
-        self.seg, self.models = seg, models
+    def __init__(self, seg: LearnedMasks, models: dict, instances=None):
+        self.seg, self.models, self.instances = seg, models, instances
         self.class_of = {i: k + 1 for k, i in enumerate(seg.class_ids)}
         n = len(seg.class_ids) + 1
         self.n = n
@@ -69,13 +77,20 @@ class _Tally:
     def image(self, bop: BopSplit, sid: int, iid: int, pose_check: bool) -> None:
         rgb, depth, K = bop.rgb(sid, iid), bop.depth(sid, iid), bop.K(sid, iid)
         t0 = time.perf_counter()
-        pred, confidence = self.seg.classify(rgb, depth)
-        det = instances_from_labels(pred, confidence, self.seg.class_ids, self.seg.min_pixels)
+        if self.instances is None:
+            pred, confidence = self.seg.classify(rgb, depth)
+            det = instances_from_labels(pred, confidence, self.seg.class_ids, self.seg.min_pixels)
+            found = {obj_id: d.mask for obj_id, d in det.found.items()}
+        else:
+            found = self.instances.object_masks(rgb, depth, K)
         self.times.append(time.perf_counter() - t0)
         truth = label_map(bop, sid, iid, self.class_of, rgb.shape[:2])
-        final = np.zeros_like(pred)
-        for obj_id, d in det.found.items():
-            final[d.mask] = self.class_of[obj_id]
+        final = np.zeros(rgb.shape[:2], np.uint8)
+        for obj_id, mask in found.items():
+            final[mask] = self.class_of[obj_id]
+        if self.instances is not None:
+            pred = final  # named masks: no class map of their own
+        learned = {obj_id: _Found(mask) for obj_id, mask in found.items()}
         self.conf += self._confuse(truth, pred)
         self.conf_masks += self._confuse(truth, final)
         for inst in bop.instances_of(sid, iid):
@@ -93,7 +108,7 @@ class _Tally:
                 }
             )
             if pose_check and inst.visib_fract >= 0.1:
-                self._pose(inst, gt, det.found.get(inst.obj_id), depth, K)
+                self._pose(inst, gt, learned.get(inst.obj_id), depth, K)
 
     def _pose(self, inst, gt: np.ndarray, learned, depth: np.ndarray, K: np.ndarray) -> None:
         pts_all = _backproject(depth, K)
@@ -123,7 +138,12 @@ def evaluate(cfg: SegEvalConfig) -> dict:
     objects more than half visible, ms per frame, and the pose check."""
     seg = LearnedMasks.from_checkpoint(cfg.checkpoint, guided=cfg.guided)
     bop = BopSplit(cfg.data, cfg.split)
-    tally = _Tally(seg, read_models(cfg.data))
+    instances = None
+    if cfg.masks == "instances":
+        instances = _instance_masks(cfg, seg)
+    elif cfg.masks != "learned":
+        raise ValueError(f"masks must be 'learned' or 'instances', got {cfg.masks!r}")
+    tally = _Tally(seg, read_models(cfg.data), instances)
     from tqdm import tqdm
 
     images = tqdm(
@@ -133,9 +153,15 @@ def evaluate(cfg: SegEvalConfig) -> dict:
         tally.image(bop, sid, iid, k < cfg.pose_check)
     iou, per_class, visible = tally.summary(tally.conf, "iou")
     iou_m, per_class_m, visible_m = tally.summary(tally.conf_masks, "iou_masks")
+    present = {i.obj_id for i in bop.instances}
+    present_iou = [per_class_m[o["name"]] for o in seg.objects if o["id"] in present]
     out = {
         "images": len(bop.images),
+        "masks_from": cfg.masks,
         "mask_pipeline": seg.pipeline,
+        # over the objects the split holds: a class the split lacks counts above only when
+        # something was wrongly given it
+        "miou_present": float(np.nanmean(present_iou)) if present_iou else None,
         "miou": float(np.nanmean(iou[1:])),
         "background_iou": float(iou[0]),
         "per_class_iou": per_class,
@@ -162,6 +188,18 @@ def evaluate(cfg: SegEvalConfig) -> dict:
     return out
 
 
+def _instance_masks(cfg: SegEvalConfig, seg: LearnedMasks):
+    """`InstanceMasks` over the data set's own textured models."""
+    from perception.segmentation.instances import InstanceMasks
+    from perception.verification.models import from_bop
+    from perception.verification.verifier import PoseVerifier
+
+    models = from_bop(cfg.data)
+    by_name = {m.name: m for m in models.values()}
+    ids = {m.name: i for i, m in models.items()}
+    return InstanceMasks(seg, PoseVerifier(by_name), list(by_name), ids=ids)
+
+
 def _backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     v, u = np.indices(depth.shape)
     z = depth.astype(np.float64)
@@ -175,8 +213,14 @@ def markdown(r: dict, title: str) -> str:
         f"Mean IoU over the objects: **{100 * r['miou']:.1f}%** "
         f"(background {100 * r['background_iou']:.1f}%), {r['images']} images, "
         f"{r['ms_per_frame']:.0f} ms per frame, mask pipeline `{r['mask_pipeline']}` ('raw': "
-        "outlines not refined by the guided filter). Of the instance masks after post-processing "
-        f"(what the pose estimator is given): **{100 * r['masks']['miou']:.1f}%**.",
+        "outlines not refined by the guided filter), masks from "
+        f"`{r.get('masks_from', 'learned')}`. Of the instance masks after post-processing "
+        f"(what the pose estimator is given): **{100 * r['masks']['miou']:.1f}%**"
+        + (
+            f"; over the objects the split holds: **{100 * r['miou_present']:.1f}%**."
+            if r.get("miou_present") is not None
+            else "."
+        ),
         "",
         "| object | IoU (%) | IoU when > 50% visible (%) | masks: IoU (%) | masks: when > 50% "
         "visible (%) |",

@@ -165,7 +165,10 @@ class LearnedMasks:
 
     def detect(self, rgb: np.ndarray, depth: np.ndarray | None = None) -> Detections:
         """Instance masks at full resolution: one region per object class (`postprocess`)."""
-        labels, confidence = self.classify(rgb, depth)
+        return self.detect_from(*self.classify(rgb, depth))
+
+    def detect_from(self, labels: np.ndarray, confidence: np.ndarray) -> Detections:
+        """`detect` from a class map and confidence `classify` gave."""
         return instances_from_labels(labels, confidence, self.class_ids, self.min_pixels)
 
     def masks(
