@@ -179,7 +179,7 @@ class Episode:
             config.refiner,
             config.refine_iterations,
         )
-        self.masks = Masks(config.masks, config.segmentation)
+        self.masks = Masks(config.masks, config.segmentation, config.models)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
         self._rest_z = 0.0  # the current target's height at rest, for the recorded lift

@@ -1,7 +1,7 @@
 """Grasp success over many seeded episodes, for several pose sources side by side.
 
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
-        --pose-source oracle [icp wposenet] [--masks learned|oracle] [--models DIR] \\
+        --pose-source oracle [icp wposenet] [--masks learned|instances|oracle] [--models DIR] \\
         [--placement drop|upright] [--hand franka|suction|franka+suction] [--max-attempts 3] \\
         [--workers 2] [--out DIR]
 
@@ -20,6 +20,7 @@ from pathlib import Path
 
 from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
 from grasp_demo.hands import HAND_CHOICES
+from perception.segmentation.mask_source import MASK_SOURCES
 from scenes.outputs import refuse_overwrite
 
 
@@ -39,8 +40,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--masks",
         default="learned",
-        choices=("learned", "oracle"),
-        help="the shipped segmentation network (default) or the renderer's (oracle)",
+        choices=MASK_SOURCES,
+        help="the shipped segmentation network (default), its foreground named by the models "
+        "(instances: for textures it was not trained on), or the renderer's (oracle)",
     )
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     p.add_argument("--placement", default="drop", choices=("drop", "upright"))

@@ -44,9 +44,11 @@ def observed_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
 
 
 class Masks:
-    """Masks for each frame: the renderer's (`oracle`) or the segmentation network's (`learned`)."""
+    """Masks for each frame: the renderer's (`oracle`), the segmentation network's (`learned`),
+    or its foreground named by the object set's models (`instances`: every model of the set
+    is a candidate, not only those on the table)."""
 
-    def __init__(self, kind: str, checkpoint: Path | None = None):
+    def __init__(self, kind: str, checkpoint: Path | None = None, models: Path | None = None):
         if kind not in MASK_SOURCES:
             raise ValueError(
                 f"unknown mask source {kind!r}; choose one of {', '.join(MASK_SOURCES)}"
@@ -57,11 +59,18 @@ class Masks:
             from perception.segmentation.mask_source import LearnedMasks
 
             self._net = LearnedMasks.from_checkpoint(checkpoint)
+        elif kind == "instances":
+            from perception.segmentation.instances import InstanceMasks
+            from perception.verification.models import from_object_set
+
+            self._net = InstanceMasks.from_checkpoint(from_object_set(models), checkpoint)
 
     def __call__(self, frame: Frame) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         """name -> mask, and name -> why an object has none."""
         if self._net is None:
             return oracle_masks(frame), {}
+        if self.kind == "instances":
+            return self._net.masks(frame.rgb, frame.depth, frame.K)
         return self._net.masks(frame.rgb, frame.depth)
 
 

@@ -2,7 +2,7 @@
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
-    [--masks learned|oracle] [--robot embedded|menagerie] [--hand franka|suction|franka+suction]
+    [--masks learned|instances|oracle] [--robot embedded|menagerie] [--hand franka|suction|franka+suction]
     [--placement drop|upright] [--models DIR]
     [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer]
 
@@ -43,7 +43,8 @@ def parser() -> argparse.ArgumentParser:
         "--masks",
         choices=MASK_SOURCES,
         default="learned",
-        help="the shipped segmentation network (default) or the renderer's (oracle)",
+        help="the shipped segmentation network (default), its foreground named by the models "
+        "(instances: for textures it was not trained on), or the renderer's (oracle)",
     )
     p.add_argument(
         "--checkpoint", type=Path, help="W-PoseNet checkpoint (default: the shipped weights)"

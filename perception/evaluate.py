@@ -1,7 +1,7 @@
 """Evaluate pose estimators on a BOP split the way the paper measures: YCB-Video AUCs and more.
 
     python -m perception.evaluate --data DIR [--checkpoint C] [--refiner R] [--iterations 2]
-        [--split test] [--icp] [--masks oracle|learned|both] [--depth-noise] [--out DIR]
+        [--split test] [--icp] [--masks oracle|learned|instances|both] [--depth-noise] [--out DIR]
 
 Without --checkpoint or --icp it evaluates the shipped W-PoseNet and refiner. Writes
 results.md, results.json and PNG plots (`perception.evaluation.pose_evaluation`).
@@ -76,9 +76,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--cache", type=Path)
     p.add_argument(
         "--masks",
-        choices=("oracle", "learned", "both"),
+        choices=("oracle", "learned", "instances", "both"),
         default="oracle",
-        help="the dataset's masks, the segmentation network's, or both side by side",
+        help="the dataset's masks, the segmentation network's, its foreground named by the "
+        "data set's models (instances), or oracle and learned side by side",
     )
     p.add_argument("--segmentation", type=Path, help="segmentation checkpoint (default: shipped)")
     p.add_argument(

@@ -27,6 +27,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
     p.add_argument(
+        "--random-textures",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="the chance that an object wears a random appearance instead of its texture "
+        "(frames for a segmentation that carries to new textures; default 0)",
+    )
+    p.add_argument(
         "--no-randomize",
         action="store_true",
         help="fixed lighting, table and camera (default: all randomised)",
@@ -49,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.frames < 1:
         p.error("--frames must be at least 1")
+    if not 0.0 <= args.random_textures <= 1.0:
+        p.error("--random-textures is a chance: give a number from 0 to 1")
     worker_init()
     from scenes import SceneError
 
@@ -61,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         workers=args.workers,
         randomize=not args.no_randomize,
         models=args.models,
+        textures=args.random_textures,
     )
     try:
         summary = generate(cfg)

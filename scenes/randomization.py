@@ -12,10 +12,15 @@ class Randomization:
     camera_jitter: float = 0.0  # std. dev. of the camera position offset, metres (look-at kept)
     object_count: tuple[int, int] | None = None  # draw n_objects uniformly in [lo, hi]
     clutter: float = 0.0  # 0 = objects spread over the workspace, 1 = packed into its centre
+    # the chance that an object wears a random appearance instead of its own texture
+    # (scenes.objects.random_texture): frames for networks that must carry to new textures
+    textures: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.clutter <= 1.0:
             raise ValueError(f"clutter must lie in [0, 1], got {self.clutter}")
+        if not 0.0 <= self.textures <= 1.0:
+            raise ValueError(f"textures is a chance and must lie in [0, 1], got {self.textures}")
         if self.camera_jitter < 0:
             raise ValueError(
                 f"camera_jitter is a distance and cannot be negative: {self.camera_jitter}"

@@ -18,6 +18,7 @@ from scenes.camera import CameraIntrinsics, look_at, mujoco_camera_quat
 from scenes.errors import SceneError
 from scenes.objects.mjcf import add_object
 from scenes.objects.object_set import ObjectSet
+from scenes.objects.random_texture import random_texture
 from scenes.randomization import Randomization
 from scenes.robot import build_robot_spec, names
 from scenes.scene import Scene, SceneObject
@@ -296,8 +297,12 @@ def compile_scene(
     )
     config.intrinsics.apply_to(cam)
     objects = []
+    # Its own generator, drawn only when asked for: every other scene stays as it was.
+    tex_rng = np.random.default_rng(rng.integers(2**63)) if rand.textures > 0 else None
     for p in placements:
         model = object_set.get(p.name)
+        if tex_rng is not None and tex_rng.random() < rand.textures:
+            model = dataclasses.replace(model, texture=random_texture(tex_rng, model.texture))
         obj_names = add_object(spec, model, p.pos, p.quat)
         objects.append(SceneObject(model=model, names=obj_names, obj_id=model.info.id))
     try:

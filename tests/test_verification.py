@@ -190,3 +190,20 @@ def test_hypotheses_scored_together_score_as_they_do_one_by_one(table):
         for field in ("total", "colour", "fine", "silhouette", "fitness"):
             assert getattr(b, field) == pytest.approx(getattr(a, field), abs=1e-5)
     assert together[0].total == max(s.total for s in together)  # the true pose wins
+
+
+def test_a_mask_on_another_object_is_not_explained_and_never_confident(table):
+    """The cracker box's model under the mug's mask (a learned mask on the wrong object) fits
+    some pose, but not the mask: reported, not trusted; under its own mask it explains it."""
+    frame, models = table
+    model = ModelVerifier(_textured(models, "003_cracker_box"))
+    mug, _, _ = _truth(frame, "025_mug")
+    box, _, _ = _truth(frame, "003_cracker_box")
+    wrong = model.verify(
+        Observation.from_frame(frame.rgb, frame.depth, mug.mask_visible, frame.K), []
+    )
+    right = model.verify(
+        Observation.from_frame(frame.rgb, frame.depth, box.mask_visible, frame.K), []
+    )
+    assert not wrong.explains and not wrong.confident
+    assert right.explains

@@ -37,7 +37,9 @@ class MaskPredictor(Protocol):
     def cache_key(self) -> str:
         """Names what decides the masks (weights and pipeline), so caches never mix them."""
 
-    def object_masks(self, rgb: np.ndarray, depth: np.ndarray) -> dict[int, np.ndarray]:
+    def object_masks(
+        self, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray
+    ) -> dict[int, np.ndarray]:
         """obj_id -> (H, W) bool mask for each object found."""
 
 
@@ -218,7 +220,7 @@ def _decode(
         rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
         if depth_noise:
             depth = noisy_depth(depth, K, sid, iid)
-        predicted = masks.object_masks(rgb, depth) if masks is not None else None
+        predicted = masks.object_masks(rgb, depth, K) if masks is not None else None
         for inst in insts:
             if predicted is None:
                 mask, bbox = split.mask_visib(inst), inst.bbox_visib

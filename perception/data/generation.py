@@ -9,6 +9,7 @@ last, atomically) exists; the scene JSON files are rebuilt from the records.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import multiprocessing as mp
 import os
@@ -35,10 +36,13 @@ class GenerationConfig:
     randomize: bool = True  # lighting, table, camera, object count and clutter
     models: Path | None = None  # YCB-Video-layout object models (default: the embedded ones)
     progress: bool = True
+    textures: float = 0.0  # the chance that an object wears a random appearance
 
     def __post_init__(self) -> None:
         if self.frames < 1:
             raise ValueError(f"frames must be at least 1, got {self.frames}")
+        if not 0.0 <= self.textures <= 1.0:
+            raise ValueError(f"textures is a chance in [0, 1], got {self.textures}")
 
 
 class GenerationMismatch(ValueError):
@@ -50,13 +54,14 @@ def frame_seed(seed: int, index: int) -> int:
 
 
 def _render_one(job: tuple) -> int:
-    out, split, scene, seed, index, randomize, models = job
+    out, split, scene, seed, index, randomize, models, textures = job
     from perception.data import bop
     from scenes import Randomization, build_scene
 
     scene_id, im_id = divmod(index, FRAMES_PER_SCENE)
     folder = bop.scene_dir(Path(out), split, scene_id)
     rand = Randomization.full() if randomize else Randomization()
+    rand = dataclasses.replace(rand, textures=textures)
     with build_scene(scene, seed=frame_seed(seed, index), models=models, randomization=rand) as s:
         frame = s.render(amodal=True)
     entry = bop.write_frame(folder, im_id, frame)
@@ -65,9 +70,13 @@ def _render_one(job: tuple) -> int:
     return index
 
 
-def _settings(scene: str, seed: int, split: str, randomize: bool, models: Path | None) -> dict:
-    """What a split was generated with: a resumed run must match it exactly."""
-    return {
+def _settings(
+    scene: str, seed: int, split: str, randomize: bool, models: Path | None, textures: float = 0.0
+) -> dict:
+    """What a split was generated with: a resumed run must match it exactly (random textures
+    are named only when used, so that splits made before them still resume)."""
+    extra = {"textures": textures} if textures else {}
+    return extra | {
         "scene": scene,
         "seed": seed,
         "split": split,
@@ -102,7 +111,10 @@ def generate(cfg: GenerationConfig) -> dict:
     _prepare(out, cfg)
     todo = sorted(set(range(cfg.frames)) - _done(out, cfg.split, cfg.frames))
     models = str(cfg.models) if cfg.models else None
-    jobs = [(str(out), cfg.split, cfg.scene, cfg.seed, i, cfg.randomize, models) for i in todo]
+    jobs = [
+        (str(out), cfg.split, cfg.scene, cfg.seed, i, cfg.randomize, models, cfg.textures)
+        for i in todo
+    ]
     start = time.perf_counter()
     if jobs:
         _render_all(jobs, cfg)
@@ -121,7 +133,7 @@ def _prepare(out: Path, cfg: GenerationConfig) -> None:
     from perception.data import bop
     from scenes import ObjectSet
 
-    settings = _settings(cfg.scene, cfg.seed, cfg.split, cfg.randomize, cfg.models)
+    settings = _settings(cfg.scene, cfg.seed, cfg.split, cfg.randomize, cfg.models, cfg.textures)
     marker = out / f"generation_{cfg.split}.json"
     previous = json.loads(marker.read_text()) if marker.exists() else None
     if previous is not None and {k: previous.get(k) for k in settings} != settings:

@@ -70,9 +70,13 @@ class PoseDataset(Dataset):
         progress: bool = True,
     ):
         self.models: dict[int, BopModel] = read_models(root)
-        missing = [o for o in objects if o not in self.models]
-        if missing:
-            raise ValueError(f"objects {missing} have no model in {root}/models")
+        # A data set of some of the network's objects (a user's scanned few) is evaluated on
+        # those; one with none of them is another object set.
+        if not any(o in self.models for o in objects):
+            raise ValueError(
+                f"none of the objects {list(objects)} has a model in {root}/models: this data "
+                "set holds another object set than the network was trained on"
+            )
         self.objects = list(objects)
         self.class_of = {o: k for k, o in enumerate(self.objects)}
         if is_views_split(Path(root) / split):

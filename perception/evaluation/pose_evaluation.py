@@ -108,8 +108,19 @@ def _networks(cfg: EvalConfig, device: torch.device) -> _Networks:
 def _mask_source(cfg: EvalConfig):
     if cfg.masks == "oracle":
         return None
+    if cfg.masks == "instances":
+        from perception.segmentation.instances import InstanceMasks
+        from perception.verification.models import from_bop
+
+        models = from_bop(cfg.data)
+        ids = {m.name: i for i, m in models.items()}
+        return InstanceMasks.from_checkpoint(
+            {m.name: m for m in models.values()}, cfg.segmentation, list(ids), ids=ids
+        )
     if cfg.masks != "learned":
-        raise PerceptionError(f"masks must be 'oracle' or 'learned', got {cfg.masks!r}")
+        raise PerceptionError(
+            f"masks must be 'oracle', 'learned' or 'instances', got {cfg.masks!r}"
+        )
     from perception.segmentation.mask_source import LearnedMasks
 
     return LearnedMasks.from_checkpoint(cfg.segmentation)
@@ -230,13 +241,14 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
         if cfg.max_instances is not None and len(meta) >= cfg.max_instances:
             break
     bar.close()
+    held = [o for o in ids if o in ds.models]  # the network's objects this data set holds
     return {
         "methods": methods,
         "errors": {m: _error_rows(records[m], meta, ds) for m in methods},
         "times": times,
-        "objects": nets.objects,
-        "models": {o: (ds.models[o].diameter, ds.models[o].symmetric) for o in ids},
-        "missing": _missing(ds, ids) if cfg.max_instances is None else {},
+        "objects": [o for o in nets.objects if o["id"] in ds.models],
+        "models": {o: (ds.models[o].diameter, ds.models[o].symmetric) for o in held},
+        "missing": _missing(ds, held) if cfg.max_instances is None else {},
     }
 
 

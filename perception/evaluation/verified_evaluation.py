@@ -75,11 +75,11 @@ def _row(obj_id: int, model, R, t, inst, v=None) -> dict:
     }
 
 
-def _masks(segmenter, split: BopSplit, rgb, depth, insts) -> dict:
+def _masks(segmenter, split: BopSplit, rgb, depth, K, insts) -> dict:
     """obj_id -> mask: the dataset's, or the segmentation network's."""
     if segmenter is None:
         return {i.obj_id: split.mask_visib(i) for i in insts}
-    return segmenter.object_masks(rgb, depth)
+    return segmenter.object_masks(rgb, depth, K)
 
 
 def _frame(cfg, split: BopSplit, sid: int, iid: int):
@@ -100,7 +100,7 @@ def _image(cfg, ctx: dict, sid: int, iid: int, records: dict, times: dict) -> No
     if not insts:
         return
     rgb, depth, K = _frame(cfg, split, sid, iid)
-    masks = _masks(ctx["seg"], split, rgb, depth, insts)
+    masks = _masks(ctx["seg"], split, rgb, depth, K, insts)
     usable = {}
     for inst in insts:
         m = masks.get(inst.obj_id)
@@ -146,13 +146,20 @@ def run_verified(cfg, device: torch.device) -> dict:
 
         estimator = PoseEstimator.from_checkpoint(cfg.checkpoint, cfg.refiner, str(device))
         estimator.use_verifier(verifier)
-    objects = estimator.objects if estimator is not None else None
+    objects = None
+    if estimator is not None:  # those of its objects this data set holds
+        objects = [o for o in estimator.objects if o["id"] in models]
     ids = [o["id"] for o in objects] if objects else sorted(models)
     seg = None
     if cfg.masks == "learned":
         from perception.segmentation.mask_source import LearnedMasks
 
         seg = LearnedMasks.from_checkpoint(cfg.segmentation)
+    elif cfg.masks == "instances":
+        from perception.segmentation.instances import InstanceMasks
+
+        ids = {m.name: i for i, m in models.items()}
+        seg = InstanceMasks.from_checkpoint(verifier, cfg.segmentation, list(ids), ids=ids)
     methods = _methods(cfg, estimator)
     ctx = {
         "split": split,

@@ -61,7 +61,9 @@ class InstanceMasks:
         """`names`: the models the scene may hold (default: all the verifier's); `ids`: name
         -> object id for `object_masks` (default: the network's)."""
         self.net, self.verifier, self.cfg = net, verifier, cfg
-        self.names = list(names if names is not None else verifier.models.keys())
+        if names is None:  # a lazily built set of models knows its names before its models
+            names = sorted(getattr(verifier.models, "names", verifier.models.keys()))
+        self.names = list(names)
         self.id_of = ids if ids is not None else {o["name"]: o["id"] for o in net.objects}
         self.identifier = Identifier(verifier, self.names, cfg.identification)
 

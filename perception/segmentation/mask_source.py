@@ -1,5 +1,6 @@
 """Where the pose estimator's masks come from: `learned` (the segmentation network, the default a
-robot can use) or `oracle` (the renderer's segmentation, for comparison)."""
+robot can use), `instances` (its foreground named by the scene's models, `instances.py`) or
+`oracle` (the renderer's segmentation, for comparison)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,9 @@ from perception.segmentation.guided_filter import DEFAULT, GuidedRefinement, ref
 from perception.segmentation.postprocess import Detections, instances_from_labels
 from perception.shipped import SEGMENTATION
 
-MASK_SOURCES = ("learned", "oracle")
+# "instances": the network's foreground named by the scene's models (`instances.py`), for
+# appearances the network was not trained on
+MASK_SOURCES = ("learned", "instances", "oracle")
 # Bumped when the same weights give other masks (2: maps of top-left-trained networks shifted
 # back half a camera pixel; 3: outlines refined by the guided filter), so that evaluations
 # cached by the weights' digest are redone.
@@ -84,8 +87,11 @@ class LearnedMasks:
         digest = checkpoint.digest(self.path) if self.path else f"unsaved-{id(self.net)}"
         return f"learned-{digest}-{self.pipeline}"
 
-    def object_masks(self, rgb: np.ndarray, depth: np.ndarray | None) -> dict[int, np.ndarray]:
-        """obj_id -> mask for each object found (`perception.data.crops.MaskPredictor`)."""
+    def object_masks(
+        self, rgb: np.ndarray, depth: np.ndarray | None, K: np.ndarray | None = None
+    ) -> dict[int, np.ndarray]:
+        """obj_id -> mask for each object found (`perception.data.crops.MaskPredictor`; the
+        camera matrix is not needed by the network's classes)."""
         return {i: d.mask for i, d in self.detect(rgb, depth).found.items()}
 
     @property

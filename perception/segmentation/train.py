@@ -46,6 +46,12 @@ def parser() -> argparse.ArgumentParser:
         help="with --crop: centre windows more often on the objects with the lowest "
         "validation IoU (half the windows; updated at every validation)",
     )
+    p.add_argument(
+        "--init",
+        type=Path,
+        help="start from this segmentation checkpoint's weights (e.g. the shipped "
+        "perception/weights/segmentation.pt), to fine-tune it on new frames",
+    )
     return p
 
 
@@ -59,6 +65,7 @@ def config(args: argparse.Namespace) -> SegTrainConfig:
         rgb_only=args.rgb_only,
         crop=tuple(args.crop) if args.crop else None,
         hard_classes=args.hard_classes,
+        init=args.init,
     )
 
 

@@ -12,6 +12,7 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 from perception.data.bop import object_entries
+from perception.nn import registry
 from perception.nn.segnet import SegNet, SegNetConfig
 from perception.segmentation.data import SegmentationData, hard_class_weights
 from perception.training import distributed
@@ -31,6 +32,8 @@ class SegTrainConfig:
     rgb_only: bool = False  # colour alone, without the depth channel
     crop: tuple[int, int] | None = None  # object-centred windows (H, W) at the network's scale
     hard_classes: bool = False  # with crop: windows centred more often on low-IoU objects
+    # start from this segmentation checkpoint's weights (its objects must be the data's)
+    init: Path | None = None
 
     def __post_init__(self) -> None:
         if self.hard_classes and not self.crop:
@@ -126,6 +129,7 @@ class SegmentationTask(TrainingTask):
                 "bf16": loop.bf16,
                 "crop": list(c.crop) if c.crop else None,
                 "hard_classes": c.hard_classes,
+                "init": str(c.init) if c.init else None,
             },
         }
 
@@ -139,7 +143,22 @@ class SegmentationTask(TrainingTask):
         )
 
     def network(self, device: torch.device) -> torch.nn.Module:
-        return SegNet(self.net_cfg).to(device)
+        net = SegNet(self.net_cfg).to(device)
+        if self.cfg.init is not None:
+            start, ckpt = registry.load(self.cfg.init, SegNet.architecture, device)
+            if [o["id"] for o in ckpt["objects"]] != self.class_ids:
+                raise TrainingError(
+                    f"{self.cfg.init} segments objects {[o['id'] for o in ckpt['objects']]}, "
+                    f"the data set {self.class_ids}: start from a checkpoint of the same objects"
+                )
+            if (start.cfg.depth, start.cfg.widths) != (self.net_cfg.depth, self.net_cfg.widths):
+                raise TrainingError(
+                    f"{self.cfg.init} is another network (depth {start.cfg.depth}, widths "
+                    f"{start.cfg.widths}): start from one of this run's shape"
+                )
+            # Its weights, not its label convention: this run's labels are centred.
+            net.load_state_dict(start.state_dict())
+        return net
 
     def optimizer(self, net: torch.nn.Module, lr: float) -> torch.optim.Optimizer:
         return torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)

@@ -45,6 +45,12 @@ class VerifierConfig:
     # within 2 cm ADD(S) on the validation split has its 95% Wilson lower bound at 98% or more
     # (0.3: 99.3% of 71.5%, bound 98.4%; docs/verification.md).
     margin: float = 0.3
+    # Nor is a pose confident whose model does not explain its mask: less than this share of
+    # the placed model's visible surface inside the mask at the observed depth (silhouette),
+    # or of the mask's points on the model (fitness). A mask on another object than the one
+    # named (docs/verification.md) fails it; true masks do at 0.5 in under 5 in 100
+    # (docs/segmentation.md, "Appearances it never saw").
+    explains: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -63,6 +69,7 @@ class Verification:
     margin: float  # to the best hypothesis that is another pose (inf when there is none)
     confident: bool
     hypotheses: list[Hypothesis]  # every hypothesis weighed, best first
+    explains: bool = True  # whether the model at this pose explains the mask at all
 
 
 class ModelVerifier:
@@ -176,8 +183,15 @@ class ModelVerifier:
         far = self._distances(final, ranked[1:]) > cfg.distinct
         others = [h.score.total for h, f in zip(ranked[1:], far, strict=True) if f]
         margin = final.score.total - max(others) if others else float("inf")
+        explains = min(final.score.silhouette, final.score.fitness) >= cfg.explains
         return Verification(
-            final.R, final.t, final.score.total, margin, margin > cfg.margin, [final, *ranked[1:]]
+            final.R,
+            final.t,
+            final.score.total,
+            margin,
+            bool(margin > cfg.margin and explains),
+            [final, *ranked[1:]],
+            bool(explains),
         )
 
 
