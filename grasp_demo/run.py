@@ -2,7 +2,8 @@
 
 python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
-    [--masks learned|instances|oracle] [--robot embedded|menagerie] [--hand franka|suction|franka+suction]
+    [--masks learned|instances|oracle] [--robot embedded|menagerie]
+    [--hand franka|suction|franka+suction]
     [--placement drop|upright] [--models DIR]
     [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer]
 
