@@ -8,6 +8,9 @@ from perception.nn.checkpoint import CheckpointError
 
 WEIGHTS = Path(__file__).resolve().parent / "weights"
 SEGMENTATION = WEIGHTS / "segmentation.pt"
+# Fine-tuned on frames whose objects wear random appearances: its foreground carries to textures
+# no training used (docs/segmentation.md, "Appearances it never saw")
+SEGMENTATION_APPEARANCE = WEIGHTS / "segmentation_appearance.pt"
 
 
 def pose_weights() -> tuple[Path, Path | None]:

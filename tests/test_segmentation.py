@@ -396,3 +396,25 @@ def test_a_coarse_map_cannot_hold_a_thin_object():
     inter, union = resolution_bound(line, 4)
     assert inter / union < 0.6
     assert resolution_bound(line, 2)[0] / resolution_bound(line, 2)[1] > inter / union
+
+
+@pytest.mark.slow
+def test_fine_tuning_starts_from_the_checkpoints_weights(tiny_bop, tiny_seg, tmp_path, capsys):
+    import torch
+
+    from perception.nn import checkpoint
+
+    out = tmp_path / "tuned"
+    args = ["--data", str(tiny_bop), "--out", str(out), "--steps", "1", "--batch", "2"]
+    args += ["--eval-every", "1", "--crop", "120", "160", "--quiet", "--lr", "1e-12"]
+    assert train_main([*args, "--init", str(tiny_seg)]) == 0
+    start, tuned = checkpoint.load(tiny_seg)["model"], checkpoint.load(out / "last.pt")["model"]
+    assert all(torch.allclose(start[k].float(), tuned[k].float(), atol=1e-6) for k in start)
+    # A checkpoint of another object set is refused, naming the problem.
+    ckpt = checkpoint.load(tiny_seg)
+    ckpt["objects"] = ckpt["objects"][:-1]
+    other = tmp_path / "other" / "seg.pt"
+    checkpoint.save(other, {k: v for k, v in ckpt.items() if k != "format"})
+    args[3] = str(tmp_path / "tuned_other")
+    assert train_main([*args, "--init", str(other)]) == 2
+    assert "start from a checkpoint of the same objects" in capsys.readouterr().err

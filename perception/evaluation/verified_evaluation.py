@@ -158,8 +158,8 @@ def run_verified(cfg, device: torch.device) -> dict:
     elif cfg.masks == "instances":
         from perception.segmentation.instances import InstanceMasks
 
-        ids = {m.name: i for i, m in models.items()}
-        seg = InstanceMasks.from_checkpoint(verifier, cfg.segmentation, list(ids), ids=ids)
+        id_of = {m.name: i for i, m in models.items()}
+        seg = InstanceMasks.from_checkpoint(verifier, cfg.segmentation, list(id_of), ids=id_of)
     methods = _methods(cfg, estimator)
     ctx = {
         "split": split,

@@ -15,6 +15,7 @@ import torch
 from perception.errors import PerceptionError
 from perception.segmentation import guided_filter
 from perception.segmentation.evaluation import OUTPUTS, SegEvalConfig, evaluate, write_outputs
+from perception.shipped import SEGMENTATION_APPEARANCE
 from scenes.outputs import refuse_overwrite
 
 
@@ -38,6 +39,13 @@ def parser() -> argparse.ArgumentParser:
         help="the network's classes, or its foreground named by the data set's models "
         "(docs/segmentation.md)",
     )
+    p.add_argument(
+        "--foreground",
+        type=Path,
+        default=SEGMENTATION_APPEARANCE,
+        help="--masks instances: the network whose foreground the regions come from "
+        "(default: the shipped appearance-trained one)",
+    )
     p.add_argument("--out", type=Path, default=Path("eval_segmentation"))
     p.add_argument("--force", action="store_true")
     guided_filter.add_arguments(p)
@@ -56,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         checkpoint=args.checkpoint,
         pose_check=args.pose_check,
         masks=args.masks,
+        foreground=args.foreground,
         guided=guided_filter.from_options(
             args.no_guided_filter, args.guided_radius, args.guided_eps
         ),

@@ -24,6 +24,7 @@ from perception.segmentation.data import label_map
 from perception.segmentation.mask_source import LearnedMasks
 from perception.segmentation.postprocess import instances_from_labels
 from perception.segmentation.training import iou_from_confusion
+from perception.shipped import SEGMENTATION_APPEARANCE
 
 OUTPUTS = ("segmentation.md", "segmentation.json", "segmentation_iou.png")
 
@@ -52,6 +53,8 @@ class SegEvalConfig:
     # "learned": the network's classes; "instances": its foreground named by the data set's
     # models (`perception.segmentation.instances`)
     masks: str = "learned"
+    # instances: the network whose foreground names the other regions (None: `checkpoint`)
+    foreground: Path | None = SEGMENTATION_APPEARANCE
 
 
 class _Tally:
@@ -197,7 +200,8 @@ def _instance_masks(cfg: SegEvalConfig, seg: LearnedMasks):
     models = from_bop(cfg.data)
     by_name = {m.name: m for m in models.values()}
     ids = {m.name: i for i, m in models.items()}
-    return InstanceMasks(seg, PoseVerifier(by_name), list(by_name), ids=ids)
+    fg = LearnedMasks.from_checkpoint(cfg.foreground) if cfg.foreground is not None else None
+    return InstanceMasks(seg, PoseVerifier(by_name), list(by_name), ids=ids, foreground=fg)
 
 
 def _backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:

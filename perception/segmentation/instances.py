@@ -25,6 +25,7 @@ from perception.segmentation.identification import (
 )
 from perception.segmentation.mask_source import LearnedMasks
 from perception.segmentation.regions import RegionConfig, object_regions
+from perception.shipped import SEGMENTATION_APPEARANCE
 from perception.verification.score import Observation
 from perception.verification.verifier import PoseVerifier
 
@@ -57,10 +58,13 @@ class InstanceMasks:
         names: list[str] | None = None,
         cfg: InstanceConfig = InstanceConfig(),
         ids: dict[str, int] | None = None,
+        foreground: LearnedMasks | None = None,
     ):
         """`names`: the models the scene may hold (default: all the verifier's); `ids`: name
-        -> object id for `object_masks` (default: the network's)."""
+        -> object id for `object_masks` (default: the network's); `foreground`: a second
+        network whose foreground and votes name the regions (default: `net`'s own)."""
         self.net, self.verifier, self.cfg = net, verifier, cfg
+        self.foreground = foreground
         if names is None:  # a lazily built set of models knows its names before its models
             names = sorted(getattr(verifier.models, "names", verifier.models.keys()))
         self.names = list(names)
@@ -75,16 +79,21 @@ class InstanceMasks:
         names: list[str] | None = None,
         cfg: InstanceConfig = InstanceConfig(),
         ids: dict[str, int] | None = None,
+        foreground: str | Path | None = SEGMENTATION_APPEARANCE,
     ) -> InstanceMasks:
         """`models`: name -> TexturedModel (`perception.verification.models`), the objects the
-        scene may hold, or a `PoseVerifier` of them to share; `path`: the segmentation weights
-        (default: the shipped ones)."""
+        scene may hold, or a `PoseVerifier` of them to share; `path`: the network whose class
+        masks are kept where their models explain them (default: the shipped one);
+        `foreground`: the network whose foreground the other regions come from (default: the
+        shipped appearance-trained one; None: `path`'s own)."""
         verifier = models if isinstance(models, PoseVerifier) else PoseVerifier(models)
-        return cls(LearnedMasks.from_checkpoint(path), verifier, names, cfg, ids)
+        fg = LearnedMasks.from_checkpoint(foreground) if foreground is not None else None
+        return cls(LearnedMasks.from_checkpoint(path), verifier, names, cfg, ids, fg)
 
     @property
     def cache_key(self) -> str:
-        return f"instances-{self.net.cache_key}"
+        fg = f"-{self.foreground.cache_key}" if self.foreground is not None else ""
+        return f"instances-{self.net.cache_key}{fg}"
 
     def _trusted(self, rgb, depth, K, name: str, det) -> Proposal | None:
         """The verification of the network's mask of `name` when its model explains it."""
@@ -115,6 +124,8 @@ class InstanceMasks:
             p = self._trusted(rgb, depth, K, name, d)
             if p is not None:
                 kept.masks[name], kept.proposals[name] = d.mask, p
+        if self.foreground is not None:
+            labels, _ = self.foreground.classify(rgb, depth)
         rest = labels > 0
         if kept.masks:
             # A pixel-wide seam around the kept masks would otherwise be left as slivers.
