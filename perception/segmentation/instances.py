@@ -2,11 +2,12 @@
 
 The network's own mask of a class is kept where that class's model explains it (its
 confidence, and the verified model's silhouette and score, over thresholds): on the textures
-it was trained on, that is nearly every mask. The rest of its foreground, which carries over
-to new textures far better than its classes do, is cut into regions at depth edges
-(`regions`) and each region is named by the model that explains it best among those not yet
-taken (`identification`). A user's own models therefore work without retraining, as long as
-the network still tells objects from the table.
+it was trained on, that is nearly every mask. The rest of the foreground (of a second network
+where one is given: the shipped one fine-tuned on random appearances), which carries over to
+new textures far better than classes do, is cut into regions at depth edges (`regions`) and
+each region is named by the model that explains it best among those not yet taken
+(`identification`). A user's own models therefore work without retraining, as long as the
+networks still tell objects from the table.
 """
 
 from __future__ import annotations
@@ -63,6 +64,11 @@ class InstanceMasks:
         """`names`: the models the scene may hold (default: all the verifier's); `ids`: name
         -> object id for `object_masks` (default: the network's); `foreground`: a second
         network whose foreground and votes name the regions (default: `net`'s own)."""
+        if foreground is not None and foreground.class_ids != net.class_ids:
+            raise ValueError(
+                "the foreground network segments other classes than the class network: its "
+                "votes would name the wrong models; pass two networks of one object set"
+            )
         self.net, self.verifier, self.cfg = net, verifier, cfg
         self.foreground = foreground
         if names is None:  # a lazily built set of models knows its names before its models

@@ -48,8 +48,7 @@ class VerifierConfig:
     # Nor is a pose confident whose model does not explain its mask: less than this share of
     # the placed model's visible surface inside the mask at the observed depth (silhouette),
     # or of the mask's points on the model (fitness). A mask on another object than the one
-    # named (docs/verification.md) fails it; true masks do at 0.5 in under 5 in 100
-    # (docs/segmentation.md, "Appearances it never saw").
+    # named (docs/verification.md) fails it.
     explains: float = 0.5
 
 
