@@ -100,6 +100,14 @@ class PoseSource:
             from perception.estimator import PoseEstimator
 
             self._estimator = PoseEstimator.from_checkpoint(checkpoint, refiner=refiner)
+            unknown = [o.name for o in scene.objects if o.name not in self._estimator.by_name]
+            if unknown:
+                raise ValueError(
+                    f"W-PoseNet was not trained on {', '.join(unknown)}: use --pose-source "
+                    "icp+verify (no network; with --masks instances for the masks), or train "
+                    "it on your objects (python -m perception.generate --models DIR, then "
+                    "python -m perception.train; docs/world.md)"
+                )
             if self._verifier is not None:
                 self._estimator.use_verifier(self._verifier)
         if kind.endswith("icp"):

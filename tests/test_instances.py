@@ -94,3 +94,14 @@ def test_a_users_own_models_are_segmented_without_retraining(tmp_path):
         m = masks.get(o.name, np.zeros_like(o.mask_visible))
         ious[o.name] = (m & o.mask_visible).sum() / (m | o.mask_visible).sum()
     assert min(ious.values()) > 0.7, ious
+
+
+def test_w_posenet_refuses_objects_it_was_not_trained_on_and_names_the_way_out(tmp_path):
+    from grasp_demo.pose_sources import PoseSource
+    from scenes import build_scene
+
+    root, _ = _own_models(tmp_path)
+    with build_scene("ycb_table", seed=7, models=root, objects=("my_object_0",)) as scene:
+        with pytest.raises(ValueError, match="icp\\+verify"):
+            PoseSource("wposenet+verify", scene)
+        assert PoseSource("icp+verify", scene).kind == "icp+verify"
