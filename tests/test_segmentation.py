@@ -409,7 +409,13 @@ def test_fine_tuning_starts_from_the_checkpoints_weights(tiny_bop, tiny_seg, tmp
     args += ["--eval-every", "1", "--crop", "120", "160", "--quiet", "--lr", "1e-12"]
     assert train_main([*args, "--init", str(tiny_seg)]) == 0
     start, tuned = checkpoint.load(tiny_seg)["model"], checkpoint.load(out / "last.pt")["model"]
-    assert all(torch.allclose(start[k].float(), tuned[k].float(), atol=1e-6) for k in start)
+    # The weights, not batch norm's running statistics, which a training step updates.
+    weights = [k for k in start if "running_" not in k and "num_batches" not in k]
+    assert all(torch.allclose(start[k].float(), tuned[k].float(), atol=1e-6) for k in weights)
+    fresh = tmp_path / "fresh"
+    assert train_main([*args[:3], str(fresh), *args[4:]]) == 0
+    scratch = checkpoint.load(fresh / "last.pt")["model"]
+    assert not all(torch.allclose(start[k].float(), scratch[k].float()) for k in weights)
     # A checkpoint of another object set is refused, naming the problem.
     ckpt = checkpoint.load(tiny_seg)
     ckpt["objects"] = ckpt["objects"][:-1]
