@@ -223,7 +223,8 @@ def _choose_objects(
         n = int(rng.integers(min(lo, len(object_set)), min(hi, len(object_set)) + 1))
     if not 1 <= n <= len(object_set):
         raise SceneError(
-            f"n_objects={n}, but the object set has {len(object_set)} objects (at most one of each)"
+            f"n_objects={n}, but the object set has {len(object_set)} objects (at most one of "
+            f"each): ask for {len(object_set)} or fewer (--n-objects)"
         )
     return [str(s) for s in rng.choice(object_set.names, size=n, replace=False)]
 
