@@ -20,6 +20,7 @@ from pathlib import Path
 
 from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
 from grasp_demo.hands import HAND_CHOICES
+from grasp_demo.pose_sources import POSE_SOURCES
 from perception.segmentation.mask_source import MASK_SOURCES
 from scenes.outputs import refuse_overwrite
 
@@ -56,8 +57,20 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Impossible input is refused before any worker starts."""
+    for name in ("episodes", "n_objects", "max_attempts", "workers"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    unknown = [s for s in args.pose_source if s not in POSE_SOURCES]
+    if unknown:
+        p.error(f"unknown pose source {', '.join(unknown)}; choose from {', '.join(POSE_SOURCES)}")
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
+    check(p, args)
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     if args.from_json is not None:

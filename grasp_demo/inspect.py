@@ -21,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         rec = read_recording(args.recording)
-    except (FileNotFoundError, OSError, ValueError) as exc:
+    except (FileNotFoundError, OSError, ValueError, RuntimeError) as exc:  # rerun: not a recording
         print(f"error: cannot read {args.recording}: {exc}", file=sys.stderr)
         return 2
     print(f"{args.recording}: {len(rec.entities)} entities over time, {len(rec.static)} static")

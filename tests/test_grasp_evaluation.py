@@ -48,3 +48,18 @@ def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
     (line,) = journal.read_text().splitlines()
     assert json.loads(line)["config"]["placement"] == "upright"
     assert (tmp_path / "grasp_results.md").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--episodes", "0"], "--episodes must be at least 1"),
+        (["--workers", "0"], "--workers must be at least 1"),
+        (["--pose-source", "oracle", "magic"], "unknown pose source magic"),
+    ],
+)
+def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as e:
+        evaluate.main([*argv, "--out", str(tmp_path / "out")])
+    assert e.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()  # nothing ran, nothing written

@@ -42,3 +42,11 @@ def test_the_default_recording_never_replaces_an_earlier_one(tmp_path):
     assert second == tmp_path / "ycb_table_seed0_2.rrd"
     second.write_bytes(b"earlier too")
     assert default_recording("ycb_table", 0, tmp_path).name == "ycb_table_seed0_3.rrd"
+
+
+def test_inspect_refuses_a_file_that_is_not_a_recording(tmp_path, capsys):
+    path = tmp_path / "notes.rrd"
+    path.write_text("not a recording\n")
+    assert inspect_main([str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read" in err and "Traceback" not in err

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -155,8 +156,12 @@ def test_a_checkpoint_killed_mid_write_is_never_half_written(tmp_path):
 def test_checkpoints_are_data_not_code(tmp_path):
     path = tmp_path / "evil.pt"
     torch.save({"format": checkpoint.FORMAT, "payload": object()}, path)  # needs unpickling code
-    with pytest.raises(checkpoint.CheckpointError, match="not a readable checkpoint"):
+    with pytest.raises(checkpoint.CheckpointError, match="not a checkpoint this project") as e:
         checkpoint.load(path)
+    assert "weights_only" not in str(e.value)  # torch's advice to run its code is not passed on
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    with pytest.raises(checkpoint.CheckpointError, match="not a checkpoint this project"):
+        checkpoint.load(readme)
     with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
         checkpoint.load(tmp_path / "missing.pt")
 

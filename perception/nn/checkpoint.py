@@ -44,7 +44,13 @@ def load(
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # torch raises several types for damaged or foreign files
-        raise CheckpointError(f"{path} is not a readable checkpoint: {exc}") from exc
+        # Not torch's own message: it advises weights_only=False, which runs whatever code a
+        # file holds, and no one should do that for a file they did not make.
+        raise CheckpointError(
+            f"{path} is not a checkpoint this project wrote (torch cannot read it as saved "
+            "weights): pass a .pt file from python -m perception.train, or none for the "
+            "shipped weights"
+        ) from exc
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not a {FORMAT} checkpoint")
     if architecture is not None:
