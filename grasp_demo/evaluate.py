@@ -33,7 +33,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-objects", type=int, default=5)
-    p.add_argument("--pose-source", nargs="+", default=["oracle"])
+    p.add_argument("--pose-source", nargs="+", default=["oracle"], choices=POSE_SOURCES)
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
     p.add_argument("--robot", default="embedded")
@@ -58,13 +58,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """Impossible input is refused before any worker starts."""
+    """Impossible counts are refused before any worker starts (pose sources by their choices)."""
     for name in ("episodes", "n_objects", "max_attempts", "workers"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    unknown = [s for s in args.pose_source if s not in POSE_SOURCES]
-    if unknown:
-        p.error(f"unknown pose source {', '.join(unknown)}; choose from {', '.join(POSE_SOURCES)}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -69,9 +69,7 @@ class Masks:
         """name -> mask, and name -> why an object has none."""
         if self._net is None:
             return oracle_masks(frame), {}
-        if self.kind == "instances":
-            return self._net.masks(frame.rgb, frame.depth, frame.K)
-        return self._net.masks(frame.rgb, frame.depth)
+        return self._net.masks(frame.rgb, frame.depth, frame.K)
 
 
 class PoseSource:

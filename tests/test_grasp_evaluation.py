@@ -55,7 +55,7 @@ def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
     [
         (["--episodes", "0"], "--episodes must be at least 1"),
         (["--workers", "0"], "--workers must be at least 1"),
-        (["--pose-source", "oracle", "magic"], "unknown pose source magic"),
+        (["--pose-source", "oracle", "magic"], "invalid choice: 'magic'"),
     ],
 )
 def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, argv, message):

@@ -110,13 +110,8 @@ def _mask_source(cfg: EvalConfig):
         return None
     if cfg.masks == "instances":
         from perception.segmentation.instances import InstanceMasks
-        from perception.verification.models import from_bop
 
-        models = from_bop(cfg.data)
-        ids = {m.name: i for i, m in models.items()}
-        return InstanceMasks.from_checkpoint(
-            {m.name: m for m in models.values()}, cfg.segmentation, list(ids), ids=ids
-        )
+        return InstanceMasks.for_data(cfg.data, cfg.segmentation)
     if cfg.masks != "learned":
         raise PerceptionError(
             f"masks must be 'oracle', 'learned' or 'instances', got {cfg.masks!r}"

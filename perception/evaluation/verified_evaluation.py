@@ -158,8 +158,7 @@ def run_verified(cfg, device: torch.device) -> dict:
     elif cfg.masks == "instances":
         from perception.segmentation.instances import InstanceMasks
 
-        id_of = {m.name: i for i, m in models.items()}
-        seg = InstanceMasks.from_checkpoint(verifier, cfg.segmentation, list(id_of), ids=id_of)
+        seg = InstanceMasks.for_data(cfg.data, cfg.segmentation, verifier)
     methods = _methods(cfg, estimator)
     ctx = {
         "split": split,

@@ -29,11 +29,6 @@ from perception.shipped import SEGMENTATION_APPEARANCE
 OUTPUTS = ("segmentation.md", "segmentation.json", "segmentation_iou.png")
 
 
-@dataclass(frozen=True)
-class _Found:
-    mask: np.ndarray
-
-
 def _pose_error(points: np.ndarray, icp: PointToPlaneIcp, R, t, model_pts) -> float:
     if len(points) < 50:
         return float("inf")
@@ -93,7 +88,6 @@ class _Tally:
             final[mask] = self.class_of[obj_id]
         if self.instances is not None:
             pred = final  # named masks: no class map of their own
-        learned = {obj_id: _Found(mask) for obj_id, mask in found.items()}
         self.conf += self._confuse(truth, pred)
         self.conf_masks += self._confuse(truth, final)
         for inst in bop.instances_of(sid, iid):
@@ -111,14 +105,15 @@ class _Tally:
                 }
             )
             if pose_check and inst.visib_fract >= 0.1:
-                self._pose(inst, gt, learned.get(inst.obj_id), depth, K)
+                self._pose(inst, gt, found.get(inst.obj_id), depth, K)
 
     def _pose(self, inst, gt: np.ndarray, learned, depth: np.ndarray, K: np.ndarray) -> None:
+        """`learned`: the predicted mask, None when the object was not found."""
         pts_all = _backproject(depth, K)
         icp, pts = self.icps[inst.obj_id], self.models[inst.obj_id].points
         e_pred = float("inf")
-        if learned:
-            e_pred = _pose_error(pts_all[learned.mask & (depth > 0)], icp, inst.R, inst.t, pts)
+        if learned is not None:
+            e_pred = _pose_error(pts_all[learned & (depth > 0)], icp, inst.R, inst.t, pts)
         e_true = _pose_error(pts_all[gt & (depth > 0)], icp, inst.R, inst.t, pts)
         self.poses.append({"obj_id": inst.obj_id, "learned": e_pred, "oracle": e_true})
 
@@ -143,7 +138,9 @@ def evaluate(cfg: SegEvalConfig) -> dict:
     bop = BopSplit(cfg.data, cfg.split)
     instances = None
     if cfg.masks == "instances":
-        instances = _instance_masks(cfg, seg)
+        from perception.segmentation.instances import InstanceMasks
+
+        instances = InstanceMasks.for_data(cfg.data, seg, foreground=cfg.foreground)
     elif cfg.masks != "learned":
         raise ValueError(f"masks must be 'learned' or 'instances', got {cfg.masks!r}")
     tally = _Tally(seg, read_models(cfg.data), instances)
@@ -189,19 +186,6 @@ def evaluate(cfg: SegEvalConfig) -> dict:
             "estimator": "ICP (coarse start), ADD-S",
         }
     return out
-
-
-def _instance_masks(cfg: SegEvalConfig, seg: LearnedMasks):
-    """`InstanceMasks` over the data set's own textured models."""
-    from perception.segmentation.instances import InstanceMasks
-    from perception.verification.models import from_bop
-    from perception.verification.verifier import PoseVerifier
-
-    models = from_bop(cfg.data)
-    by_name = {m.name: m for m in models.values()}
-    ids = {m.name: i for i, m in models.items()}
-    fg = LearnedMasks.from_checkpoint(cfg.foreground) if cfg.foreground is not None else None
-    return InstanceMasks(seg, PoseVerifier(by_name), list(by_name), ids=ids, foreground=fg)
 
 
 def _backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:

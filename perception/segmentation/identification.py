@@ -98,7 +98,8 @@ class Proposal:
     name: str
     identity: float
     verification: Verification
-    fitness: float
+    fitness: float  # of the best hypothesis: the share of the region's points on the model
+    silhouette: float  # ... and of the model's visible surface inside the region
 
 
 @dataclass
@@ -127,13 +128,15 @@ class Identifier:
             self._signatures[name] = Signature.of(self.verifier.models[name])
         return self._signatures[name]
 
-    def candidates(self, rgb: np.ndarray, region: np.ndarray, points: np.ndarray) -> list[str]:
-        """The models the region fits inside, most alike in colour first."""
+    def candidates(
+        self, rgb: np.ndarray, region: np.ndarray, points: np.ndarray, names: list[str]
+    ) -> list[str]:
+        """Those of `names` whose models the region fits inside, most alike in colour first."""
         cfg = self.cfg
         seen = principal_extents(points)
         hist = _hs_histogram(rgb[region])
         fits = []
-        for name in self.names:
+        for name in names:
             sig = self.signature(name)
             if np.all(seen <= sig.extents * (1 + cfg.size_slack) + cfg.size_margin):
                 fits.append((colour_similarity(hist, sig.histogram), name))
@@ -141,13 +144,13 @@ class Identifier:
         return [name for _, name in fits[: cfg.candidates]]
 
     def _propose(
-        self, rgb, depth, K, region: np.ndarray, votes: dict[str, float]
+        self, rgb, depth, K, region: np.ndarray, votes: dict[str, float], free: list[str]
     ) -> list[Proposal]:
         obs = Observation.from_frame(rgb, depth, region, K)
         if len(obs.points) < 30:
             return []
-        names = self.candidates(rgb, region, obs.points)
-        names += [n for n, v in votes.items() if v >= 0.3 and n not in names and n in self.names]
+        names = self.candidates(rgb, region, obs.points, free)
+        names += [n for n, v in votes.items() if v >= 0.3 and n not in names and n in free]
         out = []
         for name in names:
             out.append(self.proposal(name, self.verifier.model(name).verify(obs, []), votes))
@@ -162,7 +165,7 @@ class Identifier:
             + cfg.silhouette_weight * best.silhouette
             + cfg.vote_weight * votes.get(name, 0.0)
         )
-        return Proposal(name, identity, v, best.fitness)
+        return Proposal(name, identity, v, best.fitness, best.silhouette)
 
     def _unexplained(
         self,
@@ -205,15 +208,18 @@ class Identifier:
         K: np.ndarray,
         regions: list[np.ndarray],
         votes: list[dict[str, float]] | None = None,
+        names: list[str] | None = None,
     ) -> Identified:
-        """Name each region (regions split where one model explains only part of them)."""
+        """Name each region (regions split where one model explains only part of them) by one
+        of `names` (default: every model's)."""
+        free = self.names if names is None else names
         votes = votes if votes is not None else [{} for _ in regions]
         queue = list(zip(regions, votes, strict=True))
         done: list[tuple[np.ndarray, list[Proposal]]] = []
         for round_ in range(self.cfg.rounds + 1):
             later = []
             for region, vote in queue:
-                props = self._propose(rgb, depth, K, region, vote)
+                props = self._propose(rgb, depth, K, region, vote, free)
                 parts = self._split(depth, K, region, props[0]) if props else []
                 if parts and round_ < self.cfg.rounds:
                     later += [(p, vote) for p in parts]
@@ -235,29 +241,27 @@ class Identifier:
             for p in props:
                 gain[i, names.index(p.name)] = p.identity
         rows, cols = linear_sum_assignment(-gain)
-        taken = {}
-        for i, j in zip(rows, cols, strict=True):
-            if gain[i, j] >= self.cfg.min_identity:
-                taken[i] = j
-        for i in list(taken):
-            p = next(p for p in done[i][1] if p.name == names[taken[i]])
-            if p.verification.hypotheses[0].score.silhouette < self.cfg.min_silhouette:
-                del taken[i]
+        given = dict(zip(rows, cols, strict=True))
         for i, (region, props) in enumerate(done):
-            if i not in taken:
-                why = "no model explains it" if props else "no model fits its size"
-                if props and props[0].verification.hypotheses[0].score.silhouette < (
-                    self.cfg.min_silhouette
-                ):
-                    why = "only a part of any model: a piece of an object cut off at an edge"
-                if props and props[0].identity >= self.cfg.min_identity:
-                    why = f"best explained by {props[0].name}, which another region explains better"
-                out.unnamed.append((region, why))
-                continue
-            name = names[taken[i]]
-            out.masks[name] = region
-            out.proposals[name] = next(p for p in props if p.name == name)
+            p = next((p for p in props if i in given and p.name == names[given[i]]), None)
+            if p is not None and self._names_it(p):
+                out.masks[p.name], out.proposals[p.name] = region, p
+            else:
+                out.unnamed.append((region, self._why_unnamed(props)))
         return out
+
+    def _names_it(self, p: Proposal) -> bool:
+        return p.identity >= self.cfg.min_identity and p.silhouette >= self.cfg.min_silhouette
+
+    def _why_unnamed(self, props: list[Proposal]) -> str:
+        if not props:
+            return "no model fits its size"
+        best = props[0]
+        if best.silhouette < self.cfg.min_silhouette:
+            return "only a part of any model: a piece of an object cut off at an edge"
+        if self._names_it(best):
+            return f"best explained by {best.name}, which another region explains better"
+        return "no model explains it"
 
     def absorb(self, depth: np.ndarray, K: np.ndarray, found: Identified) -> Identified:
         """Unnamed regions that a named neighbour's placed model explains join its mask: the

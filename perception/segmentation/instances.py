@@ -96,6 +96,27 @@ class InstanceMasks:
         fg = LearnedMasks.from_checkpoint(foreground) if foreground is not None else None
         return cls(LearnedMasks.from_checkpoint(path), verifier, names, cfg, ids, fg)
 
+    @classmethod
+    def for_data(
+        cls,
+        root: Path,
+        net: LearnedMasks | str | Path | None = None,
+        verifier: PoseVerifier | None = None,
+        foreground: str | Path | None = SEGMENTATION_APPEARANCE,
+    ) -> InstanceMasks:
+        """Over a BOP data set's own textured models (ROOT/models), its object ids as the ids;
+        `net`: the class network or its weights (default: the shipped ones); `verifier` (keyed
+        by name) to share one whose models are prepared already."""
+        from perception.verification.models import from_bop
+
+        models = from_bop(root)
+        ids = {m.name: i for i, m in models.items()}
+        verifier = verifier or PoseVerifier({m.name: m for m in models.values()})
+        if not isinstance(net, LearnedMasks):
+            net = LearnedMasks.from_checkpoint(net)
+        fg = LearnedMasks.from_checkpoint(foreground) if foreground is not None else None
+        return cls(net, verifier, list(ids), ids=ids, foreground=fg)
+
     @property
     def cache_key(self) -> str:
         fg = f"-{self.foreground.cache_key}" if self.foreground is not None else ""
@@ -109,7 +130,9 @@ class InstanceMasks:
         obs = Observation.from_frame(rgb, depth, det.mask, K)
         if len(obs.points) < 30:
             return None
-        if trust.screened and name not in self.identifier.candidates(rgb, det.mask, obs.points):
+        if trust.screened and name not in self.identifier.candidates(
+            rgb, det.mask, obs.points, self.names
+        ):
             return None  # too small for what it saw, or unlike it in colour
         v = self.verifier.model(name).verify(obs, [])
         best = v.hypotheses[0].score
@@ -141,8 +164,7 @@ class InstanceMasks:
         votes = [self._votes(labels, r) for r in regions]
         free = [n for n in self.names if n not in kept.masks]
         if free and regions:
-            identifier = Identifier(self.verifier, free, self.cfg.identification)
-            found = identifier.identify(rgb, depth, K, regions, votes)
+            found = self.identifier.identify(rgb, depth, K, regions, votes, free)
         else:
             found = Identified(unnamed=[(r, "every model is taken") for r in regions])
         found.masks.update(kept.masks)

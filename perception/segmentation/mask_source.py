@@ -178,9 +178,10 @@ class LearnedMasks:
         return instances_from_labels(labels, confidence, self.class_ids, self.min_pixels)
 
     def masks(
-        self, rgb: np.ndarray, depth: np.ndarray | None = None
+        self, rgb: np.ndarray, depth: np.ndarray | None = None, K: np.ndarray | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-        """name -> mask for each object found, and name -> why for those seen too little."""
+        """name -> mask for each object found, and name -> why for those seen too little (`K`,
+        which `InstanceMasks.masks` needs, is not needed by the network's classes)."""
         det = self.detect(rgb, depth)
         found = {self.name_of[i]: d.mask for i, d in det.found.items()}
         missing = {self.name_of[i]: f"only {n} pixels segmented" for i, n in det.too_small.items()}
