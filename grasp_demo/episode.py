@@ -22,6 +22,7 @@ from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
 from grasp_demo.recording import Recorder, RecordingOptions
+from grasp_demo.resources import Resources
 from perception.geometry import metrics
 from scenes import build_scene
 from scenes.robot import names
@@ -152,7 +153,11 @@ def _plain(value):
 
 
 class Episode:
-    def __init__(self, config: EpisodeConfig, scene: Scene | None = None):
+    def __init__(
+        self, config: EpisodeConfig, scene: Scene | None = None, resources: Resources | None = None
+    ):
+        """`resources`: networks and verification kept from earlier episodes in this process
+        (an evaluation's worker); without them the episode loads its own."""
         self.cfg = config
         self.hands = parse_hands(config.hand)
         if scene is not None and scene.hand != self.hands[0]:
@@ -172,14 +177,18 @@ class Episode:
         self.viewer = LiveViewer(m, d) if config.viewer else None
         self.recorder = Recorder(config.record)
         self._attach(self.hands[0])
-        self.pose_source = PoseSource(
-            config.pose_source,
-            self.scene,
-            config.checkpoint,
-            config.refiner,
-            config.refine_iterations,
-        )
-        self.masks = Masks(config.masks, config.segmentation, config.models)
+        if resources is None:
+            self.pose_source = PoseSource(
+                config.pose_source,
+                self.scene,
+                config.checkpoint,
+                config.refiner,
+                config.refine_iterations,
+            )
+            self.masks = Masks(config.masks, config.segmentation, config.models)
+        else:
+            self.pose_source = resources.pose_source(config, self.scene)
+            self.masks = resources.masks(config.masks, config.segmentation, config.models)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
         self._rest_z = 0.0  # the current target's height at rest, for the recorded lift

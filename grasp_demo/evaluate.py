@@ -3,18 +3,18 @@
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
         --pose-source oracle [icp wposenet] [--masks learned|instances|oracle] [--models DIR] \\
         [--placement drop|upright] [--hand franka|suction|franka+suction] [--max-attempts 3] \\
-        [--workers 2] [--out DIR]
+        [--workers 2 | --ray [ADDRESS]] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
 PNG plot (`grasp_demo.evaluation`). Each episode is appended to OUT/episodes.jsonl as it ends:
-the same command after a stop resumes where it stopped (`--force` starts over).
+the same command after a stop resumes where it stopped (`--force` starts over). With `--ray`
+the episodes run on Ray actors: a local cluster, or the one at ADDRESS (docs/cluster.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -22,6 +22,7 @@ from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episod
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import POSE_SOURCES
 from perception.segmentation.mask_source import MASK_SOURCES
+from scenes import cluster
 from scenes.outputs import refuse_overwrite
 
 
@@ -48,7 +49,20 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     p.add_argument("--placement", default="drop", choices=("drop", "upright"))
     p.add_argument("--max-attempts", type=int, default=3, help="grasps tried per object")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local processes, or Ray actors with --ray (default: one a core, or a cluster CPU)",
+    )
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const=cluster.LOCAL,
+        metavar="ADDRESS",
+        help="run the episodes on Ray: alone, a local cluster; auto, HOST:PORT or ray://HOST:PORT "
+        'joins one (needs pip install -e ".[cluster]")',
+    )
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
     p.add_argument("--force", action="store_true")
     p.add_argument(
@@ -58,10 +72,16 @@ def parser() -> argparse.ArgumentParser:
 
 
 def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """Impossible counts are refused before any worker starts (pose sources by their choices)."""
+    """Impossible input is refused before any worker starts (pose sources by their choices)."""
     for name in ("episodes", "n_objects", "max_attempts", "workers"):
-        if getattr(args, name) < 1:
-            p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {value}")
+    if args.ray is not None:
+        try:
+            cluster.check(args.ray)
+        except cluster.ClusterError as e:
+            p.error(str(e))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -89,13 +109,14 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint=args.checkpoint,
             refiner=args.refiner,
             workers=args.workers,
+            ray=args.ray,
         )
         journal = args.out / JOURNAL
         if args.force and journal.exists():
             journal.unlink()
         try:
             episodes = run_episodes(cfg, journal)
-        except ValueError as e:  # a journal left by another evaluation in the same folder
+        except (ValueError, cluster.ClusterError) as e:  # another evaluation's journal; Ray
             print(f"error: {e}", file=sys.stderr)
             return 2
         command = " ".join(sys.argv)

@@ -12,10 +12,8 @@ grasp_results.md, .json and a PNG plot.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import re
-import time
 from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp_demo.episode import EpisodeConfig
+from grasp_demo.episode_worker import episodes_as_they_finish
 
 OUTPUTS = ("grasp_results.md", "grasp_results.json", "grasp_success.png")
 # Each episode as it finishes, so that a stopped evaluation resumes (not a report: no refusal)
@@ -56,7 +55,8 @@ class EvaluationConfig:
     checkpoint: Path | None = None
     refiner: Path | None = None
     max_attempts: int = 3
-    workers: int = 1
+    workers: int | None = 1  # local processes or Ray actors (None: one a core or cluster CPU)
+    ray: str | None = None  # a Ray cluster's address, or scenes.cluster.LOCAL to start one
     progress: bool = True
 
     def episode_configs(self) -> list[EpisodeConfig]:
@@ -78,20 +78,6 @@ class EvaluationConfig:
             for source in self.pose_sources
             for k in range(self.episodes)
         ]
-
-
-def _episode(cfg: EpisodeConfig) -> dict:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
-    from grasp_demo.episode import Episode
-
-    start = time.perf_counter()
-    summary = Episode(cfg).run().summary()
-    summary["wall_seconds"] = time.perf_counter() - start
-    return summary
 
 
 def _key(config: dict) -> str:
@@ -127,10 +113,10 @@ def read_journal(journal: Path, jobs: list[EpisodeConfig]) -> dict[str, dict]:
 
 
 def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dict]:
-    """Every episode's summary, in parallel processes (one per worker), sorted by pose source
-    and seed. With a `journal` (a JSON-lines file) each finished episode is appended to it as
-    it ends, and the episodes it already holds are not run again: a stopped evaluation
-    resumes where it stopped."""
+    """Every episode's summary, in parallel processes or on Ray actors (`episode_worker`),
+    sorted by pose source and seed. With a `journal` (a JSON-lines file) each finished episode
+    is appended to it as it ends, once, and the episodes it already holds are not run again: a
+    stopped evaluation resumes where it stopped."""
     from tqdm import tqdm
 
     jobs = cfg.episode_configs()
@@ -152,7 +138,10 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
         log = journal.open("a")
 
     def finished(ep: dict) -> None:
-        done[_key(ep["config"])] = ep
+        key = _key(ep["config"])
+        if key in done:  # a retried job cannot come back twice; if it did, it is not logged twice
+            return
+        done[key] = ep
         if log is not None:
             log.write(json.dumps(ep) + "\n")
             log.flush()
@@ -160,13 +149,8 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
         bar.update(1)
 
     try:
-        if cfg.workers == 1 or len(todo) <= 1:
-            for job in todo:
-                finished(_episode(job))
-        else:
-            with mp.get_context("spawn").Pool(cfg.workers) as pool:
-                for ep in pool.imap_unordered(_episode, todo):
-                    finished(ep)
+        for ep in episodes_as_they_finish(todo, cfg.workers, cfg.ray):
+            finished(ep)
     finally:
         bar.close()
         if log is not None:

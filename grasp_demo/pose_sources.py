@@ -80,7 +80,11 @@ class PoseSource:
         checkpoint: Path | None = None,
         refiner: Path | None = None,
         iterations: int = 2,
+        estimator=None,
+        verifier=None,
     ):
+        """`estimator` and `verifier`: ones already loaded (`grasp_demo.resources`), used instead
+        of loading the checkpoint and preparing the scene's models again."""
         if kind not in POSE_SOURCES:
             raise ValueError(
                 f"unknown pose source {kind!r}; choose one of {', '.join(POSE_SOURCES)}"
@@ -90,14 +94,18 @@ class PoseSource:
         self._estimator = None
         self._verifier = None
         if kind.endswith("verify"):
-            from perception.verification.models import textured
-            from perception.verification.verifier import PoseVerifier
+            if verifier is None:
+                from perception.verification.models import textured
+                from perception.verification.verifier import PoseVerifier
 
-            self._verifier = PoseVerifier({o.name: textured(o.model) for o in scene.objects})
+                verifier = PoseVerifier({o.name: textured(o.model) for o in scene.objects})
+            self._verifier = verifier
         if kind.startswith("wposenet"):
-            from perception.estimator import PoseEstimator
+            if estimator is None:
+                from perception.estimator import PoseEstimator
 
-            self._estimator = PoseEstimator.from_checkpoint(checkpoint, refiner=refiner)
+                estimator = PoseEstimator.from_checkpoint(checkpoint, refiner=refiner)
+            self._estimator = estimator
             unknown = [o.name for o in scene.objects if o.name not in self._estimator.by_name]
             if unknown:
                 raise ValueError(

@@ -1,9 +1,11 @@
 """Render randomised scenes into a BOP-format dataset, on every core, resuming where it stopped.
 
-    python -m perception.generate --scene ycb_table --frames N --out DIR --seed S [--split train]
+    python -m perception.generate --scene ycb_table --frames N --out DIR --seed S [--split train] \
+        [--workers W | --ray [ADDRESS]]
 
 Frame k is its own scene, built from a seed derived from (S, k), so an interrupted run resumes
-exactly (`perception.data.generation`).
+exactly (`perception.data.generation`). With `--ray` the frames are rendered by Ray tasks (a local
+cluster, or the one at ADDRESS) and written here: the same files as the local path.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import sys
 from pathlib import Path
 
 from perception.data.generation import GenerationConfig, GenerationMismatch, generate, worker_init
+from scenes import cluster
 
 
 def parser() -> argparse.ArgumentParser:
@@ -24,7 +27,20 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split", default="train", help="train, val or test (any name)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes, or Ray tasks at a time with --ray (default: every core or cluster CPU)",
+    )
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const=cluster.LOCAL,
+        metavar="ADDRESS",
+        help="render on Ray: alone, a local cluster; auto, HOST:PORT or ray://HOST:PORT joins "
+        'one (needs pip install -e ".[cluster]")',
+    )
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
     p.add_argument(
         "--random-textures",
@@ -59,6 +75,13 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--frames must be at least 1")
     if not 0.0 <= args.random_textures <= 1.0:
         p.error("--random-textures is a chance: give a number from 0 to 1")
+    if args.workers is not None and args.workers < 1:
+        p.error(f"--workers must be at least 1, got {args.workers}")
+    if args.ray is not None:
+        try:
+            cluster.check(args.ray)
+        except cluster.ClusterError as e:
+            p.error(str(e))
     worker_init()
     from scenes import SceneError
 
@@ -72,10 +95,11 @@ def main(argv: list[str] | None = None) -> int:
         randomize=not args.no_randomize,
         models=args.models,
         textures=args.random_textures,
+        ray=args.ray,
     )
     try:
         summary = generate(cfg)
-    except (SceneError, GenerationMismatch) as exc:
+    except (SceneError, GenerationMismatch, cluster.ClusterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(report(cfg, summary))

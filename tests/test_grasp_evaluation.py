@@ -2,6 +2,8 @@
 in the episodes of another evaluation."""
 
 import json
+import socket
+import sys
 
 import pytest
 
@@ -63,3 +65,21 @@ def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, ar
         evaluate.main([*argv, "--out", str(tmp_path / "out")])
     assert e.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()  # nothing ran, nothing written
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]  # nothing listens there once the socket is closed
+
+
+def test_an_unusable_ray_cluster_is_refused_before_anything_starts(tmp_path, capsys, monkeypatch):
+    out = str(tmp_path / "out")
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--ray", f"127.0.0.1:{_closed_port()}", "--out", out])
+    assert e.value.code == 2 and "no Ray cluster answers at 127.0.0.1" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "ray", None)  # as without the optional extra
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--ray", "--out", out])
+    assert e.value.code == 2 and 'pip install -e ".[cluster]"' in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

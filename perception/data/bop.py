@@ -40,13 +40,6 @@ def atomic_write_json(path: Path, obj) -> None:
     _atomic_write_bytes(Path(path), json.dumps(obj, indent=1, sort_keys=True).encode())
 
 
-def _atomic_write_png(path: Path, image: np.ndarray) -> None:
-    ok, buf = cv2.imencode(".png", image)
-    if not ok:
-        raise OSError(f"could not encode {path}")
-    _atomic_write_bytes(path, buf.tobytes())
-
-
 # --- models -------------------------------------------------------------------------------
 
 
@@ -162,21 +155,42 @@ def scene_dir(root: Path, split: str, scene_id: int) -> Path:
     return Path(root) / split / f"{scene_id:06d}"
 
 
+def _png(image: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise OSError(f"could not encode a {image.shape} {image.dtype} image as PNG")
+    return buf.tobytes()
+
+
+def write_encoded(folder: Path, files: dict[str, bytes]) -> None:
+    """A frame's files from `encode_frame` (path in `folder` -> contents), each atomically."""
+    for sub in ("rgb", "depth", "mask_visib"):
+        (Path(folder) / sub).mkdir(parents=True, exist_ok=True)
+    for name, data in files.items():
+        path = Path(folder) / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _atomic_write_bytes(path, data)
+
+
 def write_frame(folder: Path, im_id: int, frame: Frame) -> dict:
     """Write one frame's images; returns its scene_camera, scene_gt and scene_gt_info entries."""
-    for sub in ("rgb", "depth", "mask_visib"):
-        (folder / sub).mkdir(parents=True, exist_ok=True)
-    _atomic_write_png(folder / "rgb" / f"{im_id:06d}.png", frame.rgb[..., ::-1])
+    files, entry = encode_frame(im_id, frame)
+    write_encoded(folder, files)
+    return entry
+
+
+def encode_frame(im_id: int, frame: Frame) -> tuple[dict[str, bytes], dict]:
+    """One frame's PNGs by their path in its scene folder (rgb/, depth/, mask_visib/), and its
+    scene_camera, scene_gt and scene_gt_info entries: what `write_frame` writes, as bytes that
+    can travel from the process that rendered them."""
+    files = {f"rgb/{im_id:06d}.png": _png(frame.rgb[..., ::-1])}
     depth_units = np.round(frame.depth * 1000.0 / DEPTH_SCALE)
     if depth_units.max() > np.iinfo(np.uint16).max:
         raise ValueError(f"depth beyond {65535 * DEPTH_SCALE / 1000:.1f} m cannot be stored")
-    _atomic_write_png(folder / "depth" / f"{im_id:06d}.png", depth_units.astype(np.uint16))
+    files[f"depth/{im_id:06d}.png"] = _png(depth_units.astype(np.uint16))
     gts, infos = [], []
     for k, o in enumerate(frame.objects):
-        _atomic_write_png(
-            folder / "mask_visib" / f"{im_id:06d}_{k:06d}.png",
-            o.mask_visible.astype(np.uint8) * 255,
-        )
+        files[f"mask_visib/{im_id:06d}_{k:06d}.png"] = _png(o.mask_visible.astype(np.uint8) * 255)
         m2c = o.model_to_camera
         gts.append(
             {
@@ -202,7 +216,7 @@ def write_frame(folder: Path, im_id: int, frame: Frame) -> dict:
         "width": frame.intrinsics.width,
         "height": frame.intrinsics.height,
     }
-    return {"camera": camera, "gt": gts, "gt_info": infos}
+    return files, {"camera": camera, "gt": gts, "gt_info": infos}
 
 
 def write_scene_jsons(folder: Path, entries: dict[int, dict]) -> None:

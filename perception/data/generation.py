@@ -1,10 +1,11 @@
-"""Rendering randomised scenes into a BOP-format dataset, on every core, resuming where it
-stopped (the command is `python -m perception.generate`).
+"""Rendering randomised scenes into a BOP-format dataset, on every core or on a Ray cluster,
+resuming where it stopped (the command is `python -m perception.generate`).
 
 Frame k is its own scene, built from a seed derived from (S, k), so any frame
 can be regenerated alone and a resumed run writes exactly what an
-uninterrupted one would. A frame counts as done once its record (written
-last, atomically) exists; the scene JSON files are rebuilt from the records.
+uninterrupted one would. Workers render and encode; this process writes, so the files are the
+same wherever a frame was rendered. A frame counts as done once its record (written last,
+atomically) exists; the scene JSON files are rebuilt from the records.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ class GenerationConfig:
     models: Path | None = None  # YCB-Video-layout object models (default: the embedded ones)
     progress: bool = True
     textures: float = 0.0  # the chance that an object wears a random appearance
+    ray: str | None = None  # render on Ray: a cluster's address, or scenes.cluster.LOCAL
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -53,21 +55,32 @@ def frame_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
 
 
-def _render_one(job: tuple) -> int:
-    out, split, scene, seed, index, randomize, models, textures = job
+def _render_one(job: tuple) -> tuple[int, dict[str, bytes], dict]:
+    """Frame `index` of the split, encoded: (index, its files, its scene entries). Rendering and
+    writing are apart so that a frame rendered on another machine is written here."""
+    _out, _split, scene, seed, index, randomize, models, textures = job
     from perception.data import bop
     from scenes import Randomization, build_scene
 
-    scene_id, im_id = divmod(index, FRAMES_PER_SCENE)
-    folder = bop.scene_dir(Path(out), split, scene_id)
     rand = Randomization.full() if randomize else Randomization()
     rand = dataclasses.replace(rand, textures=textures)
     with build_scene(scene, seed=frame_seed(seed, index), models=models, randomization=rand) as s:
         frame = s.render(amodal=True)
-    entry = bop.write_frame(folder, im_id, frame)
+    files, entry = bop.encode_frame(index % FRAMES_PER_SCENE, frame)
+    return index, files, entry
+
+
+def _save(out: Path, split: str, rendered: tuple[int, dict[str, bytes], dict]) -> None:
+    """A rendered frame's files, then its record (last: the frame counts as done once it
+    exists)."""
+    from perception.data import bop
+
+    index, files, entry = rendered
+    scene_id, im_id = divmod(index, FRAMES_PER_SCENE)
+    folder = bop.scene_dir(out, split, scene_id)
+    bop.write_encoded(folder, files)
     (folder / RECORDS).mkdir(exist_ok=True)
     bop.atomic_write_json(folder / RECORDS / f"{im_id:06d}.json", entry)
-    return index
 
 
 def _settings(
@@ -160,9 +173,21 @@ def _render_all(jobs: list[tuple], cfg: GenerationConfig) -> None:
         disable=not cfg.progress,
         desc=f"{cfg.split} frames",
     )
-    for _ in run_jobs(_render_one, jobs, cfg.workers):
+    for rendered in _rendered(jobs, cfg):
+        _save(Path(cfg.out), cfg.split, rendered)  # here, by this process: no shared filesystem
         bar.update(1)
     bar.close()
+
+
+def _rendered(jobs: list[tuple], cfg: GenerationConfig):
+    """The jobs' frames as they are rendered: by Ray tasks (`cfg.ray`), else local processes."""
+    if cfg.ray is None:
+        yield from run_jobs(_render_one, jobs, cfg.workers)
+        return
+    from scenes import cluster
+
+    with cluster.connect(cfg.ray, cpus=cfg.workers if cfg.ray == cluster.LOCAL else None) as c:
+        yield from cluster.map_tasks(_render_one, jobs, min(cfg.workers or c.cpus, c.cpus))
 
 
 def run_jobs(fn, jobs: list, workers: int | None):
