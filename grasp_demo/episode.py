@@ -187,7 +187,14 @@ class Episode:
             )
             self.masks = Masks(config.masks, config.segmentation, config.models)
         else:
-            self.pose_source = resources.pose_source(config, self.scene)
+            self.pose_source = resources.pose_source(
+                config.pose_source,
+                self.scene,
+                config.checkpoint,
+                config.refiner,
+                config.refine_iterations,
+                config.models,
+            )
             self.masks = resources.masks(config.masks, config.segmentation, config.models)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None

@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 from grasp_demo.pose_sources import Masks, PoseSource
 
 if TYPE_CHECKING:
-    from grasp_demo.episode import EpisodeConfig
     from scenes.scene import Scene
 
 
@@ -50,16 +49,23 @@ class Resources:
 
         return self._keep(("verifier", models), lambda: PoseVerifier(from_object_set(models)))
 
-    def pose_source(self, cfg: EpisodeConfig, scene: Scene) -> PoseSource:
-        kind = cfg.pose_source
+    def pose_source(
+        self,
+        kind: str,
+        scene: Scene,
+        checkpoint: Path | None,
+        refiner: Path | None,
+        iterations: int,
+        models: Path | None,
+    ) -> PoseSource:
+        """A `kind` pose source for `scene` (its objects from the object set `models`), with the
+        networks and verifier kept here."""
         return PoseSource(
             kind,
             scene,
-            cfg.checkpoint,
-            cfg.refiner,
-            cfg.refine_iterations,
-            estimator=self.estimator(cfg.checkpoint, cfg.refiner)
-            if kind.startswith("wposenet")
-            else None,
-            verifier=self.verifier(cfg.models) if kind.endswith("verify") else None,
+            checkpoint,
+            refiner,
+            iterations,
+            estimator=self.estimator(checkpoint, refiner) if kind.startswith("wposenet") else None,
+            verifier=self.verifier(models) if kind.endswith("verify") else None,
         )
