@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> dict:
                 key = f"{name}, {workers}"
                 rows["evaluation"][key] = _evaluation(workers, ray, args)
                 rows["generation"][key] = _generation(workers, ray, args, Path(tmp))
-                print(key, {k: round(v["wall_s"], 1) for k, v in rows.items() if key in v})
+                print(key, {k: round(v[key]["wall_s"], 1) for k, v in rows.items()}, flush=True)
     result = {
         "benchmark": "cluster",
         "machine": {

@@ -17,8 +17,6 @@ the model's content, so any object set in the YCB-Video layout works.
 
 from __future__ import annotations
 
-import hashlib
-import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from scenes import disk_cache
+from scenes.disk_cache import cache_root, content_key
 from scenes.objects.model import ObjectModel
 
 # Panda hand geometry relative to the TCP, metres (panda.md; scenes.robot.panda).
@@ -201,30 +201,20 @@ def spread(keys: np.ndarray, value: np.ndarray, n: int) -> np.ndarray:
     return np.lexsort((-value, rank))[:n]
 
 
-def cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "wposenet-grasp" / "grasps"
-
-
 def memoised(
     model: ObjectModel, key: str, compute: Callable[[], GraspSet], cache: Path | None = None
 ) -> GraspSet:
     """`compute()`'s candidates, kept on disk under the model's geometry and `key` (the kind of
     candidates, their version and configuration): written atomically, read back next time."""
-    h = hashlib.sha256()
-    for arr in (model.vertices, model.faces, model.points):
-        h.update(np.ascontiguousarray(arr).tobytes())
-    h.update(key.encode())
-    path = (cache or cache_dir()) / f"{model.name}_{h.hexdigest()[:16]}.npz"
-    if path.exists():
-        with np.load(path) as z:
-            return GraspSet(z["poses"], z["widths"], z["scores"])
-    grasps = compute()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.npz")
-    np.savez(tmp, poses=grasps.poses, widths=grasps.widths, scores=grasps.scores)
-    os.replace(tmp, path)
-    return grasps
+    digest = content_key([model.vertices, model.faces, model.points], key)
+    path = (cache or cache_root() / "grasps") / f"{model.name}_{digest}.npz"
+
+    def arrays() -> dict[str, np.ndarray]:
+        g = compute()
+        return {"poses": g.poses, "widths": g.widths, "scores": g.scores}
+
+    z = disk_cache.memoised(path, arrays)
+    return GraspSet(z["poses"], z["widths"], z["scores"])
 
 
 def cached_grasps(

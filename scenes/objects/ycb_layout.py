@@ -13,9 +13,7 @@ convex decomposition (V-HACD) cached outside the user's folder.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import warnings
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import numpy as np
 import trimesh
 from PIL import Image
 
+from scenes.disk_cache import cache_root, content_key, memoised
 from scenes.errors import SceneError
 from scenes.objects.model import ObjectModel, sample_surface_points
 from scenes.objects.registry import ObjectInfo, get_object
@@ -94,18 +93,15 @@ def _check_files(folder: Path) -> None:
         raise SceneError(f"model folder {folder} lacks {', '.join(missing)} (YCB-Video layout)")
 
 
-def _cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "wposenet-grasp" / "collision"
-
-
 def convex_parts(vertices: np.ndarray, faces: np.ndarray, max_parts: int = 16) -> list[np.ndarray]:
     """V-HACD convex decomposition, cached by mesh content; the convex hull if V-HACD is missing."""
-    key = hashlib.sha256(vertices.astype(np.float64).tobytes() + faces.astype(np.int64).tobytes())
-    cache = _cache_dir() / f"{key.hexdigest()[:24]}_{max_parts}.npz"
-    if cache.exists():
-        with np.load(cache) as z:
-            return [z[k] for k in sorted(z.files, key=lambda s: int(s.split("_")[1]))]
+    key = content_key([vertices.astype(np.float64), faces.astype(np.int64)], length=24)
+    path = cache_root() / "collision" / f"{key}_{max_parts}.npz"
+    parts = memoised(path, lambda: _decomposed(vertices, faces, max_parts))
+    return [parts[k] for k in sorted(parts, key=lambda s: int(s.split("_")[1]))]
+
+
+def _decomposed(vertices: np.ndarray, faces: np.ndarray, max_parts: int) -> dict[str, np.ndarray]:
     mesh = trimesh.Trimesh(vertices, faces)
     try:
         parts = [
@@ -114,14 +110,10 @@ def convex_parts(vertices: np.ndarray, faces: np.ndarray, max_parts: int = 16) -
         ]
     except (ImportError, ValueError) as exc:
         warnings.warn(
-            f"convex decomposition unavailable ({exc}); using the convex hull", stacklevel=2
+            f"convex decomposition unavailable ({exc}); using the convex hull", stacklevel=3
         )
         parts = [np.asarray(mesh.convex_hull.vertices)]
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    tmp = cache.with_suffix(".tmp.npz")
-    np.savez(tmp, **{f"part_{k}": p for k, p in enumerate(parts)})
-    os.replace(tmp, cache)
-    return parts
+    return {f"part_{k}": p for k, p in enumerate(parts)}
 
 
 def read_model(folder: Path, info: ObjectInfo) -> ObjectModel:
