@@ -1,6 +1,7 @@
 """Scale-out benchmark: grasp evaluation and data generation throughput with 1 and 2 workers,
-local processes against a local Ray cluster, each timed from the call to its last result
-(pool or cluster start-up included), on the same seeds.
+local processes against a local Ray cluster, on the same seeds: from the call to the last
+result (pool or cluster start-up included), and from the first result on (what a long run
+gets; the start-up is reported apart).
 
 python benchmarks/bench_cluster.py [--episodes 8] [--frames 24] [--workers 1 2]
     [--out benchmarks/results/cluster.json]
@@ -20,27 +21,39 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from report import cpu_name, write_json  # noqa: E402
 
-from grasp_demo.evaluation import EvaluationConfig, run_episodes  # noqa: E402
+from grasp_demo.episode_worker import episodes_as_they_finish  # noqa: E402
+from grasp_demo.evaluation import EvaluationConfig  # noqa: E402
 from perception.data.generation import GenerationConfig, generate  # noqa: E402
 from scenes import cluster  # noqa: E402
 
 BACKENDS = {"local processes": None, "Ray": cluster.LOCAL}
 
 
-def _evaluation(workers: int, ray: str | None, args: argparse.Namespace) -> dict:
-    # One worker runs the same number of episodes per worker as two do: the same seeds' start.
-    n = args.episodes * workers // max(args.workers)
-    cfg = EvaluationConfig(
-        episodes=n, seed=args.seed, workers=workers, ray=ray, progress=False, **args.episode
-    )
-    start = time.perf_counter()
-    episodes = run_episodes(cfg)
-    wall = time.perf_counter() - start
+def _rates(n: int, wall: float, first: float, last: float) -> dict:
+    """Throughput with start-up (pool or cluster, workers' imports) and from the first result
+    on (what a long run gets), and the start-up itself (seconds to the first result)."""
     return {
         "items": n,
         "wall_s": wall,
+        "first_result_s": first,
         "per_hour": 3600 * n / wall,
-        "outcomes": [[p["outcome"] for p in e["picks"]] for e in episodes],
+        "steady_per_hour": 3600 * (n - 1) / (last - first),
+    }
+
+
+def _evaluation(workers: int, ray: str | None, args: argparse.Namespace) -> dict:
+    # One worker runs as many episodes as each of the most workers: the same seeds' start.
+    n = args.episodes * workers // max(args.workers)
+    cfg = EvaluationConfig(episodes=n, seed=args.seed, progress=False, **args.episode)
+    start = time.perf_counter()
+    arrivals, outcomes = [], {}
+    for ep in episodes_as_they_finish(cfg.episode_configs(), workers, ray):
+        arrivals.append(time.perf_counter() - start)
+        outcomes[ep["config"]["seed"]] = [p["outcome"] for p in ep["picks"]]
+    wall = time.perf_counter() - start
+    return {
+        **_rates(n, wall, arrivals[0], arrivals[-1]),
+        "outcomes": [outcomes[k] for k in sorted(outcomes)],
     }
 
 
@@ -49,9 +62,11 @@ def _generation(workers: int, ray: str | None, args: argparse.Namespace, tmp: Pa
     out = tmp / f"gen_{workers}_{'ray' if ray else 'local'}"
     cfg = GenerationConfig(out, frames=n, seed=args.seed, workers=workers, ray=ray, progress=False)
     start = time.perf_counter()
-    generate(cfg)
+    summary = generate(cfg)
     wall = time.perf_counter() - start
-    return {"items": n, "wall_s": wall, "per_hour": 3600 * n / wall}
+    first = summary["first_frame_seconds"]
+    last = first + (n - 1) / summary["steady_frames_per_second"]
+    return _rates(n, wall, first, last)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -84,20 +99,34 @@ def main(argv: list[str] | None = None) -> dict:
     }
     one, most = min(args.workers), max(args.workers)
     print(f"machine: {result['machine']}")
-    print(f"{'':44s} {'per hour':>9s} {'wall s':>7s} {'n':>3s} {'scaling':>8s} {'Ray/local':>9s}")
+    head = [
+        "per hour",
+        "wall s",
+        "n",
+        "scaling",
+        "Ray/local",
+        "steady/h",
+        "scaling",
+        "Ray/local",
+    ]
+    print(
+        f"{'(steady: from the first result on)':44s} "
+        + " ".join(f"{h:>9s}" for h in head)
+        + f" {'start-up s':>10s}"
+    )
     for task, unit in (("evaluation", "episodes"), ("generation", "frames")):
         for workers in args.workers:
             for name in BACKENDS:
                 r = rows[task][f"{name}, {workers}"]
-                base = rows[task][f"{name}, {one}"]["per_hour"]
-                r["scaling_efficiency"] = r["per_hour"] / (base * workers / one)
-                local = rows[task][f"local processes, {workers}"]["per_hour"]
-                r["of_local"] = r["per_hour"] / local
-                label = f"{task} ({unit}), {name}, {workers}"
-                print(
-                    f"{label:44s} {r['per_hour']:9.0f} {r['wall_s']:7.1f} {r['items']:3d} "
-                    f"{r['scaling_efficiency']:8.2f} {r['of_local']:9.2f}"
-                )
+                for rate, tag in (("per_hour", ""), ("steady_per_hour", "steady_")):
+                    base = rows[task][f"{name}, {one}"][rate]
+                    r[f"{tag}scaling_efficiency"] = r[rate] / (base * workers / one)
+                    r[f"{tag}of_local"] = r[rate] / rows[task][f"local processes, {workers}"][rate]
+                cells = [f"{r['per_hour']:9.0f}", f"{r['wall_s']:9.1f}", f"{r['items']:9d}"]
+                cells += [f"{r['scaling_efficiency']:9.2f}", f"{r['of_local']:9.2f}"]
+                cells += [f"{r['steady_per_hour']:9.0f}", f"{r['steady_scaling_efficiency']:9.2f}"]
+                cells += [f"{r['steady_of_local']:9.2f}", f"{r['first_result_s']:10.1f}"]
+                print(f"{f'{task} ({unit}), {name}, {workers}':44s} " + " ".join(cells))
     same = all(
         rows["evaluation"][f"Ray, {w}"]["outcomes"]
         == rows["evaluation"][f"local processes, {w}"]["outcomes"]

@@ -16,6 +16,7 @@ import mink
 import mujoco
 import numpy as np
 
+from scenes.profiling import phase
 from scenes.robot import names
 
 TickCallback = Callable[[mujoco.MjData], None]
@@ -162,15 +163,16 @@ class ArmController:
             self.configuration.update(q)
             self.tcp_task.set_target(mink.SE3.from_matrix(target))
             try:
-                v = mink.solve_ik(
-                    self.configuration,
-                    [self.tcp_task, self.posture],
-                    self.cfg.control_dt,
-                    self.cfg.solver,
-                    damping=1e-3,
-                    limits=self.limits,
-                    constraints=self.constraints,
-                )
+                with phase("IK (controller)"):
+                    v = mink.solve_ik(
+                        self.configuration,
+                        [self.tcp_task, self.posture],
+                        self.cfg.control_dt,
+                        self.cfg.solver,
+                        damping=1e-3,
+                        limits=self.limits,
+                        constraints=self.constraints,
+                    )
             except mink.NoSolutionFound as exc:
                 # Infeasible limits (a collision pair already inside its margin, after a wrong
                 # pose pushed the hand into something) end this attempt, not the episode.
@@ -178,7 +180,8 @@ class ArmController:
             q_new = self.configuration.integrate(v, self.cfg.control_dt)
             self.q_cmd[self.arm_qpos] = q_new[self.arm_qpos]
         self.data.ctrl[self.arm_act] = self.q_cmd[self.arm_qpos]
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        with phase("physics"):
+            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             raise ControlFailure("physics went unstable")
         if self.on_tick is not None:

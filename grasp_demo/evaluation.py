@@ -132,6 +132,10 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
         desc="episodes",
         disable=not cfg.progress,
     )
+    if cfg.ray is not None:
+        from scenes import cluster
+
+        cluster.check(cfg.ray)  # before the journal: a cluster that cannot be used leaves nothing
     log = None
     if journal is not None:
         journal.parent.mkdir(parents=True, exist_ok=True)

@@ -27,6 +27,7 @@ import trimesh
 from scenes import disk_cache
 from scenes.disk_cache import cache_root, content_key
 from scenes.objects.model import ObjectModel
+from scenes.profiling import timed
 
 # Panda hand geometry relative to the TCP, metres (panda.md; scenes.robot.panda).
 MAX_OPENING = 0.08
@@ -133,6 +134,7 @@ def closing_width(points_tcp: np.ndarray, opening: float = MAX_OPENING) -> np.nd
     return np.where(between.any(axis=-1), top - bottom, 0.0)
 
 
+@timed("grasp candidates")
 def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> GraspSet:
     mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
     pts, face = trimesh.sample.sample_surface(mesh, cfg.surface_samples, seed=cfg.seed)

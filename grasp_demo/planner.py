@@ -16,6 +16,7 @@ from grasp_demo.controller import WRIST_BODIES, collision_geoms, hand_collision_
 from grasp_demo.grasps import GraspSet
 from grasp_demo.hands import FrankaHand, Hand
 from scenes.objects.model import ObjectModel
+from scenes.profiling import phase, timed
 from scenes.robot import names
 from scenes.ycb_table import TABLE_GEOM
 
@@ -223,15 +224,16 @@ class GraspPlanner:
                 margin = self.cfg.joint_margin
                 return cfgn.q.copy() if np.all((q > lo + margin) & (q < hi - margin)) else None
             try:
-                v = mink.solve_ik(
-                    cfgn,
-                    [self.task, self.posture],
-                    0.05,
-                    "daqp",
-                    damping=1e-3,
-                    limits=self.limits,
-                    constraints=self.constraints,
-                )
+                with phase("IK (planner)"):
+                    v = mink.solve_ik(
+                        cfgn,
+                        [self.task, self.posture],
+                        0.05,
+                        "daqp",
+                        damping=1e-3,
+                        limits=self.limits,
+                        constraints=self.constraints,
+                    )
             except mink.NoSolutionFound:
                 return None  # no motion satisfies the limits from here: not reachable
             cfgn.integrate_inplace(v, 0.05)
@@ -298,6 +300,7 @@ class GraspPlanner:
             return None, "on a neighbour"
         return q_pre, "ok"
 
+    @timed("planning")
     def plan(
         self,
         grasps: GraspSet,

@@ -16,6 +16,7 @@ import trimesh
 from perception.geometry.icp import PointToPlaneIcp
 from perception.segmentation.mask_source import MASK_SOURCES, oracle_masks
 from scenes.frame import Frame
+from scenes.profiling import timed
 from scenes.scene import Scene
 
 POSE_SOURCES = ("oracle", "icp", "wposenet", "wposenet+icp", "wposenet+verify", "icp+verify")
@@ -65,6 +66,7 @@ class Masks:
 
             self._net = InstanceMasks.from_checkpoint(from_object_set(models), checkpoint)
 
+    @timed("segmentation")
     def __call__(self, frame: Frame) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         """name -> mask, and name -> why an object has none."""
         if self._net is None:

@@ -5,11 +5,13 @@ python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--masks learned|instances|oracle] [--robot embedded|menagerie]
     [--hand franka|suction|franka+suction]
     [--placement drop|upright] [--models DIR]
-    [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer]
+    [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer] [--profile]
 
 The recording goes to recordings/<scene>_seed<S>.rrd unless --save names another file;
 --spawn and --connect stream it to a rerun viewer as well (rerun's own script options).
---viewer opens MuJoCo's passive viewer (needs a display).
+--viewer opens MuJoCo's passive viewer (needs a display). --profile prints where the wall time
+went, phase by phase (render, segmentation, pose network, verification, planning, IK, physics,
+recording; `scenes.profiling`), and the real-time factor of the simulated motion.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 
 from grasp_demo.hands import HAND_CHOICES
@@ -72,6 +75,11 @@ def parser() -> argparse.ArgumentParser:
     sinks.add_arguments(p)
     p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")
     p.add_argument("--json", type=Path, help="also write the outcome as JSON")
+    p.add_argument(
+        "--profile",
+        action="store_true",
+        help="print the episode's wall time by phase (and keep it in --json)",
+    )
     return p
 
 
@@ -111,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     from grasp_demo.episode import Episode, EpisodeConfig
     from perception.nn.checkpoint import CheckpointError
     from scenes import SceneError
+    from scenes.profiling import profiling
 
     try:
         record = recording_options(args, default_recording(args.scene, args.seed))
@@ -141,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         viewer=args.viewer,
     )
     try:
-        result = Episode(cfg).run()
+        with profiling() if args.profile else nullcontext() as profile:
+            result = Episode(cfg).run()
     except (SceneError, CheckpointError, ValueError, KeyError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -159,9 +169,31 @@ def main(argv: list[str] | None = None) -> int:
         f"{ok} of {len(result.picks)} picked in {result.seconds:.1f} s"
         + (f"; recording: {record.save}" if record.save else "")
     )
+    summary = result.summary()
+    if profile is not None:
+        print(profile_report(profile, result))
+        summary["profile"] = profile.as_dict()
     if args.json:
-        args.json.write_text(json.dumps(result.summary(), indent=1))
+        args.json.write_text(json.dumps(summary, indent=1))
     return 0
+
+
+def profile_report(profile, result) -> str:
+    """The phase table, then the simulated time against its wall time and physics alone."""
+    simulated = sum(p.sim_seconds for p in result.picks)
+    physics = profile.seconds.get("physics", 0.0)
+    motion = sum(p.seconds for p in result.picks)
+    lines = [f"wall time by phase (the innermost phase counts; {result.seconds:.1f} s episode)"]
+    lines.append(profile.table())
+    if simulated:
+        lines.append(
+            f"simulated {simulated:.1f} s of motion: real-time factor {simulated / motion:.2f} "
+            f"over the picks' {motion:.1f} s, {simulated / physics:.1f} for mj_step alone "
+            f"({physics:.1f} s)"
+            if physics
+            else f"simulated {simulated:.1f} s"
+        )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 
 from grasp_demo.grasps import GraspSet, memoised
 from scenes.objects.model import ObjectModel
+from scenes.profiling import timed
 from scenes.robot.suction_cup import DEFAULT as CUP
 
 VERSION = 3  # part of the cache key: bump when the sampling or the checks change
@@ -85,6 +86,7 @@ class _Surface:
         return (gap < 4 * tolerance) & (off_plane < tolerance) & (agree > cos)
 
 
+@timed("grasp candidates")
 def compute_suction_grasps(model: ObjectModel, cfg: SuctionConfig = SuctionConfig()) -> GraspSet:
     mesh = trimesh.Trimesh(model.vertices, model.faces, process=False)
     # The physics collides with the convex parts, not with the mesh: the rim must lie on both.

@@ -22,6 +22,7 @@ from perception.data.crops import CropConfig, crop_instance
 from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
 from perception.nn import checkpoint, predict, registry
 from perception.shipped import pose_weights as shipped_weights
+from scenes.profiling import timed
 
 
 class PoseEstimate(NamedTuple):
@@ -130,6 +131,7 @@ class PoseEstimator:
         if K.shape != (3, 3):
             raise ValueError(f"K must be a 3x3 intrinsic matrix, got {K.shape}")
 
+    @timed("pose network")
     @torch.no_grad()
     def estimate(
         self,

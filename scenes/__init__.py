@@ -20,6 +20,7 @@ from scenes.depth_noise import DepthNoiseModel
 from scenes.errors import SceneError
 from scenes.frame import Frame, ObjectGroundTruth
 from scenes.objects.object_set import ObjectSet
+from scenes.profiling import timed
 from scenes.randomization import Randomization
 from scenes.scene import Scene
 from scenes.ycb_table import YcbTableConfig, build_ycb_table
@@ -27,6 +28,7 @@ from scenes.ycb_table import YcbTableConfig, build_ycb_table
 SCENES = {"ycb_table": (build_ycb_table, YcbTableConfig)}
 
 
+@timed("scene build")
 def build_scene(
     name: str = "ycb_table",
     seed: int = 0,

@@ -48,8 +48,27 @@ def _host_port(address: str) -> tuple[str, int] | None:
     return host, int(port)
 
 
+def _auto_address() -> str | None:
+    """The address `auto` stands for (RAY_ADDRESS, or the cluster this machine started last),
+    as Ray finds it; None where this Ray version cannot say."""
+    try:
+        from ray._private.services import canonicalize_bootstrap_address
+    except ImportError:
+        return None
+    try:
+        return canonicalize_bootstrap_address("auto")
+    except ConnectionError:
+        raise ClusterError(
+            "--ray auto found no Ray cluster that this machine belongs to: start one with "
+            "`ray start --head` (or join one with `ray start --address HEAD:6379`), give its "
+            "address, or leave the address out (`--ray` alone) to start a local cluster"
+        ) from None
+
+
 def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
     """Refuse an address where nothing listens (Ray itself would retry for a minute)."""
+    if address == "auto":
+        address = _auto_address() or "auto"
     hp = _host_port(address)
     if hp is None:
         return

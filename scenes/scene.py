@@ -13,6 +13,7 @@ from scenes.depth_noise import DepthNoiseModel
 from scenes.frame import Frame, ObjectGroundTruth, bbox_of
 from scenes.objects.mjcf import ObjectNames
 from scenes.objects.model import ObjectModel
+from scenes.profiling import timed
 from scenes.rendering import FrameRenderer
 
 
@@ -91,6 +92,7 @@ class Scene:
             )
         return self._renderer
 
+    @timed("render")
     def render(
         self,
         noise: DepthNoiseModel | None = None,

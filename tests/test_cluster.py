@@ -33,7 +33,19 @@ def test_an_address_where_nothing_listens_is_refused_at_once(scheme):
 def test_a_malformed_address_is_refused_naming_the_forms():
     with pytest.raises(cluster.ClusterError, match="auto, HOST:PORT .* ray://HOST:PORT"):
         cluster.check_reachable("headnode")
-    cluster.check_reachable("auto")  # Ray finds it itself, or says none runs
+
+
+def test_auto_without_a_cluster_is_refused_naming_how_to_start_one(monkeypatch):
+    pytest.importorskip("ray")
+    from ray._private import services
+
+    # A machine in no cluster: no address in the environment, no Ray processes, no record of
+    # the cluster it started last.
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setattr(services, "find_gcs_addresses", lambda: [])
+    monkeypatch.setattr(services, "find_bootstrap_address", lambda temp_dir=None: None)
+    with pytest.raises(cluster.ClusterError, match="found no Ray cluster .*ray start --head"):
+        cluster.check_reachable("auto")
 
 
 def _square(x: int) -> int:

@@ -1,3 +1,5 @@
+import json
+
 import pytest
 
 from grasp_demo.inspect import main as inspect_main
@@ -10,9 +12,20 @@ def test_run_prints_outcomes_and_writes_a_recording(tmp_path, capsys):
     # The defaults: learned masks, W-PoseNet + refiner + ICP. Whether this one pick succeeds
     # is the controller's business (tests/test_episode.py); here, that the pose was found and
     # the outcome is reported.
-    assert run_main(["--seed", "3", "--target", "061_foam_brick", "--record", str(rec)]) == 0
+    report = tmp_path / "r.json"
+    argv = ["--seed", "3", "--target", "061_foam_brick", "--record", str(rec)]
+    assert run_main([*argv, "--profile", "--json", str(report)]) == 0
     out = capsys.readouterr().out
     assert "masks learned" in out and rec.exists()
+    # The profile: every phase of a verified pick, adding up to the wall time it measured.
+    phases = json.loads(report.read_text())["profile"]
+    for name in ("render", "segmentation", "pose network", "verification", "planning"):
+        assert phases["phases"][name]["calls"] >= 1, name
+    for name in ("IK (controller)", "physics", "recording", "scene build"):
+        assert phases["phases"][name]["calls"] >= 1, name
+    total = sum(p["seconds"] for p in phases["phases"].values())
+    assert total == pytest.approx(phases["total_s"], rel=1e-6)
+    assert "real-time factor" in out and "mj_step alone" in out
     row = next(line for line in out.splitlines() if line.startswith("061_foam_brick"))
     outcome, error_mm = row.split()[1], float(row.split()[2])
     assert outcome in ("success", "failed") and error_mm < 20.0

@@ -36,6 +36,7 @@ from grasp_demo.recording.sinks import RecordingOptions, open_stream
 from scenes.frame import Frame
 from scenes.geom_meshes import GeomMesh, body_meshes
 from scenes.objects.model import ObjectModel
+from scenes.profiling import timed
 from scenes.robot import names
 
 RED, GREY, GOLD, BLUE = (230, 50, 40), (150, 150, 150), (250, 190, 20), (90, 140, 230)
@@ -126,6 +127,7 @@ class Recorder:
             self.rec.set_time("step", sequence=self.step)
 
     # --- once, at the start ---------------------------------------------------------------
+    @timed("recording")
     def world(self, model: mujoco.MjModel, data: mujoco.MjData, objects: dict) -> None:
         """The layout, the static scene (floor, table), the robot's and the objects' meshes,
         and the objects' segmentation labels. `objects`: name -> (obj_id, ObjectModel)."""
@@ -149,6 +151,7 @@ class Recorder:
             labels.append(rr.AnnotationInfo(id=obj_id, label=name, color=colour))
         self.rec.log("world/camera/image", rr.AnnotationContext(labels), static=True)
 
+    @timed("recording")
     def robot_change(self, model: mujoco.MjModel) -> None:
         """A tool change: the new hand's bodies get their meshes, hidden before now; the old
         hand's are hidden from now on (their meshes are static, so they are scaled to nothing)."""
@@ -171,6 +174,7 @@ class Recorder:
         self._robot_ids = None  # the bodies' ids are the new model's
 
     # --- every control tick ---------------------------------------------------------------
+    @timed("recording")
     def tick(
         self,
         data: mujoco.MjData,
@@ -193,6 +197,7 @@ class Recorder:
         if len(self.series) >= FLUSH_EVERY:
             self.series.flush()
 
+    @timed("recording")
     def robot_poses(self, data: mujoco.MjData) -> None:
         if self.enabled:
             if self._robot_ids is None:
@@ -202,6 +207,7 @@ class Recorder:
             entities = [f"world/robot/{b}" for b in self._robot_bodies]
             self.series.poses(entities, self.step, self.sim_time, data.xpos[ids], data.xmat[ids])
 
+    @timed("recording")
     def object_poses(self, poses: dict[str, np.ndarray]) -> None:
         if self.enabled and poses:
             T = np.array(list(poses.values()))
@@ -209,6 +215,7 @@ class Recorder:
             self.series.poses(entities, self.step, self.sim_time, T[:, :3, 3], T[:, :3, :3])
 
     # --- at each perception ---------------------------------------------------------------
+    @timed("recording")
     def camera(self, frame: Frame) -> None:
         if not self.enabled:
             return
@@ -231,12 +238,14 @@ class Recorder:
             rr.SegmentationImage(frame.segmentation.astype(np.uint16), opacity=0.45),
         )
 
+    @timed("recording")
     def observed(self, name: str, points_world: np.ndarray) -> None:
         """What the camera saw of an object (thinned: the textured mesh must stay visible)."""
         if self.enabled:
             shown = points_world[:: max(1, len(points_world) // OBSERVED_SHOWN)]
             self.rec.log(f"world/observed/{name}", rr.Points3D(shown, colors=[GREY], radii=0.001))
 
+    @timed("recording")
     def estimates(self, poses: dict, verification: dict, camera_to_world: np.ndarray) -> None:
         """One perception's estimates (and hypotheses, where verified); those of an earlier
         perception that this one has none for are cleared."""
@@ -300,6 +309,7 @@ class Recorder:
                       show_labels=False),
             )  # fmt: skip
 
+    @timed("recording")
     def grasps(self, name: str, world_poses: np.ndarray, chosen: np.ndarray | None) -> None:
         if not self.enabled:
             return
@@ -329,6 +339,7 @@ class Recorder:
             )
 
     # --- at the end -----------------------------------------------------------------------
+    @timed("recording")
     def summary(self, summary: dict) -> None:
         if not self.enabled:
             return
@@ -339,6 +350,7 @@ class Recorder:
         )
         self.rec.log("episode/summary_json", rr.TextDocument(json.dumps(summary)), static=True)
 
+    @timed("recording")
     def close(self) -> None:
         if self.enabled:
             self.series.flush()

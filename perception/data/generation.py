@@ -58,7 +58,7 @@ def frame_seed(seed: int, index: int) -> int:
 def _render_one(job: tuple) -> tuple[int, dict[str, bytes], dict]:
     """Frame `index` of the split, encoded: (index, its files, its scene entries). Rendering and
     writing are apart so that a frame rendered on another machine is written here."""
-    _out, _split, scene, seed, index, randomize, models, textures = job
+    scene, seed, index, randomize, models, textures = job
     from perception.data import bop
     from scenes import Randomization, build_scene
 
@@ -121,16 +121,16 @@ def _done(out: Path, split: str, frames: int) -> set[int]:
 def generate(cfg: GenerationConfig) -> dict:
     """Render the split's missing frames; returns a summary (frames, rendered now, rate)."""
     out = Path(cfg.out)
+    if cfg.ray is not None:
+        from scenes import cluster
+
+        cluster.check(cfg.ray)  # before anything is written
     _prepare(out, cfg)
     todo = sorted(set(range(cfg.frames)) - _done(out, cfg.split, cfg.frames))
     models = str(cfg.models) if cfg.models else None
-    jobs = [
-        (str(out), cfg.split, cfg.scene, cfg.seed, i, cfg.randomize, models, cfg.textures)
-        for i in todo
-    ]
+    jobs = [(cfg.scene, cfg.seed, i, cfg.randomize, models, cfg.textures) for i in todo]
     start = time.perf_counter()
-    if jobs:
-        _render_all(jobs, cfg)
+    written = _render_all(jobs, cfg, start) if jobs else []
     _merge(out, cfg.split, cfg.frames)
     elapsed = time.perf_counter() - start
     return {
@@ -138,6 +138,12 @@ def generate(cfg: GenerationConfig) -> dict:
         "rendered_now": len(jobs),
         "seconds": elapsed,
         "frames_per_second": len(jobs) / elapsed if jobs and elapsed > 0 else None,
+        # start-up included; then the rate from the first frame on, which start-up does not
+        # touch (what a long run gets)
+        "first_frame_seconds": written[0] if written else None,
+        "steady_frames_per_second": (len(written) - 1) / (written[-1] - written[0])
+        if len(written) > 1 and written[-1] > written[0]
+        else None,
     }
 
 
@@ -163,7 +169,8 @@ def _prepare(out: Path, cfg: GenerationConfig) -> None:
         bop.write_models(out, [objects.get(n) for n in objects.names])
 
 
-def _render_all(jobs: list[tuple], cfg: GenerationConfig) -> None:
+def _render_all(jobs: list[tuple], cfg: GenerationConfig, start: float) -> list[float]:
+    """Render and write the jobs' frames; the seconds from `start` at which each was written."""
     from tqdm import tqdm
 
     bar = tqdm(
@@ -173,10 +180,13 @@ def _render_all(jobs: list[tuple], cfg: GenerationConfig) -> None:
         disable=not cfg.progress,
         desc=f"{cfg.split} frames",
     )
+    written = []
     for rendered in _rendered(jobs, cfg):
         _save(Path(cfg.out), cfg.split, rendered)  # here, by this process: no shared filesystem
+        written.append(time.perf_counter() - start)
         bar.update(1)
     bar.close()
+    return written
 
 
 def _rendered(jobs: list[tuple], cfg: GenerationConfig):

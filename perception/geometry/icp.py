@@ -33,12 +33,16 @@ class PointToPlaneIcp:
         iterations: int = 30,
         max_distance: float = 0.02,
         inlier: float = 0.005,
-        grid: float | None = None,
+        grid: float | NearestGrid | None = None,
     ):
-        """`grid`: match by `NearestGrid` look-up with cells of this size (metres) instead of
-        the exact KD-tree: several times faster, approximate within half a cell's diagonal."""
+        """`grid`: match by `NearestGrid` look-up with cells of this size (metres), or by that
+        look-up table itself, instead of the exact KD-tree: several times faster, approximate
+        within half a cell's diagonal."""
         self.points, self.normals = model_points, model_normals
-        self.tree = NearestGrid(model_points, grid) if grid else cKDTree(model_points)
+        if isinstance(grid, NearestGrid):
+            self.tree = grid
+        else:
+            self.tree = NearestGrid(model_points, grid) if grid else cKDTree(model_points)
         self.iterations, self.max_distance, self.inlier = iterations, max_distance, inlier
 
     def refine(

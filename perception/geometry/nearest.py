@@ -12,15 +12,27 @@ from scipy.spatial import cKDTree
 
 
 class NearestGrid:
-    def __init__(self, points: np.ndarray, voxel: float = 0.003, margin: float = 0.03):
+    def __init__(
+        self,
+        points: np.ndarray,
+        voxel: float = 0.003,
+        margin: float = 0.03,
+        table: np.ndarray | None = None,
+    ):
+        """`table`: the look-up table of these points, voxel and margin, built before (kept on
+        disk by the caller); without it the table is built here."""
         self.points = np.asarray(points, dtype=np.float64)
         self.voxel = voxel
         self.origin = self.points.min(axis=0) - margin
         self.shape = np.ceil((self.points.max(axis=0) + margin - self.origin) / voxel).astype(int)
-        axes = [self.origin[k] + (np.arange(self.shape[k]) + 0.5) * voxel for k in range(3)]
-        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        _, idx = cKDTree(self.points).query(centres)
-        self.table = idx.astype(np.int32).reshape(self.shape)
+        if table is None:
+            axes = [self.origin[k] + (np.arange(self.shape[k]) + 0.5) * voxel for k in range(3)]
+            centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+            _, idx = cKDTree(self.points).query(centres)
+            table = idx.astype(np.int32).reshape(self.shape)
+        elif table.shape != tuple(self.shape):
+            raise ValueError(f"a {table.shape} table for a {tuple(self.shape)} grid")
+        self.table = table
         self._flat = self.table.ravel()
         self._strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1], np.int64)
 

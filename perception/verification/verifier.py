@@ -18,8 +18,10 @@ import numpy as np
 from perception.geometry import metrics
 from perception.geometry.icp import PointToPlaneIcp, cube_rotations
 from perception.verification.appearance import TexturedModel
+from perception.verification.preparation import prepare
 from perception.verification.score import Observation, Score, ScoreConfig, score, score_many
-from perception.verification.symmetries import SymmetryConfig, near_symmetries, principal_axes
+from perception.verification.symmetries import SymmetryConfig, principal_axes
+from scenes.profiling import timed
 
 
 @dataclass(frozen=True)
@@ -74,11 +76,13 @@ class Verification:
 class ModelVerifier:
     """One object's model, its ICP solvers and its near-symmetries, prepared once."""
 
+    @timed("verification preparation")
     def __init__(self, model: TexturedModel, cfg: VerifierConfig = VerifierConfig()):
         self.model, self.cfg = model, cfg
         self.icp = PointToPlaneIcp(model.points, model.normals)
-        self.fast = PointToPlaneIcp(model.points, model.normals, grid=cfg.grid)
-        self.symmetries = near_symmetries(model.points, model.surface, cfg.symmetry)
+        prepared = prepare(model, cfg.symmetry, cfg.grid)  # kept on disk: once per machine
+        self.fast = PointToPlaneIcp(model.points, model.normals, grid=prepared.grid)
+        self.symmetries = prepared.symmetries
         self._model_axes = principal_axes(model.surface)
         _ = model.detail  # prepared with the rest, not on the first score
         rng = np.random.default_rng(0)
@@ -209,6 +213,7 @@ class PoseVerifier:
             self._prepared[key] = ModelVerifier(self.models[key], self.cfg)
         return self._prepared[key]
 
+    @timed("verification")
     def verify(
         self,
         key,

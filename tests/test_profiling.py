@@ -1,0 +1,70 @@
+"""Phase timing: each second counts for the innermost open phase, the phases and "other" add up
+to the total, and outside a profile a phase costs nothing and records nothing."""
+
+from __future__ import annotations
+
+import pytest
+
+from scenes import profiling
+
+
+class _Clock:
+    """A clock that moves only when told: the accounting is checked exactly."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def clock(monkeypatch) -> _Clock:
+    c = _Clock()
+    monkeypatch.setattr(profiling.time, "perf_counter", c)
+    return c
+
+
+def test_nested_phases_count_for_the_innermost_and_add_up_to_the_total(clock):
+    with profiling.profiling() as p:
+        clock.now += 1.0  # in no phase: "other"
+        with profiling.phase("planning"):
+            clock.now += 2.0
+            with profiling.phase("IK"):
+                clock.now += 3.0
+            clock.now += 0.5
+        with profiling.phase("IK"):
+            clock.now += 1.0
+    assert p.total == 7.5
+    assert p.seconds == {"planning": 2.5, "IK": 4.0}
+    assert p.calls == {"planning": 1, "IK": 2}
+    rows = {name: (s, n) for name, s, n in p.rows()}
+    assert rows["other"] == (1.0, 0) and [r[0] for r in p.rows()] == ["IK", "planning", "other"]
+    assert "IK" in p.table() and p.as_dict()["phases"]["IK"] == {"seconds": 4.0, "calls": 2}
+
+
+def test_a_decorated_function_is_its_phase_and_a_raise_closes_it(clock):
+    @profiling.timed("render")
+    def render(fail: bool = False) -> str:
+        clock.now += 2.0
+        if fail:
+            raise ValueError("no camera")
+        return "frame"
+
+    with profiling.profiling() as p:
+        assert render() == "frame"
+        with pytest.raises(ValueError):
+            render(fail=True)
+        clock.now += 1.0
+    assert p.seconds == {"render": 4.0} and p.calls["render"] == 2
+    assert p.rows()[-1] == ("other", 1.0, 0)
+
+
+def test_outside_a_profile_nothing_is_recorded_and_profiles_do_not_nest(clock):
+    with profiling.phase("physics"):
+        clock.now += 1.0
+    with profiling.profiling() as p:
+        with pytest.raises(RuntimeError, match="already running"):
+            with profiling.profiling():
+                pass
+    assert dict(p.seconds) == {}
