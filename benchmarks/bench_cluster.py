@@ -3,7 +3,7 @@ local processes against a local Ray cluster, on the same seeds: from the call to
 result (pool or cluster start-up included), and from the first result on (what a long run
 gets; the start-up is reported apart).
 
-python benchmarks/bench_cluster.py [--episodes 8] [--frames 24] [--workers 1 2]
+python benchmarks/bench_cluster.py [--episodes 24] [--frames 60] [--workers 1 2]
     [--out benchmarks/results/cluster.json]
 """
 
@@ -42,8 +42,7 @@ def _rates(n: int, wall: float, first: float, last: float) -> dict:
 
 
 def _evaluation(workers: int, ray: str | None, args: argparse.Namespace) -> dict:
-    # One worker runs as many episodes as each of the most workers: the same seeds' start.
-    n = args.episodes * workers // max(args.workers)
+    n = args.episodes  # the same episodes for every row: scaling compares the same work
     cfg = EvaluationConfig(episodes=n, seed=args.seed, progress=False, **args.episode)
     start = time.perf_counter()
     arrivals, outcomes = [], {}
@@ -58,7 +57,7 @@ def _evaluation(workers: int, ray: str | None, args: argparse.Namespace) -> dict
 
 
 def _generation(workers: int, ray: str | None, args: argparse.Namespace, tmp: Path) -> dict:
-    n = args.frames * workers // max(args.workers)
+    n = args.frames
     out = tmp / f"gen_{workers}_{'ray' if ray else 'local'}"
     cfg = GenerationConfig(out, frames=n, seed=args.seed, workers=workers, ray=ray, progress=False)
     start = time.perf_counter()
@@ -71,8 +70,8 @@ def _generation(workers: int, ray: str | None, args: argparse.Namespace, tmp: Pa
 
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--episodes", type=int, default=8, help="with the most workers")
-    p.add_argument("--frames", type=int, default=24, help="with the most workers")
+    p.add_argument("--episodes", type=int, default=24)
+    p.add_argument("--frames", type=int, default=60)
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     p.add_argument("--seed", type=int, default=300)
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/cluster.json"))
