@@ -1,6 +1,7 @@
 """Grasping benchmark: wall time of one pick and of one full episode, oracle poses, for each
 hand (the Franka hand and the vacuum cup), without and with a rerun recording (its share of the
-episode's time, and the file's size).
+episode's time, and the file's size); each pick's simulated time over its wall time (the
+real-time factor) beside that of `mj_step` alone on the same compiled scene.
 
 python benchmarks/bench_grasp.py [--episodes 5] [--hands franka suction]
     [--out benchmarks/results/grasp.json]
@@ -19,14 +20,32 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
+from grasp_demo.controller import ControllerConfig  # noqa: E402
 from grasp_demo.episode import Episode, EpisodeConfig  # noqa: E402
 
 
 def _stats(values: list[float]) -> dict:
     return {"median": float(np.median(values)), "max": float(np.max(values)), "n": len(values)}
+
+
+def physics_limit(args: argparse.Namespace, hand: str, seconds: float = 20.0) -> float:
+    """Simulated seconds per wall second of `mj_step` alone, on the first episode's compiled
+    scene, stepped as the controller steps it (its control period's substeps a call): the most
+    any episode on it could run at."""
+    from scenes import build_scene
+
+    with build_scene("ycb_table", seed=args.seed, robot=args.robot, hand=hand) as scene:
+        m, d = scene.model, scene.data
+        substeps = max(1, round(ControllerConfig().control_dt / m.opt.timestep))
+        calls = int(seconds / (substeps * m.opt.timestep))
+        t = time.perf_counter()
+        for _ in range(calls):
+            mujoco.mj_step(m, d, nstep=substeps)
+        return calls * substeps * m.opt.timestep / (time.perf_counter() - t)
 
 
 def bench_hand(hand: str, args: argparse.Namespace, tmp: Path) -> dict:
@@ -49,8 +68,11 @@ def bench_hand(hand: str, args: argparse.Namespace, tmp: Path) -> dict:
         recorded.append(time.perf_counter() - t)
         sizes.append(path.stat().st_size / 1e6)
     overhead = [r / e - 1 for r, e in zip(recorded, episodes, strict=True)]
+    factors = [s / w for s, w in zip(sim, picks, strict=True) if w > 0]
     return {
         "pick_s": {**_stats(picks), "simulated_median": float(np.median(sim))},
+        # simulated seconds per wall second of each attempted pick, and of mj_step alone
+        "real_time_factor": {**_stats(factors), "physics_alone": physics_limit(args, hand)},
         "episode_s": _stats(episodes),
         "recorded_episode_s": _stats(recorded),
         "recording_overhead": {
@@ -95,6 +117,11 @@ def main(argv: list[str] | None = None) -> dict:
             r = h[key]
             print(f"{label:22s} {r['median']:9.2f} {r['max']:7.2f} {r['n']:4d}")
         print(f"simulated time per pick: {h['pick_s']['simulated_median']:.1f} s")
+        f = h["real_time_factor"]
+        print(
+            f"real-time factor of a pick: median {f['median']:.1f} (simulated s per wall s); "
+            f"mj_step alone on the same scene: {f['physics_alone']:.1f}"
+        )
         o, mb = h["recording_overhead"], h["recording_mb"]
         print(
             f"recording: {100 * o['median']:+.1f}% of the episode's time (max "
