@@ -11,6 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from grasp_demo.grasps import GraspSet
+from scenes.profiling import timed
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,7 @@ def rivals(
     return out
 
 
+@timed("planning: rival poses")
 def robust(
     grasps: GraspSet,
     pose: np.ndarray,

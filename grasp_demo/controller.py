@@ -16,7 +16,7 @@ import mink
 import mujoco
 import numpy as np
 
-from scenes.profiling import phase
+from scenes.profiling import phase, timed
 from scenes.robot import names
 
 TickCallback = Callable[[mujoco.MjData], None]
@@ -155,6 +155,7 @@ class ArmController:
         """The opening between the fingers, metres (0 for the vacuum cup)."""
         return float(self.data.qpos[self.finger_qpos].sum())
 
+    @timed("control")
     def _tick(self, target: np.ndarray | None) -> None:
         if target is not None:
             q = self.data.qpos.copy()

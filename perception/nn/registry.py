@@ -16,6 +16,7 @@ from perception.nn.encoder import EncoderConfig
 from perception.nn.refiner import Refiner, RefinerConfig
 from perception.nn.segnet import SegNet, SegNetConfig
 from perception.nn.wposenet import WPoseNet, WPoseNetConfig
+from scenes.profiling import timed
 
 ARCHITECTURES = {
     "wposenet": (WPoseNet, WPoseNetConfig),
@@ -54,6 +55,7 @@ def build(architecture: str, config: dict) -> nn.Module:
     return net_cls(config_from_dict(architecture, config))
 
 
+@timed("loading networks")
 def load(
     path: str | Path,
     architectures: str | tuple[str, ...] | None = None,

@@ -11,6 +11,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from perception.errors import PerceptionError
+from scenes.profiling import timed
 
 
 @dataclass(eq=False)
@@ -47,6 +48,7 @@ class TexturedModel:
         return bool(self.colours.std(axis=0).max() > 0.02)
 
     @classmethod
+    @timed("verification models")
     def from_mesh(
         cls, name: str, mesh: trimesh.Trimesh, count: int = 1500, seed: int = 0, **kw
     ) -> TexturedModel:
