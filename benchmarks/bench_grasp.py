@@ -1,7 +1,8 @@
 """Grasping benchmark: wall time of one pick and of one full episode, oracle poses, for each
 hand (the Franka hand and the vacuum cup), without and with a rerun recording (its share of the
 episode's time, and the file's size); each pick's simulated time over its wall time (the
-real-time factor) beside that of `mj_step` alone on the same compiled scene.
+real-time factor) beside that of `mj_step` alone on the same compiled scene; and the time to
+compute every object's grasp candidates without the disk cache.
 
 python benchmarks/bench_grasp.py [--episodes 5] [--hands franka suction]
     [--out benchmarks/results/grasp.json]
@@ -46,6 +47,26 @@ def physics_limit(args: argparse.Namespace, hand: str, seconds: float = 20.0) ->
         for _ in range(calls):
             mujoco.mj_step(m, d, nstep=substeps)
         return calls * substeps * m.opt.timestep / (time.perf_counter() - t)
+
+
+def candidate_seconds() -> dict:
+    """Seconds to compute each embedded object's grasp candidates (the hand's and the cup's),
+    without the disk cache: what a fresh machine's first episodes wait for."""
+    from grasp_demo.grasps import compute_grasps
+    from grasp_demo.suction_grasps import compute_suction_grasps
+    from scenes import ObjectSet
+
+    objects = ObjectSet.embedded()
+    out = {}
+    for kind, compute in (("franka", compute_grasps), ("suction", compute_suction_grasps)):
+        times = []
+        for name in objects.names:
+            model = objects.get(name)
+            t = time.perf_counter()
+            compute(model)
+            times.append(time.perf_counter() - t)
+        out[kind] = {**_stats(times), "total": float(sum(times))}
+    return out
 
 
 def bench_hand(hand: str, args: argparse.Namespace, tmp: Path) -> dict:
@@ -104,6 +125,7 @@ def main(argv: list[str] | None = None) -> dict:
             "python": platform.python_version(),
         },
         "hands": hands,
+        "candidates_s": candidate_seconds(),
     }
     print(f"machine: {result['machine']}")
     rows = (
@@ -127,6 +149,11 @@ def main(argv: list[str] | None = None) -> dict:
             f"recording: {100 * o['median']:+.1f}% of the episode's time (max "
             f"{100 * o['max']:+.1f}%, {100 * o['all_episodes']:+.1f}% over all), "
             f"{mb['median']:.1f} MB per episode (max {mb['max']:.1f})"
+        )
+    for kind, c in result["candidates_s"].items():
+        print(
+            f"{kind} grasp candidates, 21 objects, no cache: {c['total']:.1f} s "
+            f"(median {c['median']:.2f} s, max {c['max']:.2f} s an object)"
         )
     write_json(args.out, result)
     return result

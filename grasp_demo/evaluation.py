@@ -132,20 +132,17 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
         desc="episodes",
         disable=not cfg.progress,
     )
-    if cfg.ray is not None:
-        from scenes import cluster
-
-        cluster.check(cfg.ray)  # before the journal: a cluster that cannot be used leaves nothing
     log = None
-    if journal is not None:
-        journal.parent.mkdir(parents=True, exist_ok=True)
-        log = journal.open("a")
 
     def finished(ep: dict) -> None:
+        nonlocal log
         key = _key(ep["config"])
         if key in done:  # a retried job cannot come back twice; if it did, it is not logged twice
             return
         done[key] = ep
+        if journal is not None and log is None:  # opened at the first episode: a cluster that
+            journal.parent.mkdir(parents=True, exist_ok=True)  # could not be joined leaves none
+            log = journal.open("a")
         if log is not None:
             log.write(json.dumps(ep) + "\n")
             log.flush()

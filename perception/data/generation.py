@@ -15,6 +15,8 @@ import json
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,16 +123,14 @@ def _done(out: Path, split: str, frames: int) -> set[int]:
 def generate(cfg: GenerationConfig) -> dict:
     """Render the split's missing frames; returns a summary (frames, rendered now, rate)."""
     out = Path(cfg.out)
-    if cfg.ray is not None:
-        from scenes import cluster
-
-        cluster.check(cfg.ray)  # before anything is written
-    _prepare(out, cfg)
-    todo = sorted(set(range(cfg.frames)) - _done(out, cfg.split, cfg.frames))
-    models = str(cfg.models) if cfg.models else None
-    jobs = [(cfg.scene, cfg.seed, i, cfg.randomize, models, cfg.textures) for i in todo]
     start = time.perf_counter()
-    written = _render_all(jobs, cfg, start) if jobs else []
+    # The cluster first: one that cannot be joined leaves nothing written.
+    with _renderer(cfg) as render:
+        _prepare(out, cfg)
+        todo = sorted(set(range(cfg.frames)) - _done(out, cfg.split, cfg.frames))
+        models = str(cfg.models) if cfg.models else None
+        jobs = [(cfg.scene, cfg.seed, i, cfg.randomize, models, cfg.textures) for i in todo]
+        written = _render_all(render(jobs), len(jobs), cfg, start) if jobs else []
     _merge(out, cfg.split, cfg.frames)
     elapsed = time.perf_counter() - start
     return {
@@ -169,35 +169,38 @@ def _prepare(out: Path, cfg: GenerationConfig) -> None:
         bop.write_models(out, [objects.get(n) for n in objects.names])
 
 
-def _render_all(jobs: list[tuple], cfg: GenerationConfig, start: float) -> list[float]:
-    """Render and write the jobs' frames; the seconds from `start` at which each was written."""
+def _render_all(rendered, n: int, cfg: GenerationConfig, start: float) -> list[float]:
+    """Write the `n` frames `rendered` yields; the seconds from `start` at which each was."""
     from tqdm import tqdm
 
     bar = tqdm(
         total=cfg.frames,
-        initial=cfg.frames - len(jobs),
+        initial=cfg.frames - n,
         unit="frame",
         disable=not cfg.progress,
         desc=f"{cfg.split} frames",
     )
     written = []
-    for rendered in _rendered(jobs, cfg):
-        _save(Path(cfg.out), cfg.split, rendered)  # here, by this process: no shared filesystem
+    for frame in rendered:
+        _save(Path(cfg.out), cfg.split, frame)  # here, by this process: no shared filesystem
         written.append(time.perf_counter() - start)
         bar.update(1)
     bar.close()
     return written
 
 
-def _rendered(jobs: list[tuple], cfg: GenerationConfig):
-    """The jobs' frames as they are rendered: by Ray tasks (`cfg.ray`), else local processes."""
+@contextmanager
+def _renderer(cfg: GenerationConfig) -> Iterator[Callable]:
+    """A function from jobs to their frames as they are rendered: by Ray tasks on the cluster
+    `cfg.ray` (joined here, left on exit), else by local processes."""
     if cfg.ray is None:
-        yield from run_jobs(_render_one, jobs, cfg.workers)
+        yield lambda jobs: run_jobs(_render_one, jobs, cfg.workers)
         return
     from scenes import cluster
 
     with cluster.connect(cfg.ray, cpus=cfg.workers if cfg.ray == cluster.LOCAL else None) as c:
-        yield from cluster.map_tasks(_render_one, jobs, min(cfg.workers or c.cpus, c.cpus))
+        workers = min(cfg.workers or c.cpus, c.cpus)
+        yield lambda jobs: cluster.map_tasks(_render_one, jobs, workers)
 
 
 def run_jobs(fn, jobs: list, workers: int | None):
