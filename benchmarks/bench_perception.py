@@ -31,7 +31,8 @@ from perception.training import losses
 from perception.training.pose_training import pose_loss  # noqa: E402
 
 
-def _batch(b: int, crop: int, n: int, n_obj: int) -> dict:
+def random_batch(b: int, crop: int, n: int, n_obj: int) -> dict:
+    """A training batch of random inputs of the real sizes (fixed seed)."""
     g = torch.Generator().manual_seed(0)
     pts = torch.randn(b, n, 3, generator=g) * 0.03 + torch.tensor([0.0, 0.0, 1.0])
     mp = torch.randn(b, 500, 3, generator=g) * 0.03
@@ -66,7 +67,7 @@ def _latencies(args, enc: dict, n_obj: int) -> dict:
     }
     refiner = registry.build("refiner", {"n_objects": n_obj}).eval()
     rows = {}
-    one = _batch(1, args.crop, args.points, n_obj)
+    one = random_batch(1, args.crop, args.points, n_obj)
     for name, net in nets.items():
         net.eval().to(memory_format=torch.channels_last)
         params = sum(p.numel() for p in net.parameters()) / 1e6
@@ -90,7 +91,7 @@ def _pose_train_rate(args, enc: dict, n_obj: int, arch: str, batch: int, bf16: b
     net = registry.build(arch, {"n_objects": n_obj, "encoder": enc}).train()
     net = net.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(net.parameters(), 1e-3)
-    b = _batch(batch, args.crop, args.points, n_obj)
+    b = random_batch(batch, args.crop, args.points, n_obj)
 
     def step():
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
@@ -106,7 +107,7 @@ def _pose_train_rate(args, enc: dict, n_obj: int, arch: str, batch: int, bf16: b
 def _refiner_train_rate(args, n_obj: int) -> float:
     ref_net = registry.build("refiner", {"n_objects": n_obj}).train()
     ref_opt = torch.optim.Adam(ref_net.parameters(), 1e-3)
-    b16 = _batch(16, args.crop, args.points, n_obj)
+    b16 = random_batch(16, args.crop, args.points, n_obj)
     emb = torch.randn(16, 32, args.points)
 
     def ref_step():

@@ -18,6 +18,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from bench_perception import random_batch  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
 from perception.nn import registry  # noqa: E402
@@ -27,36 +28,20 @@ from perception.training.pose_training import pose_loss  # noqa: E402
 N_OBJECTS = 21
 
 
-def _batch(b: int, crop: int, n: int) -> dict:
-    g = torch.Generator().manual_seed(0)
-    pts = torch.randn(b, n, 3, generator=g) * 0.03 + torch.tensor([0.0, 0.0, 1.0])
-    mp = torch.randn(b, 500, 3, generator=g) * 0.03
-    return {
-        "rgb": torch.randn(b, 3, crop, crop, generator=g),
-        "points": pts,
-        "choose": torch.randint(0, crop * crop, (b, n), generator=g),
-        "obj": torch.randint(0, N_OBJECTS, (b,), generator=g),
-        "model_points": mp,
-        "target": mp + torch.tensor([0.0, 0.0, 1.0]),
-        "canonical": pts - pts.mean(1, True),
-        "symmetric": torch.zeros(b, dtype=torch.bool),
-    }
-
-
 def _step_fn(crop: int, batch: int, points: int):
     torch.manual_seed(0)
     enc = EncoderConfig(crop=crop, n_points=points).__dict__
     net = registry.build("wposenet", {"n_objects": N_OBJECTS, "encoder": enc}).train()
     net = net.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(net.parameters(), 1e-3)
-    b = _batch(batch, crop, points)
+    b = random_batch(batch, crop, points, N_OBJECTS)
 
     def step() -> float:
         loss, _ = pose_loss("wposenet", net, b, {"lambda_dcm": 1.0})
         opt.zero_grad()
         loss.backward()
         opt.step()
-        return float(loss)
+        return loss.item()
 
     return step
 

@@ -49,20 +49,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     p.add_argument("--placement", default="drop", choices=("drop", "upright"))
     p.add_argument("--max-attempts", type=int, default=3, help="grasps tried per object")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="local processes, or Ray actors with --ray (default: one a core, or a cluster CPU)",
-    )
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const=cluster.LOCAL,
-        metavar="ADDRESS",
-        help="run the episodes on Ray: alone, a local cluster; auto, HOST:PORT or ray://HOST:PORT "
-        'joins one (needs pip install -e ".[cluster]")',
-    )
+    cluster.add_arguments(p, "the episodes", "actors")
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
     p.add_argument("--force", action="store_true")
     p.add_argument(
@@ -73,15 +60,10 @@ def parser() -> argparse.ArgumentParser:
 
 def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Impossible input is refused before any worker starts (pose sources by their choices)."""
-    for name in ("episodes", "n_objects", "max_attempts", "workers"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            p.error(f"--{name.replace('_', '-')} must be at least 1, got {value}")
-    if args.ray is not None:
-        try:
-            cluster.check(args.ray)
-        except cluster.ClusterError as e:
-            p.error(str(e))
+    for name in ("episodes", "n_objects", "max_attempts"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    cluster.check_arguments(p, args)
 
 
 def main(argv: list[str] | None = None) -> int:

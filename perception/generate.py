@@ -27,20 +27,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split", default="train", help="train, val or test (any name)")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="processes, or Ray tasks at a time with --ray (default: every core or cluster CPU)",
-    )
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const=cluster.LOCAL,
-        metavar="ADDRESS",
-        help="render on Ray: alone, a local cluster; auto, HOST:PORT or ray://HOST:PORT joins "
-        'one (needs pip install -e ".[cluster]")',
-    )
+    cluster.add_arguments(p, "the rendering", "tasks")
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
     p.add_argument(
         "--random-textures",
@@ -75,13 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--frames must be at least 1")
     if not 0.0 <= args.random_textures <= 1.0:
         p.error("--random-textures is a chance: give a number from 0 to 1")
-    if args.workers is not None and args.workers < 1:
-        p.error(f"--workers must be at least 1, got {args.workers}")
-    if args.ray is not None:
-        try:
-            cluster.check(args.ray)
-        except cluster.ClusterError as e:
-            p.error(str(e))
+    cluster.check_arguments(p, args)
     worker_init()
     from scenes import SceneError
 

@@ -25,6 +25,37 @@ class ClusterError(RuntimeError):
     """Ray is not installed, or no cluster answers at the address given."""
 
 
+def add_arguments(parser, what: str, units: str) -> None:
+    """`--workers N` and `--ray [ADDRESS]` for a command that runs `what` (e.g. "the episodes")
+    in `units` (e.g. "actors") on Ray."""
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help=f"local processes, or Ray {units} at a time with --ray (default: one a core, or a "
+        "cluster CPU)",
+    )
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const=LOCAL,
+        metavar="ADDRESS",
+        help=f"run {what} on Ray: alone, a local cluster; auto, HOST:PORT or ray://HOST:PORT "
+        f"joins one (needs {INSTALL})",
+    )
+
+
+def check_arguments(parser, args) -> None:
+    """Refuse, through the parser, a --workers under 1 and a --ray that cannot be used."""
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be at least 1, got {args.workers}")
+    if args.ray is not None:
+        try:
+            check(args.ray)
+        except ClusterError as e:
+            parser.error(str(e))
+
+
 def require_ray():
     """The `ray` module, or a ClusterError with the install line."""
     try:
