@@ -160,7 +160,8 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
         ii, jj, quality = ii[pick], jj[pick], quality[pick]
     com = model.mass_properties.com
     check = model.points[:: max(1, len(model.points) // 1200)]
-    poses, widths, scores = [], [], []
+    depths = np.asarray(cfg.depth_offsets)
+    rots_kept, centres_kept, widths, scores = [], [], [], []
     for i, j, q in zip(ii, jj, quality, strict=True):
         contact, width, axis = (pts[i] + pts[j]) / 2, w[i, j], u[i, j]
         rots = _frames_around(axis, cfg.approaches)
@@ -168,24 +169,31 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
         score = (
             q * np.exp(-off_axis / 0.05) * (0.5 + 0.5 * min(1.0, (cfg.max_width - width) / 0.02))
         )
-        for depth in cfg.depth_offsets:
-            centres = contact - depth * rots[:, :, 2]  # (K, 3): backed off along each approach
-            # (K, N, 3) the points in each candidate's TCP frame: x R, a batched matrix product
-            # (30 times einsum's speed here)
-            local = (check[None] - centres[:, None]) @ rots
-            free = ~hand_collides(local, cfg.approach_clearance)
-            free[free] = closing_width(local[free]) - width <= cfg.closing_excess
-            for R, c in zip(rots[free], centres[free], strict=True):
-                T = np.eye(4)
-                T[:3, :3], T[:3, 3] = R, c
-                poses.append(T)
-                widths.append(width)
-                # contacts off the pad centre: a bit worse
-                scores.append(score * (1.0 - 2.0 * depth))
-    if not poses:
+        # (D * K, 3, 3) and (D * K, 3): every approach at every depth offset, depth first;
+        # each contact backed off along its approach by the offset
+        R = np.tile(rots, (len(depths), 1, 1))
+        centres = contact - np.repeat(depths, len(rots))[:, None] * R[:, :, 2]
+        # (D * K, N, 3) the points in each candidate's TCP frame: x R, a batched matrix
+        # product (30 times einsum's speed here)
+        local = (check[None] - centres[:, None]) @ R
+        free = ~hand_collides(local, cfg.approach_clearance)
+        free[free] = closing_width(local[free]) - width <= cfg.closing_excess
+        n = np.count_nonzero(free.reshape(len(depths), -1), axis=1)
+        rots_kept.append(R[free])
+        centres_kept.append(centres[free])
+        widths += [width] * int(n.sum())
+        # contacts off the pad centre: a bit worse
+        scores += [
+            score * (1.0 - 2.0 * d) for d, k in zip(depths, n, strict=True) for _ in range(k)
+        ]
+    poses = np.tile(np.eye(4), (len(widths), 1, 1))
+    if len(widths):
+        poses[:, :3, :3] = np.concatenate(rots_kept)
+        poses[:, :3, 3] = np.concatenate(centres_kept)
+    if not widths:
         return empty
     order = np.argsort(scores)[::-1][: cfg.keep]
-    return GraspSet(np.asarray(poses)[order], np.asarray(widths)[order], np.asarray(scores)[order])
+    return GraspSet(poses[order], np.asarray(widths)[order], np.asarray(scores)[order])
 
 
 def cells(points: np.ndarray, size: float) -> np.ndarray:
