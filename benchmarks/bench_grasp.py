@@ -49,6 +49,59 @@ def physics_limit(args: argparse.Namespace, hand: str, seconds: float = 20.0) ->
         return calls * substeps * m.opt.timestep / (time.perf_counter() - t)
 
 
+TIMERS = (
+    "STEP",
+    "POS_KINEMATICS",
+    "POS_COLLISION",
+    "POS_MAKE",
+    "CONSTRAINT",
+    "VELOCITY",
+    "ACTUATION",
+    "ADVANCE",
+    "COL_BROAD",
+    "COL_NARROW",
+)
+
+
+def physics_breakdown(args: argparse.Namespace, hand: str, calls: int = 500) -> dict:
+    """Where a step of the same scene goes, by MuJoCo's own timers (a Python clock as their
+    callback adds a little to each), and what a step carries: timestep, substeps a control
+    tick, contacts, constraint rows and solver iterations."""
+    from scenes import build_scene
+
+    def timer(name: str):
+        return d.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{name}")]
+
+    with build_scene("ycb_table", seed=args.seed, robot=args.robot, hand=hand) as scene:
+        m, d = scene.model, scene.data
+        substeps = max(1, round(ControllerConfig().control_dt / m.opt.timestep))
+        start = {k: (timer(k).duration, timer(k).number) for k in TIMERS}
+        contacts, rows, iters = [], [], []
+        mujoco.set_mjcb_time(lambda: 1000.0 * time.perf_counter())
+        try:
+            for _ in range(calls):
+                mujoco.mj_step(m, d, nstep=substeps)
+                contacts.append(d.ncon)
+                rows.append(d.nefc)
+                iters.append(int(d.solver_niter[0]))
+        finally:
+            mujoco.set_mjcb_time(None)
+        ms = {
+            k.lower(): (timer(k).duration - start[k][0]) / max(1, timer(k).number - start[k][1])
+            for k in TIMERS
+        }
+        return {
+            "timestep_ms": 1000 * m.opt.timestep,
+            "substeps_per_tick": substeps,
+            "ms_per_step": ms,
+            "contacts": float(np.mean(contacts)),
+            "constraint_rows": float(np.mean(rows)),
+            "solver_iterations": float(np.mean(iters)),
+            "geoms": int(m.ngeom),
+            "iterations_allowed": int(m.opt.iterations),
+        }
+
+
 def candidate_seconds() -> dict:
     """Seconds to compute each embedded object's grasp candidates (the hand's and the cup's),
     without the disk cache: what a fresh machine's first episodes wait for."""
@@ -94,6 +147,7 @@ def bench_hand(hand: str, args: argparse.Namespace, tmp: Path) -> dict:
         "pick_s": {**_stats(picks), "simulated_median": float(np.median(sim))},
         # simulated seconds per wall second of each attempted pick, and of mj_step alone
         "real_time_factor": {**_stats(factors), "physics_alone": physics_limit(args, hand)},
+        "physics_step": physics_breakdown(args, hand),
         "episode_s": _stats(episodes),
         "recorded_episode_s": _stats(recorded),
         "recording_overhead": {
@@ -143,6 +197,14 @@ def main(argv: list[str] | None = None) -> dict:
         print(
             f"real-time factor of a pick: median {f['median']:.1f} (simulated s per wall s); "
             f"mj_step alone on the same scene: {f['physics_alone']:.1f}"
+        )
+        ph = h["physics_step"]
+        parts = ", ".join(f"{k} {v * 1000:.0f}" for k, v in ph["ms_per_step"].items())
+        print(
+            f"a physics step ({ph['timestep_ms']:.1f} ms simulated, {ph['substeps_per_tick']} a "
+            f"control tick), microseconds: {parts}; {ph['contacts']:.0f} contacts, "
+            f"{ph['constraint_rows']:.0f} constraint rows, {ph['solver_iterations']:.1f} solver "
+            f"iterations (of {ph['iterations_allowed']}), {ph['geoms']} geoms"
         )
         o, mb = h["recording_overhead"], h["recording_mb"]
         print(
