@@ -63,7 +63,7 @@ def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     for name in ("episodes", "n_objects", "max_attempts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    cluster.check_arguments(p, args)
+    cluster.check_arguments(p, args.workers, args.ray)
 
 
 def main(argv: list[str] | None = None) -> int:

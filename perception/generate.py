@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--frames must be at least 1")
     if not 0.0 <= args.random_textures <= 1.0:
         p.error("--random-textures is a chance: give a number from 0 to 1")
-    cluster.check_arguments(p, args)
+    cluster.check_arguments(p, args.workers, args.ray)
     worker_init()
     from scenes import SceneError
 

@@ -45,13 +45,13 @@ def add_arguments(parser, what: str, units: str) -> None:
     )
 
 
-def check_arguments(parser, args) -> None:
+def check_arguments(parser, workers: int | None, ray: str | None) -> None:
     """Refuse, through the parser, a --workers under 1 and a --ray that cannot be used."""
-    if args.workers is not None and args.workers < 1:
-        parser.error(f"--workers must be at least 1, got {args.workers}")
-    if args.ray is not None:
+    if workers is not None and workers < 1:
+        parser.error(f"--workers must be at least 1, got {workers}")
+    if ray is not None:
         try:
-            check(args.ray)
+            check(ray)
         except ClusterError as e:
             parser.error(str(e))
 
