@@ -7,7 +7,9 @@ fingers, after being held for 2 s of simulated time after the lift.
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -25,6 +27,7 @@ from grasp_demo.recording import Recorder, RecordingOptions
 from grasp_demo.resources import Resources
 from perception.geometry import metrics
 from scenes import build_scene
+from scenes.profiling import phase
 from scenes.robot import names
 from scenes.scene import Scene
 from scenes.ycb_table import TABLE_GEOM
@@ -177,6 +180,8 @@ class Episode:
         self.viewer = LiveViewer(m, d) if config.viewer else None
         self.recorder = Recorder(config.record)
         self._attach(self.hands[0])
+        if config.target == "all":
+            self._prefetch_grasps()
         if resources is None:
             self.pose_source = PoseSource(
                 config.pose_source,
@@ -213,6 +218,15 @@ class Episode:
         self.hand = make_hand(hand)
         self.planner = GraspPlanner(m, self.scene.table_top_z, self.cfg.planner, self.hand)
 
+    def _prefetch_grasps(self) -> None:
+        """Every object's grasp candidates for the hand now on the flange, side by side: read
+        from the disk cache, or on a fresh machine computed in threads (the search is numpy
+        work that releases the GIL; each object's set is the same either way)."""
+        models = [o.model for o in self.scene.objects]
+        with phase("grasp candidates"):
+            with ThreadPoolExecutor(min(len(models), os.cpu_count() or 1)) as pool:
+                list(pool.map(self.hand.grasps, models))
+
     def change_hand(self, hand: str) -> None:
         """A tool change at home: the same world, in its state now, with `hand` on the flange."""
         self.ctl.move_joints(names.HOME_ARM_QPOS)
@@ -220,6 +234,7 @@ class Episode:
         self.scene = old.with_hand(hand)
         old.close()
         self._attach(hand)
+        self._prefetch_grasps()
         self.recorder.robot_change(self.scene.model)
         if self.viewer is not None:
             self.viewer.close()

@@ -139,31 +139,35 @@ def compute_grasps(model: ObjectModel, cfg: GraspConfig = GraspConfig()) -> Gras
     # Plain arrays: trimesh's tracked arrays make every small operation below several times
     # slower.
     pts, normals = np.asarray(pts), np.asarray(mesh.face_normals[face])
-    d = pts[None, :, :] - pts[:, None, :]  # d[i, j] = p_j - p_i
+    # Every pair i < j (row by row) within the hand's widths: its width w, its closing axis u
+    # from p_i to p_j, and whether the closing force at each contact points into the object.
+    ii, jj = np.triu_indices(len(pts), 1)
+    d = pts[jj] - pts[ii]
     w = np.linalg.norm(d, axis=-1)
-    u = d / np.maximum(w, 1e-9)[..., None]
+    fits = (w > cfg.min_width) & (w < cfg.max_width)
+    ii, jj, d, w = ii[fits], jj[fits], d[fits], w[fits]
+    u = d / np.maximum(w, 1e-9)[:, None]
     cos = np.cos(np.radians(cfg.friction_deg))
-    in_i = np.einsum("ijk,ik->ij", u, -normals)  # closing force at i points into the object
-    in_j = np.einsum("ijk,jk->ij", u, normals)
-    ok = (w > cfg.min_width) & (w < cfg.max_width) & (in_i > cos) & (in_j > cos)
-    ok = np.triu(ok, 1)
-    ii, jj = np.nonzero(ok)
+    in_i = np.einsum("nk,nk->n", u, -normals[ii])
+    in_j = np.einsum("nk,nk->n", u, normals[jj])
+    ok = (in_i > cos) & (in_j > cos)
+    ii, jj, w, u = ii[ok], jj[ok], w[ok], u[ok]
     empty = GraspSet(np.zeros((0, 4, 4)), np.zeros(0), np.zeros(0))
     if len(ii) == 0:
         return empty
-    quality = np.minimum(in_i[ii, jj], in_j[ii, jj])
+    quality = np.minimum(in_i[ok], in_j[ok])
     rng = np.random.default_rng(cfg.seed)
     if len(ii) > cfg.max_pairs:
         # Weighted by quality with random keys (Efraimidis-Spirakis), then cell by cell.
         keys = rng.random(len(ii)) ** (1.0 / np.maximum(quality, 1e-9))
         pick = spread(cells((pts[ii] + pts[jj]) / 2, cfg.cell), keys, cfg.max_pairs)
-        ii, jj, quality = ii[pick], jj[pick], quality[pick]
+        ii, jj, w, u, quality = ii[pick], jj[pick], w[pick], u[pick], quality[pick]
     com = model.mass_properties.com
     check = model.points[:: max(1, len(model.points) // 1200)]
     depths = np.asarray(cfg.depth_offsets)
     rots_kept, centres_kept, widths, scores = [], [], [], []
-    for i, j, q in zip(ii, jj, quality, strict=True):
-        contact, width, axis = (pts[i] + pts[j]) / 2, w[i, j], u[i, j]
+    for i, j, q, width, axis in zip(ii, jj, quality, w, u, strict=True):
+        contact = (pts[i] + pts[j]) / 2
         rots = _frames_around(axis, cfg.approaches)
         off_axis = np.linalg.norm(np.cross(com - contact, axis))
         score = (

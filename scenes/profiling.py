@@ -9,6 +9,7 @@ phases add up to the measured total (time in no phase is reported as "other").
 from __future__ import annotations
 
 import functools
+import threading
 import time
 from collections import Counter, defaultdict
 from collections.abc import Iterator
@@ -25,6 +26,9 @@ class Profile:
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     calls: Counter = field(default_factory=Counter)
     total: float = 0.0
+    # Phases count in the thread that started the profile only: one stack cannot follow
+    # several threads (time the others spend shows as the main thread's wait for them).
+    thread: int = field(default_factory=threading.get_ident)
     _stack: list[str] = field(default_factory=list)
     _mark: float = 0.0
 
@@ -68,7 +72,7 @@ class Profile:
 def phase(name: str) -> Iterator[None]:
     """Time the block as `name` while a profile is running; nothing otherwise."""
     p = _active
-    if p is None:
+    if p is None or threading.get_ident() != p.thread:
         yield
         return
     p.enter(name)
@@ -100,7 +104,7 @@ def timed(name: str):
     def wrap(fn):
         @functools.wraps(fn)
         def timed_fn(*args, **kwargs):
-            if _active is None:
+            if _active is None or threading.get_ident() != _active.thread:
                 return fn(*args, **kwargs)
             with phase(name):
                 return fn(*args, **kwargs)

@@ -68,3 +68,19 @@ def test_outside_a_profile_nothing_is_recorded_and_profiles_do_not_nest(clock):
             with profiling.profiling():
                 pass
     assert dict(p.seconds) == {}
+
+
+def test_phases_in_other_threads_are_not_counted_and_leave_the_stack_alone(clock):
+    import threading
+
+    def elsewhere() -> None:
+        with profiling.phase("grasp candidates"):
+            clock.now += 5.0
+
+    with profiling.profiling() as p:
+        with profiling.phase("planning"):
+            worker = threading.Thread(target=elsewhere)
+            worker.start()
+            worker.join()
+            clock.now += 1.0
+    assert dict(p.seconds) == {"planning": 6.0} and p.total == 6.0

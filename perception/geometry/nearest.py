@@ -28,7 +28,8 @@ class NearestGrid:
         if table is None:
             axes = [self.origin[k] + (np.arange(self.shape[k]) + 0.5) * voxel for k in range(3)]
             centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-            _, idx = cKDTree(self.points).query(centres)
+            # on every core: each centre's nearest point is its own, whatever the split
+            _, idx = cKDTree(self.points).query(centres, workers=-1)
             table = idx.astype(np.int32).reshape(self.shape)
         elif table.shape != tuple(self.shape):
             raise ValueError(f"a {table.shape} table for a {tuple(self.shape)} grid")

@@ -46,18 +46,22 @@ def near_symmetries(
     tree = cKDTree(dense)
     rng = np.random.default_rng(0)
     probes = points[rng.permutation(len(points))[: cfg.probes]] - c
-    found: list[np.ndarray] = []
     steps = np.arange(1, int(round(360.0 / cfg.step_deg)))
-    for axis in principal_axes(dense):
-        for k in steps:
-            S = Rotation.from_rotvec(np.radians(k * cfg.step_deg) * axis).as_matrix()
-            d, _ = tree.query(probes @ S.T + c)
-            if np.quantile(d, cfg.quantile) < cfg.tolerance and not any(
-                _same(S, F[:3, :3]) for F in found
-            ):
-                T = np.eye(4)
-                T[:3, :3], T[:3, 3] = S, c - S @ c
-                found.append(T)
+    turns = [
+        Rotation.from_rotvec(np.radians(k * cfg.step_deg) * axis).as_matrix()
+        for axis in principal_axes(dense)
+        for k in steps
+    ]
+    # Every turned probe in one tree query (each point's nearest is its own, whatever the
+    # batch): the same distances as a query per turn, at a fraction of the calls.
+    d, _ = tree.query(np.concatenate([probes @ S.T + c for S in turns]), workers=-1)
+    spread = np.quantile(d.reshape(len(turns), -1), cfg.quantile, axis=1)
+    found: list[np.ndarray] = []
+    for S, q in zip(turns, spread, strict=True):
+        if q < cfg.tolerance and not any(_same(S, F[:3, :3]) for F in found):
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = S, c - S @ c
+            found.append(T)
     return found
 
 
