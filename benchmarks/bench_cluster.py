@@ -63,9 +63,7 @@ def _generation(workers: int, ray: str | None, args: argparse.Namespace, tmp: Pa
     start = time.perf_counter()
     summary = generate(cfg)
     wall = time.perf_counter() - start
-    first = summary["first_frame_seconds"]
-    last = first + (n - 1) / summary["steady_frames_per_second"]
-    return _rates(n, wall, first, last)
+    return _rates(n, wall, summary["first_frame_seconds"], summary["last_frame_seconds"])
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -33,22 +33,6 @@ def _stats(values: list[float]) -> dict:
     return {"median": float(np.median(values)), "max": float(np.max(values)), "n": len(values)}
 
 
-def physics_limit(args: argparse.Namespace, hand: str, seconds: float = 20.0) -> float:
-    """Simulated seconds per wall second of `mj_step` alone, on the first episode's compiled
-    scene, stepped as the controller steps it (its control period's substeps a call): the most
-    any episode on it could run at."""
-    from scenes import build_scene
-
-    with build_scene("ycb_table", seed=args.seed, robot=args.robot, hand=hand) as scene:
-        m, d = scene.model, scene.data
-        substeps = max(1, round(ControllerConfig().control_dt / m.opt.timestep))
-        calls = int(seconds / (substeps * m.opt.timestep))
-        t = time.perf_counter()
-        for _ in range(calls):
-            mujoco.mj_step(m, d, nstep=substeps)
-        return calls * substeps * m.opt.timestep / (time.perf_counter() - t)
-
-
 TIMERS = (
     "STEP",
     "POS_KINEMATICS",
@@ -63,10 +47,12 @@ TIMERS = (
 )
 
 
-def physics_breakdown(args: argparse.Namespace, hand: str, calls: int = 500) -> dict:
-    """Where a step of the same scene goes, by MuJoCo's own timers (a Python clock as their
-    callback adds a little to each), and what a step carries: timestep, substeps a control
-    tick, contacts, constraint rows and solver iterations."""
+def physics(args: argparse.Namespace, hand: str, seconds: float = 20.0) -> tuple[float, dict]:
+    """On the first episode's compiled scene, stepped as the controller steps it (its control
+    period's substeps a call): simulated seconds per wall second of `mj_step` alone (the most
+    any episode on it could run at), then where a step goes by MuJoCo's own timers (a Python
+    clock as their callback adds a little to each) and what it carries: timestep, substeps a
+    control tick, contacts, constraint rows and solver iterations."""
     from scenes import build_scene
 
     def timer(name: str):
@@ -75,11 +61,16 @@ def physics_breakdown(args: argparse.Namespace, hand: str, calls: int = 500) -> 
     with build_scene("ycb_table", seed=args.seed, robot=args.robot, hand=hand) as scene:
         m, d = scene.model, scene.data
         substeps = max(1, round(ControllerConfig().control_dt / m.opt.timestep))
+        calls = int(seconds / (substeps * m.opt.timestep))
+        t = time.perf_counter()
+        for _ in range(calls):
+            mujoco.mj_step(m, d, nstep=substeps)
+        limit = calls * substeps * m.opt.timestep / (time.perf_counter() - t)
         start = {k: (timer(k).duration, timer(k).number) for k in TIMERS}
         contacts, rows, iters = [], [], []
         mujoco.set_mjcb_time(lambda: 1000.0 * time.perf_counter())
         try:
-            for _ in range(calls):
+            for _ in range(calls // 2):
                 mujoco.mj_step(m, d, nstep=substeps)
                 contacts.append(d.ncon)
                 rows.append(d.nefc)
@@ -90,7 +81,7 @@ def physics_breakdown(args: argparse.Namespace, hand: str, calls: int = 500) -> 
             k.lower(): (timer(k).duration - start[k][0]) / max(1, timer(k).number - start[k][1])
             for k in TIMERS
         }
-        return {
+        return limit, {
             "timestep_ms": 1000 * m.opt.timestep,
             "substeps_per_tick": substeps,
             "ms_per_step": ms,
@@ -143,11 +134,12 @@ def bench_hand(hand: str, args: argparse.Namespace, tmp: Path) -> dict:
         sizes.append(path.stat().st_size / 1e6)
     overhead = [r / e - 1 for r, e in zip(recorded, episodes, strict=True)]
     factors = [s / w for s, w in zip(sim, picks, strict=True) if w > 0]
+    limit, step = physics(args, hand)
     return {
         "pick_s": {**_stats(picks), "simulated_median": float(np.median(sim))},
         # simulated seconds per wall second of each attempted pick, and of mj_step alone
-        "real_time_factor": {**_stats(factors), "physics_alone": physics_limit(args, hand)},
-        "physics_step": physics_breakdown(args, hand),
+        "real_time_factor": {**_stats(factors), "physics_alone": limit},
+        "physics_step": step,
         "episode_s": _stats(episodes),
         "recorded_episode_s": _stats(recorded),
         "recording_overhead": {

@@ -57,9 +57,7 @@ def instances(data: Path, split: str, images: int) -> list[dict]:
                 t = time.perf_counter()
                 v = prepared.verify(obs, start)
                 seconds = time.perf_counter() - t
-                err = (metrics.adds if m.symmetric else metrics.add)(
-                    v.R, v.t, inst.R, inst.t, m.points
-                )
+                err = metrics.add_or_adds(v.R, v.t, inst.R, inst.t, m.points, m.symmetric)
                 row[name] = {"error": err, "ms": 1000 * seconds, "score": v.score}
             rows.append(row)
     return rows

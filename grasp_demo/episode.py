@@ -19,6 +19,7 @@ import numpy as np
 from grasp_demo import ambiguity
 from grasp_demo.ambiguity import AmbiguityConfig
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig, collision_geoms
+from grasp_demo.grasps import GraspSet
 from grasp_demo.hands import HANDS, make_hand
 from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
@@ -182,25 +183,14 @@ class Episode:
         self._attach(self.hands[0])
         if config.target == "all":
             self._prefetch_grasps()
+        source = (config.pose_source, self.scene, config.checkpoint, config.refiner)
+        source += (config.refine_iterations,)
+        masks = (config.masks, config.segmentation, config.models)
         if resources is None:
-            self.pose_source = PoseSource(
-                config.pose_source,
-                self.scene,
-                config.checkpoint,
-                config.refiner,
-                config.refine_iterations,
-            )
-            self.masks = Masks(config.masks, config.segmentation, config.models)
+            self.pose_source, self.masks = PoseSource(*source), Masks(*masks)
         else:
-            self.pose_source = resources.pose_source(
-                config.pose_source,
-                self.scene,
-                config.checkpoint,
-                config.refiner,
-                config.refine_iterations,
-                config.models,
-            )
-            self.masks = resources.masks(config.masks, config.segmentation, config.models)
+            self.pose_source = resources.pose_source(*source, config.models)
+            self.masks = resources.masks(*masks)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
         self._rest_z = 0.0  # the current target's height at rest, for the recorded lift
@@ -216,6 +206,7 @@ class Episode:
         m, d = self.scene.model, self.scene.data
         self.ctl = ArmController(m, d, self.cfg.controller, on_tick=self._on_tick)
         self.hand = make_hand(hand)
+        self._grasp_sets: dict[str, GraspSet] = {}  # this hand's, by object name
         self.planner = GraspPlanner(m, self.scene.table_top_z, self.cfg.planner, self.hand)
 
     def _prefetch_grasps(self) -> None:
@@ -225,7 +216,14 @@ class Episode:
         models = [o.model for o in self.scene.objects]
         with phase("grasp candidates"):
             with ThreadPoolExecutor(min(len(models), os.cpu_count() or 1)) as pool:
-                list(pool.map(self.hand.grasps, models))
+                sets = pool.map(self.hand.grasps, models)
+                self._grasp_sets.update(zip((m.name for m in models), sets, strict=True))
+
+    def _grasps(self, model) -> GraspSet:
+        """The hand's candidates for `model`, read (or computed) once per hand and kept."""
+        if model.name not in self._grasp_sets:
+            self._grasp_sets[model.name] = self.hand.grasps(model)
+        return self._grasp_sets[model.name]
 
     def change_hand(self, hand: str) -> None:
         """A tool change at home: the same world, in its state now, with `hand` on the flange."""
@@ -345,7 +343,7 @@ class Episode:
         if name in result.verification:
             record.score = float(result.verification[name].score)
             record.confident = bool(result.confident[name])
-        grasps = self.hand.grasps(obj.model)
+        grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         allowed = None
         if result.confident.get(name) is False:

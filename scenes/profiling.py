@@ -68,11 +68,17 @@ class Profile:
         }
 
 
+def _here() -> Profile | None:
+    """The running profile, if this is the thread that started it."""
+    p = _active
+    return p if p is not None and threading.get_ident() == p.thread else None
+
+
 @contextmanager
 def phase(name: str) -> Iterator[None]:
     """Time the block as `name` while a profile is running; nothing otherwise."""
-    p = _active
-    if p is None or threading.get_ident() != p.thread:
+    p = _here()
+    if p is None:
         yield
         return
     p.enter(name)
@@ -104,7 +110,7 @@ def timed(name: str):
     def wrap(fn):
         @functools.wraps(fn)
         def timed_fn(*args, **kwargs):
-            if _active is None or threading.get_ident() != _active.thread:
+            if _here() is None:  # no generator made: this runs on every mj_step's tick
                 return fn(*args, **kwargs)
             with phase(name):
                 return fn(*args, **kwargs)

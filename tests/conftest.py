@@ -107,3 +107,13 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if RENDERED_DATA & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
+
+
+@pytest.fixture
+def closed_port() -> int:
+    """A local TCP port nothing listens on: bound, read and closed again."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]

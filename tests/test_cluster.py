@@ -3,18 +3,11 @@ refused with the fix; tasks and actors on a local cluster bring every job's resu
 
 from __future__ import annotations
 
-import socket
 import sys
 
 import pytest
 
 from scenes import cluster
-
-
-def _closed_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]  # nothing listens there once the socket is closed
 
 
 def test_ray_missing_is_refused_with_the_install_line(monkeypatch):
@@ -24,8 +17,8 @@ def test_ray_missing_is_refused_with_the_install_line(monkeypatch):
 
 
 @pytest.mark.parametrize("scheme", ["", "ray://"])
-def test_an_address_where_nothing_listens_is_refused_at_once(scheme):
-    address = f"{scheme}127.0.0.1:{_closed_port()}"
+def test_an_address_where_nothing_listens_is_refused_at_once(scheme, closed_port):
+    address = f"{scheme}127.0.0.1:{closed_port}"
     with pytest.raises(cluster.ClusterError, match="no Ray cluster answers at .*ray start --head"):
         cluster.check_reachable(address)
 

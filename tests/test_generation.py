@@ -3,7 +3,6 @@ bytes as the local path's, and a cluster that cannot be used is refused before a
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 import pytest
@@ -29,13 +28,10 @@ def test_frames_rendered_on_ray_are_the_bytes_of_the_local_generation(tmp_path):
     assert [n for n in local if local[n] != on_ray[n]] == []
 
 
-def test_an_unreachable_cluster_is_refused_before_anything_runs(tmp_path, capsys):
+def test_an_unreachable_cluster_is_refused_before_anything_runs(tmp_path, capsys, closed_port):
     pytest.importorskip("ray")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as e:
-        generate.main(["--frames", "2", "--out", str(out), "--ray", f"127.0.0.1:{port}"])
+        generate.main(["--frames", "2", "--out", str(out), "--ray", f"127.0.0.1:{closed_port}"])
     assert e.value.code == 2 and "no Ray cluster answers" in capsys.readouterr().err
     assert not out.exists()

@@ -2,7 +2,6 @@
 in the episodes of another evaluation."""
 
 import json
-import socket
 import sys
 
 import pytest
@@ -67,16 +66,12 @@ def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, ar
     assert not (tmp_path / "out").exists()  # nothing ran, nothing written
 
 
-def _closed_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]  # nothing listens there once the socket is closed
-
-
-def test_an_unusable_ray_cluster_is_refused_before_anything_starts(tmp_path, capsys, monkeypatch):
+def test_an_unusable_ray_cluster_is_refused_before_anything_starts(
+    tmp_path, capsys, monkeypatch, closed_port
+):
     out = str(tmp_path / "out")
     with pytest.raises(SystemExit) as e:
-        evaluate.main(["--ray", f"127.0.0.1:{_closed_port()}", "--out", out])
+        evaluate.main(["--ray", f"127.0.0.1:{closed_port}", "--out", out])
     assert e.value.code == 2 and "no Ray cluster answers at 127.0.0.1" in capsys.readouterr().err
     monkeypatch.setitem(sys.modules, "ray", None)  # as without the optional extra
     with pytest.raises(SystemExit) as e:

@@ -138,12 +138,10 @@ def generate(cfg: GenerationConfig) -> dict:
         "rendered_now": len(jobs),
         "seconds": elapsed,
         "frames_per_second": len(jobs) / elapsed if jobs and elapsed > 0 else None,
-        # start-up included; then the rate from the first frame on, which start-up does not
-        # touch (what a long run gets)
+        # seconds from the start to the first and the last frame written: the start-up, and
+        # the rate between them that a long run gets
         "first_frame_seconds": written[0] if written else None,
-        "steady_frames_per_second": (len(written) - 1) / (written[-1] - written[0])
-        if len(written) > 1 and written[-1] > written[0]
-        else None,
+        "last_frame_seconds": written[-1] if written else None,
     }
 
 
