@@ -1,16 +1,25 @@
 """W-PoseNet's training step on the CPU: samples per second on one thread (the recipe runs one
 training a core), batch 16, at the recipe's crop (64) and the default one (96), on random inputs
-of the real sizes, and where a step's time goes (torch's profiler, by operator).
+of the real sizes, and where a step's time goes (torch's profiler, by operator). With
+`--curve DATA`, also the real trainer's loss over a short run for each seed (same seed, same
+batches), to compare the loss per sample of two checkouts.
 
 python benchmarks/bench_training.py [--threads 1] [--crops 64 96] [--steps 12]
-    [--out benchmarks/results/training.json]
+    [--curve DATA --curve-steps 300 --curve-seeds 0 1] [--out benchmarks/results/training.json]
+
+Before and after on one machine: run it once in each checkout, e.g. an older one with
+`PYTHONPATH=OLD:OLD/benchmarks python benchmarks/bench_training.py --out ...`.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -23,6 +32,7 @@ from report import cpu_name, write_json  # noqa: E402
 
 from perception.nn import registry  # noqa: E402
 from perception.nn.encoder import EncoderConfig  # noqa: E402
+from perception.training import pose_training  # noqa: E402
 from perception.training.pose_training import pose_loss  # noqa: E402
 
 N_OBJECTS = 21
@@ -33,7 +43,7 @@ def _step_fn(crop: int, batch: int, points: int):
     enc = EncoderConfig(crop=crop, n_points=points).__dict__
     net = registry.build("wposenet", {"n_objects": N_OBJECTS, "encoder": enc}).train()
     net = net.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(net.parameters(), 1e-3)
+    opt = _optimizer(net)
     b = random_batch(batch, crop, points, N_OBJECTS)
 
     def step() -> float:
@@ -44,6 +54,12 @@ def _step_fn(crop: int, batch: int, points: int):
         return loss.item()
 
     return step
+
+
+def _optimizer(net: torch.nn.Module) -> torch.optim.Optimizer:
+    """The trainer's own optimiser; checkouts from before it had one of its own used Adam."""
+    make = getattr(pose_training, "optimizer", None)
+    return make(net, 1e-3) if make else torch.optim.Adam(net.parameters(), 1e-3)
 
 
 def rate(crop: int, batch: int, points: int, steps: int) -> dict:
@@ -74,19 +90,51 @@ def where(crop: int, batch: int, points: int, top: int = 12) -> list[dict]:
     ]
 
 
+def loss_curve(data: Path, steps: int, seed: int, threads: int, every: int = 20) -> list[dict]:
+    """The real trainer's logged loss for `steps` steps of W-PoseNet at crop 64, batch 16."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "perception.train", "--data", str(data), "--split", "train"]
+        cmd += ["--val-split", "", "--model", "wposenet", "--crop", "64", "--batch", "16"]
+        cmd += ["--steps", str(steps), "--seed", str(seed), "--threads", str(threads)]
+        cmd += ["--log-every", str(every), "--eval-every", str(steps), "--quiet"]
+        subprocess.run([*cmd, "--out", f"{tmp}/run"], check=True, stdout=subprocess.DEVNULL)
+        lines = Path(f"{tmp}/run/log.jsonl").read_text().splitlines()
+    rows = [json.loads(line) for line in lines]
+    return [
+        {k: r[k] for k in ("step", "loss", "pr", "dcm", "samples_per_s") if k in r}
+        for r in rows
+        if r.get("kind") == "train"
+    ]
+
+
+def _curves(args: argparse.Namespace) -> dict:
+    out = {}
+    for seed in args.curve_seeds:
+        rows = loss_curve(args.curve, args.curve_steps, seed, args.threads)
+        tail = [r["loss"] for r in rows[len(rows) * 2 // 3 :]]
+        out[str(seed)] = {"rows": rows, "last_third_mean_loss": float(np.mean(tail))}
+        print(f"seed {seed}: mean loss over the last third {np.mean(tail):.4f}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--crops", type=int, nargs="+", default=[64, 96])
+    p.add_argument(
+        "--crops", type=int, nargs="*", default=[64, 96], help="none: the loss curve alone"
+    )
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--points", type=int, default=500)
     p.add_argument("--steps", type=int, default=12)
+    p.add_argument("--curve", type=Path, help="a BOP data root with a train split")
+    p.add_argument("--curve-steps", type=int, default=300)
+    p.add_argument("--curve-seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/training.json"))
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.set_flush_denormal(True)
     rows = {c: rate(c, args.batch, args.points, args.steps) for c in args.crops}
-    ops = where(args.crops[0], args.batch, args.points)
+    ops = where(args.crops[0], args.batch, args.points) if args.crops else []
     result = {
         "benchmark": "training",
         "threads": args.threads,
@@ -99,15 +147,18 @@ def main(argv: list[str] | None = None) -> dict:
             "python": platform.python_version(),
         },
         "wposenet_fp32": {str(c): r for c, r in rows.items()},
-        "profile_crop": args.crops[0],
+        "profile_crop": args.crops[0] if args.crops else None,
         "profile": ops,
     }
+    if args.curve is not None:
+        result["curve"] = {"data": str(args.curve), "steps": args.curve_steps, **_curves(args)}
     print(f"machine: {result['machine']}, {args.threads} thread(s), batch {args.batch}")
     for c, r in rows.items():
         print(
             f"W-PoseNet fp32, crop {c}: {r['samples_per_s']:.1f} samples/s ({r['step_ms']:.0f} ms)"
         )
-    print(f"where a step goes (crop {args.crops[0]}, self CPU time):")
+    if ops:
+        print(f"where a step goes (crop {args.crops[0]}, self CPU time):")
     for o in ops:
         print(f"  {o['op']:40s} {100 * o['share']:5.1f}%  {o['calls']:5d} calls/step")
     write_json(args.out, result)

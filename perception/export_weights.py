@@ -21,12 +21,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--force", action="store_true", help="replace existing weights")
+    p.add_argument("--half", action="store_true", help="half-precision weights (half the size)")
     args = p.parse_args(argv)
     if args.out.exists() and not args.force:
         print(f"error: {args.out} exists; pass --force to replace it", file=sys.stderr)
         return 2
     try:
-        written = checkpoint.export(args.checkpoint, args.out)
+        written = checkpoint.export(args.checkpoint, args.out, half=args.half)
     except checkpoint.CheckpointError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

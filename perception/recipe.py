@@ -1,14 +1,18 @@
 """Train the shipped networks with the final recipe: the data, then each stage, resuming.
 
     python -m perception.recipe --data data/vsynth --runs RUNS [--only STAGE ...] [--print]
-        [-- --threads 1 ...]
+        [--weights DIR] [-- --threads 1 ...]
 
 Stages, in order: data, colour, wposenet, densefusion, wposenet_refiner, densefusion_refiner,
-ablation. Every command resumes where it stopped, and returns at once when its run is done, so
-rerunning this command after a stop loses at most 100 steps. On two cores run the two networks
-side by side once `colour` is done: `--only wposenet wposenet_refiner -- --threads 1` in one
-process, `--only densefusion densefusion_refiner -- --threads 1` in another. Options after `--`
-go to every `perception.train` command. `--print` prints the commands as a shell script.
+ablation. A long training stage runs in parts (colour 2, each network 4); at each part's end
+its weights are exported in half precision to DIR/STAGE.pt (default perception/weights/recipe,
+in the checkout: commit them, with DIR/parts.jsonl, the parts' cost), and the next part
+starts from them where RUNS no longer holds the run, on another machine say. Every command
+resumes where it stopped, so rerunning this command after a stop loses at most 100 steps
+with RUNS, at most the part under way without. On two cores run the two networks side by
+side once `colour` is done: `--only wposenet wposenet_refiner -- --threads 1` in one process,
+`--only densefusion densefusion_refiner -- --threads 1` in another. Options after `--` go to
+every `perception.train` command. `--print` prints the commands as a shell script.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import sys
 from pathlib import Path
 
 from perception.errors import PerceptionError
-from perception.training.recipe import BY_NAME, commands, run
+from perception.training.recipe import BY_NAME, PROGRESS, commands, run
 
 
 def parser() -> argparse.ArgumentParser:
@@ -29,6 +33,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=Path, required=True, help="run folders (outside the checkout)")
     p.add_argument("--only", nargs="+", choices=list(BY_NAME), help="these stages, in order")
     p.add_argument("--print", action="store_true", help="print the commands; run nothing")
+    p.add_argument(
+        "--weights",
+        type=Path,
+        default=PROGRESS,
+        help="where each training stage's weights are kept at the end of every part",
+    )
     return p
 
 
@@ -39,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         argv, extra = argv[: argv.index("--")], argv[argv.index("--") + 1 :]
     args = parser().parse_args(argv)
     try:
-        todo = commands(args.data, args.runs, args.only, tuple(extra))
+        todo = commands(args.data, args.runs, args.only, tuple(extra), args.weights)
         if args.print:
             print("\n".join(c.shell() for c in todo))
             return 0

@@ -114,25 +114,88 @@ def test_knn_matches_brute_force():
 
 def test_set_abstraction_first_layer_trick_is_exact():
     sa = SetAbstraction(npoint=16, k=8, cin=5, mlp=(12, 12))
-    xyz, feat = torch.rand(2, 64, 3), torch.randn(2, 5, 64)
+    xyz, feat = torch.rand(2, 64, 3), torch.randn(2, 64, 5)
     centres, out = sa(xyz, feat)
     # Naive PointNet++: group [feature, xyz - centre], then the shared layers.
     cidx = farthest_point_sample(xyz, 16)
     c = gather(xyz, cidx)
     nb = knn(c, xyz, 8)
     g_xyz = gather(xyz, nb) - c.unsqueeze(2)
-    g_f = gather(feat.transpose(1, 2), nb)
+    g_f = gather(feat, nb)
     w_f, w_x = sa.first_f.weight.squeeze(-1), sa.first_x.weight.squeeze(-1)
     h = torch.relu(g_f @ w_f.T + sa.first_f.bias + g_xyz @ w_x.T).permute(0, 3, 1, 2)
     assert torch.allclose(centres, c)
-    assert torch.allclose(out, sa.rest(h).max(-1).values, atol=1e-5)
+    assert torch.allclose(out, sa.rest(h).max(-1).values.transpose(1, 2), atol=1e-5)
+
+
+def test_feature_propagation_interpolates_by_inverse_distance():
+    from perception.nn.pointnet2 import FeaturePropagation
+
+    torch.manual_seed(3)
+    fp = FeaturePropagation(6 + 4, (8,))
+    fine, coarse = torch.rand(2, 40, 3), torch.rand(2, 10, 3)
+    f_fine, f_coarse = torch.randn(2, 40, 4), torch.randn(2, 10, 6)
+    # Naive: each fine point's 3 nearest coarse points, weighted by 1 / squared distance.
+    d2 = torch.cdist(fine, coarse) ** 2
+    near = d2.argsort(-1)[..., :3]
+    w = 1.0 / torch.gather(d2, 2, near)
+    w = w / w.sum(-1, keepdim=True)
+    interp = (gather(f_coarse, near) * w.unsqueeze(-1)).sum(2)
+    joined = torch.cat([interp, f_fine], dim=2).transpose(1, 2)
+    out = fp(fine, coarse, f_fine, f_coarse)
+    assert torch.allclose(out, fp.mlp(joined).transpose(1, 2), atol=1e-5)
+
+
+def test_farthest_point_sample_matches_the_definition():
+    xyz = torch.rand(3, 50, 3)
+    chosen = farthest_point_sample(xyz, 10)
+    for b in range(3):
+        picked = [0]
+        for _ in range(9):  # the point farthest from every point picked so far
+            d = torch.cdist(xyz[b], xyz[b, picked]).min(dim=1).values
+            picked.append(int(d.argmax()))
+        assert chosen[b].tolist() == picked
+
+
+def test_shared_layers_channels_last_match_the_convolutions():
+    from torch import nn
+
+    from perception.nn.pointwise import shared_mlp
+
+    layers = nn.Sequential(nn.Conv1d(5, 7, 1), nn.ReLU(), nn.Sequential(nn.Conv1d(7, 3, 1)))
+    x = torch.randn(2, 5, 30)
+    out = shared_mlp(x.transpose(1, 2), layers)
+    assert torch.allclose(out, layers(x).transpose(1, 2), atol=1e-6)
+    with pytest.raises(TypeError, match="1x1 convolutions and ReLUs"):
+        shared_mlp(x.transpose(1, 2), nn.Sequential(nn.Linear(5, 2)))
+
+
+def test_colour_features_at_chosen_pixels_match_the_full_map():
+    """The last stage computed at the chosen pixels alone equals the full-resolution map
+    picked at them, borders included, and so do its gradients."""
+    from perception.nn.resnet_psp import PSPNet
+
+    torch.manual_seed(4)
+    net = PSPNet(0.125, 8).train()
+    rgb = torch.randn(2, 3, 32, 24)
+    corners = torch.tensor([0, 23, 31 * 24, 32 * 24 - 1])
+    choose = torch.cat([corners, torch.randint(0, 32 * 24, (60,))]).expand(2, -1)
+    full = net(rgb).flatten(2)
+    picked = torch.gather(full, 2, choose.unsqueeze(1).expand(-1, 8, -1)).transpose(1, 2)
+    at = net(rgb, choose)
+    assert at.shape == (2, 64, 8)
+    assert torch.allclose(at, picked, atol=1e-5)
+    g = torch.randn_like(at)
+    ga = torch.autograd.grad(at, net.up3.conv.weight, g)[0]
+    gp = torch.autograd.grad(picked, net.up3.conv.weight, g)[0]
+    assert torch.allclose(ga, gp, atol=1e-4)
 
 
 @pytest.mark.parametrize("kind", ENCODINGS)
 def test_pair_encodings(kind):
     enc = PairEncoding(kind, 16, 24, rank=8)
-    a, b = torch.randn(2, 16, 30), torch.randn(2, 16, 30)
-    assert enc(a, b).shape == (2, 24, 30)
+    a, b = torch.randn(2, 30, 16), torch.randn(2, 30, 16)
+    assert enc(a, b).shape == (2, 30, 24)
 
 
 def test_unknown_pair_encoding():

@@ -1,22 +1,26 @@
 import importlib
+import json
+import shutil
 from pathlib import Path
 
 import pytest
+import torch
 
+from perception.nn import checkpoint
 from perception.recipe import main
 from perception.training.loop import TrainingError
-from perception.training.recipe import STAGES, commands, missing_inputs
+from perception.training.recipe import STAGES, Command, commands, missing_inputs, progress, run
 
 
 def test_the_recipe_feeds_each_stage_what_the_one_before_wrote():
-    todo = commands(Path("d"), Path("r"), extra=("--threads", "1"))
+    todo = commands(Path("d"), Path("r"), extra=("--threads", "1"), weights=Path("w"))
     assert [c.stage for c in todo][:5] == ["data"] * 4 + ["colour"]
     assert [s.name for s in STAGES] == list(dict.fromkeys(c.stage for c in todo))
     by_stage = {c.stage: c.shell() for c in todo}
-    assert "--init-colour r/colour/best.pt" in by_stage["wposenet"]
-    assert "--init-colour r/colour/best.pt" in by_stage["densefusion"]
-    assert "--estimator r/densefusion/best.pt" in by_stage["densefusion_refiner"]
-    assert "--init-colour r/colour/best.pt" in by_stage["ablation"]
+    assert "--init-colour w/colour.pt" in by_stage["wposenet"]
+    assert "--init-colour w/colour.pt" in by_stage["densefusion"]
+    assert "--estimator w/densefusion.pt" in by_stage["densefusion_refiner"]
+    assert "--init-colour w/colour.pt" in by_stage["ablation"]
     # the loop's options go to the training commands only
     assert all(c.argv[-2:] == ("--threads", "1") for c in todo if c.module == "perception.train")
     assert not any("--threads" in c.argv for c in todo if c.module != "perception.train")
@@ -38,12 +42,53 @@ def test_the_two_networks_share_one_budget():
     assert budget[0] == budget[1]
 
 
+def test_a_long_stage_runs_in_parts_each_from_the_last_ones_weights():
+    todo = [c for c in commands(Path("d"), Path("r"), weights=Path("w")) if c.stage == "wposenet"]
+    assert [c.stop_at for c in todo] == [3000, 6000, 9000, 12000]
+    assert all(c.argv[c.argv.index("--steps") + 1] == "12000" for c in todo)  # one schedule
+    assert "--continue-from" not in todo[0].argv
+    assert all(c.argv[c.argv.index("--continue-from") + 1] == "w/wposenet.pt" for c in todo[1:])
+
+
 def test_a_stage_before_its_inputs_exist_names_the_stage_to_run_first(tmp_path, capsys):
-    assert missing_inputs("wposenet", tmp_path) == [tmp_path / "colour/best.pt"]
-    assert main(["--data", str(tmp_path), "--runs", str(tmp_path), "--only", "wposenet"]) == 2
+    assert missing_inputs("wposenet", tmp_path) == [tmp_path / "colour.pt"]
+    argv = ["--data", str(tmp_path), "--runs", str(tmp_path), "--weights", str(tmp_path)]
+    assert main([*argv, "--only", "wposenet"]) == 2
     err = capsys.readouterr().err
-    assert "colour/best.pt" in err and "run that stage first" in err
+    assert "colour.pt" in err and "run that stage first" in err
     assert not (tmp_path / "wposenet").exists()
+
+
+def test_a_stage_in_parts_keeps_each_parts_weights_and_goes_on_from_them_elsewhere(
+    tiny_bop, tmp_path
+):
+    weights, runs = tmp_path / "kept", tmp_path / "runs"
+    base = ("--data", str(tiny_bop), "--out", str(runs / "colour"), "--val-split", "")
+    base += ("--model", "colour_coordinates", "--steps", "8", "--batch", "4", "--crop", "32")
+    base += ("--width", "0.25", "--eval-every", "4", "--warmup", "2", "--log-every", "1", "--quiet")
+    first = Command("colour", "perception.train", (*base, "--stop-at", "4"), 4, weights)
+    init = ("--continue-from", str(weights / "colour.pt"))
+    second = Command("colour", "perception.train", (*base, "--stop-at", "8", *init), 8, weights)
+    run(first, runs, log=lambda line: None)
+    kept = checkpoint.load(weights / "colour.pt", "colour_coordinates")
+    assert kept["step"] == 4
+    floats = [v for v in kept["model"].values() if v.is_floating_point()]
+    assert floats and all(v.dtype == torch.float16 for v in floats)
+    shutil.rmtree(runs)  # another machine: nothing but the checkout
+    run(second, runs, log=lambda line: None)
+    assert progress("colour", weights) == 8
+    last = checkpoint.load(runs / "colour" / "last.pt")
+    assert (last["step"], last["since"]) == (8, 4)
+    log = [json.loads(line) for line in (runs / "colour" / "log.jsonl").read_text().splitlines()]
+    lrs = [e["lr"] for e in log if e["kind"] == "train"]
+    assert lrs and lrs[0] < 1e-3  # a new optimiser warms up, late on the one schedule
+    parts = [json.loads(line) for line in (weights / "parts.jsonl").read_text().splitlines()]
+    assert [(p["from_step"], p["to_step"]) for p in parts] == [(0, 4), (4, 8)]
+    assert all(p["seconds"] > 0 for p in parts)
+    messages = []
+    run(second, runs, log=messages.append)  # done already: skipped, nothing written
+    assert "skipped" in messages[0] and len(parts) == 2
+    assert len((weights / "parts.jsonl").read_text().splitlines()) == 2
 
 
 def test_an_unknown_stage_is_refused():
@@ -54,5 +99,7 @@ def test_an_unknown_stage_is_refused():
 def test_print_writes_the_script_and_passes_options_after_the_separator(tmp_path, capsys):
     argv = ["--data", "d", "--runs", "r", "--only", "colour", "--print", "--", "--bf16"]
     assert main(argv) == 0
-    (line,) = capsys.readouterr().out.splitlines()
-    assert line.startswith("python -m perception.train --data d") and line.endswith("--bf16")
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2  # the colour stage's two parts
+    assert all(x.startswith("python -m perception.train --data d") for x in lines)
+    assert all(x.endswith("--bf16") for x in lines)

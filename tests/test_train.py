@@ -81,6 +81,44 @@ def test_rerunning_resumes_and_another_configuration_is_refused(tiny_bop, tmp_pa
         train(config(parser().parse_args([*base, "--no-dcm"])))
 
 
+def test_the_schedule_is_one_cosine_and_a_new_optimiser_warms_up_on_it():
+    from perception.training.loop import cosine_factor
+
+    assert cosine_factor(0, 100) == 1.0 and cosine_factor(100, 100) == pytest.approx(0.0)
+    assert cosine_factor(50, 100) == pytest.approx(0.5)
+    assert cosine_factor(150, 100) == pytest.approx(0.0)  # held after the last step
+    # started part-way, at step 50: the cosine's value there, reached over 10 steps
+    assert cosine_factor(50, 100, since=50, warmup=10) == pytest.approx(0.05)
+    assert cosine_factor(59, 100, since=50, warmup=10) == pytest.approx(cosine_factor(59, 100))
+
+
+def test_init_from_another_run_or_ahead_of_the_run_folder_is_refused(tiny_bop, tmp_path):
+    out = tmp_path / "run"
+    base = ["--data", str(tiny_bop), "--out", str(out), *ARGS]
+    train(config(parser().parse_args([*base, "--steps", "4", "--stop-at", "2"])))
+    assert checkpoint.load(out / "last.pt")["step"] == 2  # a part's end
+    checkpoint.export(out / "last.pt", tmp_path / "part.pt", half=True)
+    with pytest.raises(TrainingError, match="another configuration"):
+        train(
+            config(
+                parser().parse_args(
+                    [
+                        *base,
+                        "--no-dcm",
+                        "--out",
+                        str(tmp_path / "b"),
+                        "--continue-from",
+                        str(tmp_path / "part.pt"),
+                    ]
+                )
+            )
+        )
+    ahead = tmp_path / "ahead.pt"
+    checkpoint.save(ahead, {**checkpoint.load(tmp_path / "part.pt"), "step": 3})
+    with pytest.raises(TrainingError, match="behind --continue-from"):
+        train(config(parser().parse_args([*base, "--steps", "4", "--continue-from", str(ahead)])))
+
+
 @pytest.mark.slow
 def test_refiner_stage_trains_on_a_frozen_estimator(tiny_bop, tmp_path):
     est = tmp_path / "est"

@@ -86,12 +86,17 @@ def digest(path: str | Path) -> str:
 EXPORTED = ("architecture", "config", "objects", "train", "step", "best")
 
 
-def export(source: Path, target: Path) -> dict:
+def export(source: Path, target: Path, half: bool = False) -> dict:
     """Write `source`'s network, configuration, object set and how it was trained to `target`,
-    without the optimiser state (shippable weights); returns what was written."""
+    without the optimiser state (shippable weights), its floating-point tensors in half
+    precision if `half` (half the size; they load into a float network as they are); returns
+    what was written."""
     ckpt = load(source)
     payload = {k: ckpt[k] for k in EXPORTED if k in ckpt}
-    payload["model"] = {k: v.clone() for k, v in ckpt["model"].items()}
+    payload["model"] = {
+        k: v.half() if half and v.is_floating_point() else v.clone()
+        for k, v in ckpt["model"].items()
+    }
     payload["history"] = [h for h in ckpt.get("history", []) if h.get("kind") == "val"]
     save(target, payload)
     return payload

@@ -11,6 +11,7 @@ import torch
 from torch import nn
 
 from perception.nn.encoder import EncoderConfig
+from perception.nn.pointwise import shared_mlp
 from perception.nn.resnet_psp import PSPNet
 
 
@@ -36,12 +37,11 @@ class ColourCoordinates(nn.Module):
     def forward(self, rgb, points, choose, obj):
         """Model coordinates (B, N, 3) of the chosen pixels, in metres; `points` is unused (the
         signature is the estimators')."""
-        emb = self.cnn(rgb).flatten(2)
-        emb = torch.gather(emb, 2, choose.unsqueeze(1).expand(-1, emb.shape[1], -1))
-        b, _, n = emb.shape
+        emb = self.cnn(rgb, choose)  # (B, N, d_rgb)
+        b, n, _ = emb.shape
         sel = torch.arange(b, device=emb.device)
         # Coordinates in units of 10 cm, as the geometry input is scaled.
-        out = self.head(emb).view(b, -1, 3, n)[sel, obj].transpose(1, 2)
+        out = shared_mlp(emb, self.head).view(b, n, -1, 3)[sel, :, obj]
         return out * self.cfg.encoder.point_scale
 
 

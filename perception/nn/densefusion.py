@@ -10,6 +10,7 @@ from torch import nn
 
 from perception.nn.encoder import EncoderConfig, PixelEncoder
 from perception.nn.init import he_init_
+from perception.nn.pointwise import shared_mlp
 
 
 @dataclass(frozen=True)
@@ -55,15 +56,15 @@ class DenseFusion(nn.Module):
         and the colour features (B, d_rgb, N)."""
         centre = points.mean(dim=1, keepdim=True)
         local = points - centre
-        feat, emb = self.encoder(rgb, local, choose)
-        glob = self.global_mlp(feat).mean(dim=2, keepdim=True).expand(-1, -1, feat.shape[2])
-        x = torch.cat([feat, glob], dim=1)
-        b, _, n = x.shape
+        feat, emb = self.encoder(rgb, local, choose)  # (B, N, C), channels-last
+        b, n, _ = feat.shape
+        glob = shared_mlp(feat, self.global_mlp).mean(dim=1, keepdim=True).expand(-1, n, -1)
+        x = torch.cat([feat, glob], dim=2)
         sel = torch.arange(b, device=x.device)
-        quat = self.quat(x).view(b, -1, 4, n)[sel, obj].transpose(1, 2)
+        quat = shared_mlp(x, self.quat).view(b, n, -1, 4)[sel, :, obj]
         # Each pixel predicts the object's origin as an offset from its own 3D point.
-        trans = self.trans(x).view(b, -1, 3, n)[sel, obj].transpose(1, 2) + points
-        conf = torch.sigmoid(self.conf(x).view(b, -1, n)[sel, obj])
+        trans = shared_mlp(x, self.trans).view(b, n, -1, 3)[sel, :, obj] + points
+        conf = torch.sigmoid(shared_mlp(x, self.conf).view(b, n, -1)[sel, :, obj])
         return quat, trans, conf, emb
 
     @staticmethod

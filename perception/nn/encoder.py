@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from perception.nn.pointwise import pointwise
 from perception.nn.resnet_psp import PSPNet
 
 
@@ -38,12 +39,18 @@ class PixelEncoder(nn.Module):
     def forward(self, rgb: torch.Tensor, points: torch.Tensor, choose: torch.Tensor):
         """rgb (B, 3, H, W), points (B, N, 3) centred on their mean, choose (B, N) pixel indices.
 
-        Returns per-point fused features (B, 6 d, N) and the colour features (B, d_rgb, N),
-        which the refiner reuses.
+        Returns per-point fused features (B, N, 6 d), channels-last, and the colour features
+        (B, d_rgb, N), which the refiner reuses.
         """
-        emb = self.cnn(rgb).flatten(2)  # (B, d_rgb, H*W)
-        emb = torch.gather(emb, 2, choose.unsqueeze(1).expand(-1, emb.shape[1], -1))
-        x = (points / self.cfg.point_scale).transpose(1, 2)
-        g1, c1 = torch.relu(self.geo1(x)), torch.relu(self.col1(emb))
-        g2, c2 = torch.relu(self.geo2(g1)), torch.relu(self.col2(c1))
-        return torch.cat([g1, c1, g2, c2], dim=1), emb
+        emb = self.cnn(rgb, choose)  # (B, N, d_rgb)
+        return pixelwise_fusion(self, points / self.cfg.point_scale, emb), emb.transpose(1, 2)
+
+
+def pixelwise_fusion(layers: nn.Module, geometry: torch.Tensor, colour: torch.Tensor):
+    """DenseFusion's fusion of each point's geometry (B, N, 3) and colour (B, N, d_rgb) through
+    two layers each (`layers.geo1`, `.geo2`, `.col1`, `.col2`): (B, N, 6 d), both layers' outputs
+    of both modalities, concatenated."""
+    g1 = torch.relu(pointwise(geometry, layers.geo1))
+    c1 = torch.relu(pointwise(colour, layers.col1))
+    g2, c2 = torch.relu(pointwise(g1, layers.geo2)), torch.relu(pointwise(c1, layers.col2))
+    return torch.cat([g1, c1, g2, c2], dim=2)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from perception.nn.pointwise import pointwise
+
 ENCODINGS = ("lrbp", "els", "con")
 
 
@@ -34,9 +36,9 @@ class PairEncoding(nn.Module):
             self.W = nn.Conv1d(d_in * (2 if kind == "con" else 1), d_out, 1)
 
     def forward(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """a, b: (B, C, N) features of each pixel and its partner -> (B, d_out, N)."""
+        """a, b: (B, N, C) features of each pixel and its partner -> (B, N, d_out)."""
         if self.kind == "lrbp":
-            return self.P(torch.relu(self.U(a) * self.V(b)))
+            return pointwise(torch.relu(pointwise(a, self.U) * pointwise(b, self.V)), self.P)
         if self.kind == "els":
-            return torch.relu(self.W(a + b))
-        return torch.relu(self.W(torch.cat([a, b], dim=1)))
+            return torch.relu(pointwise(a + b, self.W))
+        return torch.relu(pointwise(torch.cat([a, b], dim=2), self.W))

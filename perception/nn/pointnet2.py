@@ -1,8 +1,9 @@
 """PointNet++ building blocks in plain torch: farthest point sampling, k-NN grouping, set
 abstraction and feature propagation (Qi et al. 2017), with no CUDA extension.
 
-Set abstraction applies its first shared layer to every point before grouping
-(W [f_j, x_j - x_i] = (W_f f_j + W_x x_j) - W_x x_i), which is exact and cuts
+Features are channels-last, (B, N, C), and the shared layers matrix products over them
+(`perception.nn.pointwise`). Set abstraction applies its first shared layer to every point
+before grouping (W [f_j, x_j - x_i] = (W_f f_j + W_x x_j) - W_x x_i), which is exact and cuts
 the cost of gathering grouped features several times on a CPU.
 """
 
@@ -11,22 +12,25 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from perception.nn.pointwise import pointwise, shared_mlp
+
 
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     """(B, N, 3) -> (B, npoint) indices; starts at point 0, so the result is deterministic."""
     b, n, _ = xyz.shape
     if npoint > n:
         raise ValueError(f"cannot sample {npoint} of {n} points")
-    idx = torch.zeros(b, npoint, dtype=torch.long, device=xyz.device)
+    flat = xyz.reshape(b * n, 3)
+    offset = torch.arange(b, device=xyz.device) * n
     dist = torch.full((b, n), float("inf"), device=xyz.device, dtype=xyz.dtype)
     farthest = torch.zeros(b, dtype=torch.long, device=xyz.device)
-    batch = torch.arange(b, device=xyz.device)
-    for i in range(npoint):
-        idx[:, i] = farthest
-        centre = xyz[batch, farthest].unsqueeze(1)
-        dist = torch.minimum(dist, ((xyz - centre) ** 2).sum(-1))
+    chosen = []
+    for _ in range(npoint):  # few operators a turn: the loop's cost is their overhead
+        chosen.append(farthest)
+        diff = xyz - flat.index_select(0, farthest + offset).unsqueeze(1)
+        torch.minimum(dist, diff.mul_(diff).sum(-1), out=dist)
         farthest = dist.argmax(-1)
-    return idx
+    return torch.stack(chosen, 1)
 
 
 def knn(query: torch.Tensor, ref: torch.Tensor, k: int) -> torch.Tensor:
@@ -36,11 +40,14 @@ def knn(query: torch.Tensor, ref: torch.Tensor, k: int) -> torch.Tensor:
 
 
 def gather(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-    """points (B, N, C), idx (B, ...) -> (B, ..., C)."""
-    b = points.shape[0]
-    flat = idx.reshape(b, -1)
-    out = torch.gather(points, 1, flat.unsqueeze(-1).expand(-1, -1, points.shape[-1]))
-    return out.reshape(*idx.shape, points.shape[-1])
+    """points (B, N, C), idx (B, ...) -> (B, ..., C).
+
+    Rows of the flattened batch by `index_select`: four times `torch.gather`'s speed with its
+    index expanded over the channels, and its backward an `index_add` rather than a scatter.
+    """
+    b, n, c = points.shape
+    flat = idx.reshape(b, -1) + n * torch.arange(b, device=idx.device).unsqueeze(1)
+    return points.reshape(b * n, c).index_select(0, flat.reshape(-1)).view(*idx.shape, c)
 
 
 class SetAbstraction(nn.Module):
@@ -55,15 +62,14 @@ class SetAbstraction(nn.Module):
         self.rest = nn.Sequential(*layers)
 
     def forward(self, xyz: torch.Tensor, feat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """xyz (B, N, 3), feat (B, C, N) -> centroids (B, S, 3), features (B, C', S)."""
+        """xyz (B, N, 3), feat (B, N, C) -> centroids (B, S, 3), features (B, S, C')."""
         centres_idx = farthest_point_sample(xyz.detach(), self.npoint)
         centres = gather(xyz, centres_idx)
         neigh = knn(centres.detach(), xyz.detach(), self.k)  # (B, S, k)
-        per_point = self.first_f(feat) + self.first_x(xyz.transpose(1, 2))  # (B, C0, N)
-        grouped = gather(per_point.transpose(1, 2), neigh)  # (B, S, k, C0)
-        centre_term = self.first_x(centres.transpose(1, 2)).transpose(1, 2)  # (B, S, C0)
-        h = torch.relu(grouped - centre_term.unsqueeze(2)).permute(0, 3, 1, 2)  # (B, C0, S, k)
-        return centres, self.rest(h).max(dim=-1).values
+        per_point = pointwise(feat, self.first_f) + pointwise(xyz, self.first_x)  # (B, N, C0)
+        grouped = gather(per_point, neigh)  # (B, S, k, C0)
+        h = torch.relu(grouped - pointwise(centres, self.first_x).unsqueeze(2))
+        return centres, shared_mlp(h, self.rest).max(dim=2).values
 
 
 class FeaturePropagation(nn.Module):
@@ -75,10 +81,14 @@ class FeaturePropagation(nn.Module):
         self.mlp = nn.Sequential(*layers)
 
     def forward(self, xyz_fine, xyz_coarse, feat_fine, feat_coarse) -> torch.Tensor:
-        """Interpolate coarse features onto fine points (inverse distance, 3 neighbours)."""
+        """Interpolate coarse features (B, S, C) onto fine points (inverse distance, 3
+        neighbours), joined to the fine points' own (B, N, C'): (B, N, C_out)."""
         idx = knn(xyz_fine.detach(), xyz_coarse.detach(), 3)  # (B, N, 3)
         near = gather(xyz_coarse, idx)  # (B, N, 3, 3)
         d = ((near - xyz_fine.unsqueeze(2)) ** 2).sum(-1).clamp_min(1e-10)
         w = (1.0 / d) / (1.0 / d).sum(-1, keepdim=True)  # (B, N, 3)
-        interp = (gather(feat_coarse.transpose(1, 2), idx) * w.unsqueeze(-1)).sum(2)
-        return self.mlp(torch.cat([interp.transpose(1, 2), feat_fine], dim=1))
+        # The weights as a sparse (N, S) matrix held dense: one batched product interpolates
+        # every channel, where gathering each neighbour's features cost several times more.
+        weights = w.new_zeros(w.shape[0], w.shape[1], xyz_coarse.shape[1]).scatter_(2, idx, w)
+        interp = torch.bmm(weights, feat_coarse)  # (B, N, C)
+        return shared_mlp(torch.cat([interp, feat_fine], dim=2), self.mlp)

@@ -8,7 +8,9 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from perception.nn.encoder import pixelwise_fusion
 from perception.nn.init import he_init_
+from perception.nn.pointwise import shared_mlp
 from perception.nn.rotation import quaternion_to_matrix
 
 
@@ -52,10 +54,9 @@ class Refiner(nn.Module):
 
     def step(self, points_local: torch.Tensor, emb: torch.Tensor, obj: torch.Tensor):
         """Points (B, N, 3) in the current estimate's frame -> residual R (B, 3, 3), t (B, 3)."""
-        x = (points_local / self.cfg.point_scale).transpose(1, 2)
-        g1, c1 = torch.relu(self.geo1(x)), torch.relu(self.col1(emb))
-        g2, c2 = torch.relu(self.geo2(g1)), torch.relu(self.col2(c1))
-        f = self.glob(torch.cat([g1, c1, g2, c2], dim=1)).mean(dim=2)
+        # emb back to channels-last, as the encoder made it
+        fused = pixelwise_fusion(self, points_local / self.cfg.point_scale, emb.transpose(1, 2))
+        f = shared_mlp(fused, self.glob).mean(dim=1)
         h = self.head(f)
         b = h.shape[0]
         sel = torch.arange(b, device=h.device)

@@ -92,7 +92,8 @@ class Upsample(nn.Module):
 
 
 class PSPNet(nn.Module):
-    """(B, 3, H, W) image -> (B, d_rgb, H, W) per-pixel colour features; H, W multiples of 8."""
+    """(B, 3, H, W) image -> (B, d_rgb, H, W) per-pixel colour features, or (B, N, d_rgb) at N
+    chosen pixels (channels-last, as the point layers take them); H, W multiples of 8."""
 
     def __init__(self, width: float = 0.5, d_rgb: int = 32):
         super().__init__()
@@ -106,10 +107,31 @@ class PSPNet(nn.Module):
         self.final = nn.Conv2d(self.up3.conv.out_channels, d_rgb, 1)
         self.d_rgb = d_rgb
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, choose: torch.Tensor | None = None) -> torch.Tensor:
+        """Features at every pixel, or at the flat pixel indices `choose` (B, N) only."""
         if x.shape[-1] % 8 or x.shape[-2] % 8:
             raise ValueError(f"crop size must be a multiple of 8, got {tuple(x.shape[-2:])}")
         # channels_last runs the convolutions about 1.5x faster on a CPU (oneDNN).
         x = x.contiguous(memory_format=torch.channels_last)
-        y = self.final(self.up3(self.up2(self.up1(self.psp(self.backbone(x))))))
-        return y.contiguous()
+        y = self.up2(self.up1(self.psp(self.backbone(x))))
+        if choose is None:
+            return self.final(self.up3(y)).contiguous()
+        return self._last_stage_at(y, choose)
+
+    def _last_stage_at(self, y: torch.Tensor, choose: torch.Tensor) -> torch.Tensor:
+        """The last upsampling stage and the output layer at the chosen pixels alone: the same
+        numbers as at full resolution and then picked, for a tenth of the pixels' work, since
+        an estimator samples a few hundred of a crop's thousands of pixels."""
+        u = F.interpolate(y, scale_factor=2, mode="bilinear", align_corners=False)
+        b, c, h, w = u.shape
+        table = F.pad(u, (1, 1, 1, 1)).permute(0, 2, 3, 1).reshape(-1, c)  # padded pixels, C
+        taps = torch.arange(3, device=choose.device)
+        rows = (choose // w).unsqueeze(-1) + taps.repeat_interleave(3)  # (B, N, 9), padded
+        cols = (choose % w).unsqueeze(-1) + taps.repeat(3)
+        first = torch.arange(b, device=choose.device).view(b, 1, 1) * (h + 2) * (w + 2)
+        idx = first + rows * (w + 2) + cols
+        window = table.index_select(0, idx.reshape(-1)).view(b, -1, 9 * c)  # (B, N, 3x3xC)
+        conv = self.up3.conv
+        kernel = conv.weight.permute(0, 2, 3, 1).reshape(conv.out_channels, 9 * c)
+        z = F.prelu(F.linear(window, kernel, conv.bias), self.up3.act.weight)
+        return F.linear(z, self.final.weight.flatten(1), self.final.bias)  # (B, N, d_rgb)

@@ -12,7 +12,8 @@ from torch import nn
 from perception.nn.encoder import EncoderConfig, PixelEncoder
 from perception.nn.init import he_init_
 from perception.nn.pair_encoding import PairEncoding, pair_partners
-from perception.nn.pointnet2 import FeaturePropagation, SetAbstraction
+from perception.nn.pointnet2 import FeaturePropagation, SetAbstraction, gather
+from perception.nn.pointwise import shared_mlp
 from perception.nn.rotation import REPRESENTATIONS, ray_rotation, to_matrix
 
 
@@ -87,19 +88,18 @@ class WPoseNet(nn.Module):
             # The points seen looking straight at the object, as the crop shows it: colour and
             # geometry then agree on one frame, the one the rotation is regressed in.
             local = local @ ray.to(local.dtype)
-        feat, emb = self.encoder(rgb, local, choose)
-        x0 = self.fuse(feat)
+        feat, emb = self.encoder(rgb, local, choose)  # (B, N, C), channels-last
+        x0 = shared_mlp(feat, self.fuse)
         unit = local / self.cfg.encoder.point_scale  # PointNet++ groups in unit-scale space
         xyz1, x1 = self.sa1(unit, x0)
         xyz2, x2 = self.sa2(xyz1, x1)
         x1 = self.fp2(xyz1, xyz2, x1, x2)
-        x = self.fp1(unit, xyz1, x0, x1)  # (B, d, N) pixel-wise fused features
-        b, _, n = x.shape
+        x = self.fp1(unit, xyz1, x0, x1)  # (B, N, d) pixel-wise fused features
+        b, n, _ = x.shape
         if generator is None and not self.training:
             generator = torch.Generator().manual_seed(0)  # same input, same pairs, same pose
         partner = pair_partners(n, b, generator, x.device)
-        xb = torch.gather(x, 2, partner.unsqueeze(1).expand(-1, x.shape[1], -1))
-        g = self.pairs(x, xb).max(dim=2).values  # (B, d_pair)
+        g = self.pairs(x, gather(x, partner)).max(dim=1).values  # (B, d_pair)
         h = self.head(g)
         sel = torch.arange(b, device=x.device)
         k = REPRESENTATIONS[self.cfg.rotation]
@@ -111,7 +111,7 @@ class WPoseNet(nn.Module):
         trans = offset + centre.squeeze(1)
         canon = None
         if self.dcm is not None:
-            canon = self.dcm(x).view(b, -1, 3, n)[sel, obj].transpose(1, 2)
+            canon = shared_mlp(x, self.dcm).view(b, n, -1, 3)[sel, :, obj]
         return R, trans, canon, emb
 
 

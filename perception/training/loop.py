@@ -49,6 +49,12 @@ class LoopConfig:
     workers: int = 0  # DataLoader worker processes
     threads: int | None = None  # CPU threads per process (default: an equal share)
     quiet: bool = False
+    # One part of a long run: stop at this step, the schedule still running to `steps`.
+    stop_at: int | None = None
+    # Where OUT holds no run: go on from these weights (the previous part's export, with its
+    # step) with a new optimiser, its learning rate warmed up over `warmup` steps.
+    continue_from: Path | None = None
+    warmup: int = 200
 
 
 def add_arguments(
@@ -77,6 +83,25 @@ def add_arguments(
         help="CPU threads per process (default: the cores shared among the processes)",
     )
     p.add_argument("--quiet", action="store_true")
+    p.add_argument(
+        "--stop-at",
+        type=int,
+        default=None,
+        help="end this part of the run at this step; the schedule still runs to --steps",
+    )
+    p.add_argument(
+        "--continue-from",
+        type=Path,
+        default=None,
+        help="where OUT holds no run, go on from these exported weights at their step (the "
+        "previous part of a split run), with a new optimiser",
+    )
+    p.add_argument(
+        "--warmup",
+        type=int,
+        default=LoopConfig.warmup,
+        help="warm-up steps after --continue-from",
+    )
 
 
 def loop_config(options: Mapping[str, Any]) -> LoopConfig:
@@ -147,11 +172,14 @@ def to_device(batch, device: torch.device):
     return type(batch)(v.to(device, non_blocking=True) for v in batch)
 
 
-def cosine_schedule(opt: torch.optim.Optimizer, steps: int) -> torch.optim.lr_scheduler.LambdaLR:
-    """Learning rate lr * (1 + cos(pi s / steps)) / 2, held at 0 after `steps`."""
-    return torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.5 * (1 + math.cos(math.pi * min(s, steps) / steps))
-    )
+def cosine_factor(step: int, steps: int, since: int | None = None, warmup: int = 0) -> float:
+    """The learning rate's factor at `step`: (1 + cos(pi step / steps)) / 2, held at 0 after
+    `steps`, times a linear warm-up over the `warmup` steps after `since` (a new optimiser's
+    start part-way through the schedule)."""
+    f = 0.5 * (1 + math.cos(math.pi * min(step, steps) / steps))
+    if since is not None and warmup > 0:
+        f *= min(1.0, (step - since + 1) / warmup)
+    return f
 
 
 @dataclass
@@ -163,9 +191,15 @@ class _State:
     run: dict
     net: torch.nn.Module
     opt: torch.optim.Optimizer
-    sched: torch.optim.lr_scheduler.LambdaLR
     log: RunLog
     step: int = 0
+    since: int | None = None  # the step its optimiser started at, if not 0 (--continue-from)
+
+    def set_lr(self) -> float:
+        lr = self.cfg.lr * cosine_factor(self.step, self.cfg.steps, self.since, self.cfg.warmup)
+        for group in self.opt.param_groups:
+            group["lr"] = lr
+        return lr
 
     def save(self, name: str) -> None:
         checkpoint.save(
@@ -174,8 +208,8 @@ class _State:
                 **self.run,
                 "model": self.net.state_dict(),
                 "optimizer": self.opt.state_dict(),
-                "scheduler": self.sched.state_dict(),
                 "step": self.step,
+                "since": self.since,
                 "history": self.log.history,
                 "best": self.log.best,
                 **self.task.extra_state(),
@@ -184,12 +218,20 @@ class _State:
 
 
 def _start(task: TrainingTask, cfg: LoopConfig, device: torch.device) -> _State:
-    """The network, optimiser and schedule, resumed from OUT/last.pt when it exists."""
+    """The network and optimiser, resumed from OUT/last.pt when it exists, else going on from
+    `cfg.continue_from`'s weights when given."""
     run = task.run_config()
     net = task.network(device)
     opt = task.optimizer(net, cfg.lr)
-    state = _State(task, cfg, run, net, opt, cosine_schedule(opt, cfg.steps), RunLog(cfg.out))
+    state = _State(task, cfg, run, net, opt, RunLog(cfg.out))
     last = cfg.out / "last.pt"
+    init = checkpoint.load(cfg.continue_from) if cfg.continue_from is not None else None
+    if init is not None and not task.same_run(init, run):
+        raise TrainingError(
+            f"--continue-from {cfg.continue_from} holds a {init['architecture']} network of "
+            "another configuration or object set than this run: pass the previous part of "
+            "this same run"
+        )
     if last.exists():
         saved = checkpoint.load(last)
         if not task.same_run(saved, run):
@@ -197,12 +239,21 @@ def _start(task: TrainingTask, cfg: LoopConfig, device: torch.device) -> _State:
                 f"{cfg.out} holds a run with another configuration ({saved['architecture']}); "
                 "use another --out to keep both"
             )
+        if init is not None and init.get("step", 0) > saved["step"]:
+            raise TrainingError(
+                f"{last} is at step {saved['step']}, behind --continue-from "
+                f"{cfg.continue_from} at step {init['step']}: move {cfg.out} away to go on "
+                "from the exported weights"
+            )
         net.load_state_dict(saved["model"])
         opt.load_state_dict(saved["optimizer"])
-        state.sched.load_state_dict(saved["scheduler"])
-        state.step = saved["step"]
+        state.step, state.since = saved["step"], saved.get("since")
         state.log = RunLog(cfg.out, saved["history"], saved.get("best", -1.0))
         task.load_extra_state(saved)
+    elif init is not None:
+        net.load_state_dict(init["model"])  # half-precision exports load into fp32
+        state.step = state.since = int(init.get("step", 0))
+        state.log = RunLog(cfg.out, init.get("history", []))
     return state
 
 
@@ -236,14 +287,15 @@ class _Progress:
                 "step": st.step,
                 "loss": float(loss.detach()),
                 **parts,
-                "lr": st.sched.get_last_lr()[0],
+                "lr": st.opt.param_groups[0]["lr"],
                 f"{self.unit}_per_s": rate,
             }
         )
         if not self.cfg.quiet:
-            eta = (self.cfg.steps - st.step) * self.cfg.batch * self.world / max(rate, 1e-9)
+            end = _end(self.cfg)
+            eta = (end - st.step) * self.cfg.batch * self.world / max(rate, 1e-9)
             print(
-                f"step {st.step}/{self.cfg.steps} loss {float(loss.detach()):.4f} "
+                f"step {st.step}/{end} loss {float(loss.detach()):.4f} "
                 + "".join(f"{k} {v:.4f} " for k, v in parts.items())
                 + f"| {rate:.1f} {self.unit}/s, ETA {eta / 60:.1f} min",
                 flush=True,
@@ -267,11 +319,18 @@ def _evaluate(st: _State, device: torch.device, rank: int, world: int) -> None:
         st.task.plot(st.log.history, st.cfg.out / "curves.png")
 
 
+def _end(cfg: LoopConfig) -> int:
+    """The step this invocation ends at: the run's last, or its part's."""
+    return cfg.steps if cfg.stop_at is None else min(cfg.steps, cfg.stop_at)
+
+
 def train(task: TrainingTask, cfg: LoopConfig) -> dict:
-    """Run `task` to `cfg.steps` steps or its time budget; returns the step reached, the best
-    validation score and the history."""
+    """Run `task` to `cfg.steps` steps (or `cfg.stop_at`) or its time budget; returns the step
+    reached, the best validation score and the history."""
     if cfg.steps < 1 or cfg.batch < 1:
         raise TrainingError(f"steps and batch must be at least 1, got {cfg.steps}, {cfg.batch}")
+    if cfg.stop_at is not None and cfg.stop_at < 1:
+        raise TrainingError(f"--stop-at must be a step of the run, got {cfg.stop_at}")
     device, rank, world = distributed.setup(cfg.threads)
     torch.manual_seed(cfg.seed + rank)
     task.setup(device, rank, world)
@@ -289,7 +348,7 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
     epoch = st.step // max(1, len(ds) // (cfg.batch * world))  # a resumed run goes on, not over
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16)
     st.net.train()
-    done = st.step >= cfg.steps
+    done = st.step >= _end(cfg)
     while not done:
         ds.set_epoch(epoch)
         loader = DataLoader(
@@ -301,17 +360,17 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
         )
         for batch in loader:
             task.begin_step(st.step)
+            st.set_lr()
             with autocast:
                 loss, parts = task.loss(model, to_device(batch, device))
             st.opt.zero_grad(set_to_none=True)
             loss.backward()
             st.opt.step()
-            st.sched.step()
             st.step += 1
             if rank == 0:
                 progress.step(st, loss, parts)
             over = cfg.time_budget is not None and progress.elapsed > cfg.time_budget
-            done = st.step >= cfg.steps or distributed.any_rank(over, device)
+            done = st.step >= _end(cfg) or distributed.any_rank(over, device)
             if st.step % cfg.eval_every == 0 or done:
                 _evaluate(st, device, rank, world)
             elif rank == 0 and cfg.save_every and st.step % cfg.save_every == 0:

@@ -4,16 +4,23 @@ an ordinary command that resumes where it stopped (the command is `python -m per
 The recipe was chosen on the validation split by the experiments in docs/orientation.md: the
 colour encoder trained alone on per-pixel model coordinates first, then W-PoseNet and the
 DenseFusion-style baseline from it on the same budget, each one's refiner, and the paper's
-ablation from the same encoder.
+ablation from the same encoder. A long training stage runs in parts; each part's weights are
+kept in the checkout (`PROGRESS`), and the next part starts from them.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import torch
+
+from perception.nn import checkpoint
 from perception.training.loop import TrainingError
+from scenes.machine import cpu_name
 
 # Frames for training and for choosing checkpoints, test frames only for the report, and cheap
 # views of objects resting as frames' do (docs/perception.md, "Data sets").
@@ -24,53 +31,57 @@ DATA = (
     ("perception.generate_views", "--out {data} --split views_rest --views 2000 --seed 600"),
 )
 _TRAIN = "--data {data} --split train+views_rest --crop 64 --seed 0"
+# Where each training stage's progress is kept: its weights at the end of its latest part, in
+# half precision, meant to be committed, so that a stopped run or a new machine loses at most
+# the part under way (a run folder's last.pt outside the checkout is only a convenience).
+PROGRESS = Path(__file__).resolve().parents[1] / "weights" / "recipe"
 
 
 @dataclass(frozen=True)
 class Stage:
     name: str
-    # Its commands, each `python -m MODULE ARGS`, ARGS with {data} and {runs} to fill in.
+    # Its commands, each `python -m MODULE ARGS`, ARGS with {data}, {runs} and {weights} (the
+    # progress folder) to fill in.
     steps: tuple[tuple[str, str], ...]
-    needs: tuple[str, ...] = ()  # files under RUNS that earlier stages write
+    needs: tuple[str, ...] = ()  # stages whose finished weights (WEIGHTS/STAGE.pt) it reads
+    # A training stage (one `perception.train` command): its optimisation steps, split into
+    # this many parts, each a separate command that stops at its share of the schedule.
+    total: int = 0
+    parts: int = 1
 
 
+def _training(name: str, args: str, total: int, parts: int, needs=()) -> Stage:
+    return Stage(
+        name,
+        (("perception.train", f"{_TRAIN} --out {{runs}}/{name} {args} --steps {total}"),),
+        needs=tuple(needs),
+        total=total,
+        parts=parts,
+    )
+
+
+# Parts of at most about 40 minutes of one core on the 2-vCPU Xeon (docs/benchmarks.md): far
+# under the three hours that a part may take at most.
 STAGES = (
     Stage("data", DATA),
-    Stage(
-        "colour",
-        (
-            (
-                "perception.train",
-                f"{_TRAIN} --out {{runs}}/colour --model colour_coordinates "
-                "--steps 6000 --eval-every 500",
-            ),
-        ),
-    ),
+    _training("colour", "--model colour_coordinates --eval-every 500", total=6000, parts=2),
     *(
-        Stage(
+        _training(
             model,
-            (
-                (
-                    "perception.train",
-                    f"{_TRAIN} --out {{runs}}/{model} --model {model} "
-                    "--init-colour {runs}/colour/best.pt --steps 12000 --eval-every 1000",
-                ),
-            ),
-            needs=("colour/best.pt",),
+            f"--model {model} --init-colour {{weights}}/colour.pt --eval-every 1000",
+            total=12000,
+            parts=4,
+            needs=("colour",),
         )
         for model in ("wposenet", "densefusion")
     ),
     *(
-        Stage(
+        _training(
             f"{model}_refiner",
-            (
-                (
-                    "perception.train",
-                    f"{_TRAIN} --out {{runs}}/{model}_refiner --stage refiner "
-                    f"--estimator {{runs}}/{model}/best.pt --steps 3000 --eval-every 500",
-                ),
-            ),
-            needs=(f"{model}/best.pt",),
+            f"--stage refiner --estimator {{weights}}/{model}.pt --eval-every 500",
+            total=3000,
+            parts=1,
+            needs=(model,),
         )
         for model in ("wposenet", "densefusion")
     ),
@@ -80,10 +91,10 @@ STAGES = (
             (
                 "perception.ablation",
                 "--data {data} --out {runs}/ablation --split train+views_rest "
-                "--crop 64 --init-colour {runs}/colour/best.pt",
+                "--crop 64 --init-colour {weights}/colour.pt",
             ),
         ),
-        needs=("colour/best.pt",),
+        needs=("colour",),
     ),
 )
 BY_NAME = {s.name: s for s in STAGES}
@@ -94,16 +105,24 @@ class Command:
     stage: str
     module: str
     argv: tuple[str, ...]
+    stop_at: int | None = None  # a training part's last step
+    weights: Path | None = None  # where a training stage's progress is kept
 
     def shell(self) -> str:
         return " ".join(("python", "-m", self.module, *self.argv))
 
 
 def commands(
-    data: Path, runs: Path, only: list[str] | None = None, extra: tuple[str, ...] = ()
+    data: Path,
+    runs: Path,
+    only: list[str] | None = None,
+    extra: tuple[str, ...] = (),
+    weights: Path = PROGRESS,
 ) -> list[Command]:
     """The recipe's commands, in order; `extra` (the training loop's options: --threads,
-    --bf16, --time-budget, ...) goes to every `perception.train` command."""
+    --bf16, --time-budget, ...) goes to every `perception.train` command. A training stage's
+    part after the first goes on from the one before's weights (`--continue-from`) where its run
+    folder is gone."""
     unknown = sorted(set(only or ()) - set(BY_NAME))
     if unknown:
         raise TrainingError(f"unknown stages {unknown}; the recipe has {', '.join(BY_NAME)}")
@@ -112,25 +131,73 @@ def commands(
         if only and stage.name not in only:
             continue
         for module, args in stage.steps:
-            argv = tuple(args.format(data=data, runs=runs).split())
-            argv += extra if module == "perception.train" else ()
-            out.append(Command(stage.name, module, argv))
+            argv = tuple(args.format(data=data, runs=runs, weights=weights).split())
+            if module != "perception.train":
+                out.append(Command(stage.name, module, argv))
+                continue
+            for k in range(1, stage.parts + 1):
+                part = ("--stop-at", str(stage.total * k // stage.parts))
+                init = ("--continue-from", str(weights / f"{stage.name}.pt")) if k > 1 else ()
+                c = Command(stage.name, module, argv + part + init + extra, int(part[1]), weights)
+                out.append(c)
     return out
 
 
-def missing_inputs(stage: str, runs: Path) -> list[Path]:
-    return [runs / need for need in BY_NAME[stage].needs if not (runs / need).exists()]
+def progress(stage: str, weights: Path = PROGRESS) -> int:
+    """The step a training stage's kept weights reached (0: none yet)."""
+    path = weights / f"{stage}.pt"
+    return int(checkpoint.load(path).get("step", 0)) if path.exists() else 0
 
 
-def run(command: Command, runs: Path) -> None:
-    """Run one command in this process, after checking that what it needs exists."""
-    missing = missing_inputs(command.stage, runs)
+def missing_inputs(stage: str, weights: Path = PROGRESS) -> list[Path]:
+    """The finished weights of earlier stages that `stage` reads and that are not there yet."""
+    return [
+        weights / f"{need}.pt"
+        for need in BY_NAME[stage].needs
+        if progress(need, weights) < BY_NAME[need].total
+    ]
+
+
+def run(command: Command, runs: Path, log=print) -> None:
+    """Run one command in this process, after checking that what it needs exists; a training
+    part already in the kept weights is skipped, and one that ends is exported there."""
+    weights = command.weights or PROGRESS
+    missing = missing_inputs(command.stage, weights)
     if missing:
         raise TrainingError(
-            f"stage {command.stage} needs {', '.join(map(str, missing))}, which an earlier "
-            "stage writes: run that stage first (`--only` names stages; see `--print`)"
+            f"stage {command.stage} needs {', '.join(map(str, missing))}, the finished "
+            "weights of an earlier stage: run that stage first (`--only` names stages; see "
+            "`--print`)"
         )
+    if command.stop_at is not None and progress(command.stage, weights) >= command.stop_at:
+        log(f"[recipe] {command.stage} is past step {command.stop_at} in {weights}: skipped")
+        return
+    start = time.monotonic()
     main = importlib.import_module(command.module).main
     rc = main(list(command.argv))
     if rc:
         raise TrainingError(f"`{command.shell()}` failed (exit status {rc})")
+    if command.stop_at is not None:
+        _keep(command, runs / command.stage / "last.pt", weights, time.monotonic() - start, log)
+
+
+def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> None:
+    """Export the part's weights (half precision) into the progress folder, and log its cost."""
+    before = progress(command.stage, weights)
+    target = weights / f"{command.stage}.pt"
+    written = checkpoint.export(last, target, half=True)
+    entry = {
+        "stage": command.stage,
+        "from_step": before,
+        "to_step": written.get("step"),
+        "seconds": round(seconds, 1),
+        "threads": torch.get_num_threads(),
+        "cpu": cpu_name(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    with open(weights / "parts.jsonl", "a") as f:
+        f.write(json.dumps(entry) + "\n")
+    log(
+        f"[recipe] {command.stage} at step {entry['to_step']}: weights kept in {target} "
+        f"({target.stat().st_size / 1e6:.1f} MB); commit it with {weights / 'parts.jsonl'}"
+    )
