@@ -50,10 +50,10 @@ class Stage:
     parts: int = 1
 
 
-def _training(name: str, args: str, total: int, parts: int, needs=()) -> Stage:
+def _training(name: str, options: str, total: int, parts: int, needs=()) -> Stage:
     return Stage(
         name,
-        (("perception.train", f"{_TRAIN} --out {{runs}}/{name} {args} --steps {total}"),),
+        (("perception.train", f"{_TRAIN} --out {{runs}}/{name} {options} --steps {total}"),),
         needs=tuple(needs),
         total=total,
         parts=parts,
