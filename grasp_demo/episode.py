@@ -49,6 +49,7 @@ class EpisodeConfig:
     # franka | suction: what the Panda's flange carries; "franka+suction": the hand first, then
     # a tool change to the cup for the objects the hand left on the table (either order)
     hand: str = "franka"
+    hand_camera: bool = True  # the RGB-D camera on the flange (scenes.robot.hand_camera)
     models: Path | None = None
     checkpoint: Path | None = None
     refiner: Path | None = None
@@ -173,6 +174,7 @@ class Episode:
             n_objects=config.n_objects,
             robot=config.robot,
             hand=self.hands[0],
+            hand_camera=config.hand_camera,
             placement=config.placement,
         )
         if config.target != "all":
@@ -331,6 +333,8 @@ class Episode:
         self.recorder.set_time(self.scene.data.time)
         frame = self.scene.render()
         self.recorder.camera(frame)
+        if self.recorder.enabled and names.HAND_CAMERA in self.scene.other_cameras:
+            self.recorder.hand_camera(self.scene.render(camera=names.HAND_CAMERA))
         observed, result, unseen = self._perceive(frame)
         true = self.scene.object_pose(name)
         est = result.poses.get(name)

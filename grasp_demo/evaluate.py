@@ -40,6 +40,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="embedded")
     p.add_argument("--hand", default="franka", choices=HAND_CHOICES)
     p.add_argument(
+        "--no-hand-camera",
+        action="store_true",
+        help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
+    )
+    p.add_argument(
         "--masks",
         default="learned",
         choices=MASK_SOURCES,
@@ -85,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             placement=args.placement,
             robot=args.robot,
             hand=args.hand,
+            hand_camera=not args.no_hand_camera,
             masks=args.masks,
             models=args.models,
             max_attempts=args.max_attempts,

@@ -50,6 +50,7 @@ class EvaluationConfig:
     placement: str = "drop"
     robot: str = "embedded"
     hand: str = "franka"
+    hand_camera: bool = True
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None
@@ -69,6 +70,7 @@ class EvaluationConfig:
                 placement=self.placement,
                 robot=self.robot,
                 hand=self.hand,
+                hand_camera=self.hand_camera,
                 checkpoint=self.checkpoint,
                 refiner=self.refiner,
                 masks=self.masks,

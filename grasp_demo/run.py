@@ -71,6 +71,11 @@ def parser() -> argparse.ArgumentParser:
         help="the Panda's end effector; franka+suction: a tool change to the cup for what the "
         "hand left on the table",
     )
+    p.add_argument(
+        "--no-hand-camera",
+        action="store_true",
+        help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
+    )
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     sinks.add_arguments(p)
     p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")
@@ -142,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         masks=args.masks,
         robot=args.robot,
         hand=args.hand,
+        hand_camera=not args.no_hand_camera,
         models=args.models,
         checkpoint=args.checkpoint,
         refiner=args.refiner,

@@ -25,6 +25,7 @@ class DepthNoiseModel:
     edge_dropout: float = 0.5  # chance that an edge pixel reads no depth
     grazing_deg: float = 78.0  # surfaces seen more obliquely than this read no depth
     quantum: float = 0.001  # output resolution, metres (16-bit millimetres)
+    min_range: float = 0.0  # nearer surfaces read no depth (a stereo sensor's minimum Z)
 
     def sigma(self, z: np.ndarray) -> np.ndarray:
         return self.sigma_base + self.sigma_quad * (z - self.z0) ** 2
@@ -54,5 +55,5 @@ class DepthNoiseModel:
         drop |= valid & ~edge & (cos < np.cos(np.radians(self.grazing_deg)))
 
         noisy = np.round(noisy / self.quantum) * self.quantum
-        noisy[~valid | drop] = 0.0
+        noisy[~valid | drop | (z < self.min_range)] = 0.0
         return np.maximum(noisy, 0.0).astype(np.float32)

@@ -56,7 +56,9 @@ class Scene:
     hand: str = "franka"  # what the Panda's flange carries: "franka" or "suction"
     # Builds this world again with another hand (the scene's builder sets it): see with_hand.
     rebuild: Callable[[str], Scene] | None = field(default=None, repr=False)
-    _renderer: FrameRenderer | None = field(default=None, repr=False)
+    # Cameras besides `camera` that `render` can draw from (the hand camera), by name.
+    other_cameras: dict[str, CameraIntrinsics] = field(default_factory=dict)
+    _renderers: dict[str, FrameRenderer] = field(default_factory=dict, repr=False)
 
     # --- poses ----------------------------------------------------------------------
     def object(self, name: str) -> SceneObject:
@@ -70,12 +72,25 @@ class Scene:
         body = self.data.body(self.object(name).names.body)
         return pose_matrix(body.xpos, body.xmat)
 
-    def camera_pose(self) -> np.ndarray:
-        """4x4 camera-to-world pose with OpenCV axes (x right, y down, z forward)."""
-        cam = self.data.cam(self.camera)
+    def camera_pose(self, camera: str | None = None) -> np.ndarray:
+        """4x4 camera-to-world pose with OpenCV axes (x right, y down, z forward) of `camera`
+        (default: the scene's fixed camera) in the current state."""
+        cam = self.data.cam(self._camera_name(camera))
         pose = pose_matrix(cam.xpos, cam.xmat)
         pose[:3, :3] = pose[:3, :3] @ MJ_FROM_CV
         return pose
+
+    def intrinsics_of(self, camera: str | None = None) -> CameraIntrinsics:
+        name = self._camera_name(camera)
+        return self.intrinsics if name == self.camera else self.other_cameras[name]
+
+    def _camera_name(self, camera: str | None) -> str:
+        if camera is None or camera == self.camera:
+            return self.camera
+        if camera not in self.other_cameras:
+            known = [self.camera, *self.other_cameras]
+            raise KeyError(f"this scene has no camera {camera!r}; it has {known}")
+        return camera
 
     # --- rendering ------------------------------------------------------------------
     def _geom_to_instance(self) -> np.ndarray:
@@ -86,11 +101,15 @@ class Scene:
 
     @property
     def renderer(self) -> FrameRenderer:
-        if self._renderer is None:
-            self._renderer = FrameRenderer(
-                self.model, self.camera, self.intrinsics, self._geom_to_instance()
+        return self.renderer_for(self.camera)
+
+    def renderer_for(self, camera: str | None = None) -> FrameRenderer:
+        name = self._camera_name(camera)
+        if name not in self._renderers:
+            self._renderers[name] = FrameRenderer(
+                self.model, name, self.intrinsics_of(name), self._geom_to_instance()
             )
-        return self._renderer
+        return self._renderers[name]
 
     @timed("render")
     def render(
@@ -98,27 +117,29 @@ class Scene:
         noise: DepthNoiseModel | None = None,
         rng: np.random.Generator | None = None,
         amodal: bool = False,
+        camera: str | None = None,
     ) -> Frame:
-        """RGB, depth, segmentation and ground truth of the current state.
+        """RGB, depth, segmentation and ground truth of the current state, seen by `camera`
+        (default: the scene's fixed camera; `other_cameras` names the rest).
 
         `noise` corrupts the depth image (needs `rng`); ground truth is unaffected.
         `amodal` also renders each object alone for its unoccluded mask and
         visible fraction (one extra segmentation pass per object).
         """
         mujoco.mj_forward(self.model, self.data)
-        rgb, depth, seg = self.renderer.render(self.data)
+        renderer, intrinsics = self.renderer_for(camera), self.intrinsics_of(camera)
+        rgb, depth, seg = renderer.render(self.data)
         if noise is not None:
             if rng is None:
                 raise ValueError(
                     "depth noise needs a seeded rng: pass rng=np.random.default_rng(seed)"
                 )
-            depth = noise.apply(depth, self.intrinsics, rng)
+            depth = noise.apply(depth, intrinsics, rng)
         full = (
-            self.renderer.render_isolated(self.data, [o.obj_id for o in self.objects])
-            if amodal
-            else {}
+            renderer.render_isolated(self.data, [o.obj_id for o in self.objects]) if amodal else {}
         )
-        world_to_cam = np.linalg.inv(self.camera_pose())
+        cam_to_world = self.camera_pose(camera)
+        world_to_cam = np.linalg.inv(cam_to_world)
         gts = []
         for o in self.objects:
             mask = seg == o.obj_id
@@ -142,8 +163,8 @@ class Scene:
             rgb=rgb,
             depth=depth,
             segmentation=seg,
-            intrinsics=self.intrinsics,
-            camera_to_world=self.camera_pose(),
+            intrinsics=intrinsics,
+            camera_to_world=cam_to_world,
             objects=tuple(gts),
         )
 
@@ -173,9 +194,9 @@ class Scene:
         return new
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
 
     def __enter__(self) -> Scene:
         return self

@@ -89,7 +89,10 @@ class ViewSampler:
         names = list(object_set.names)
         parked = [self._parked(name, k) for k, name in enumerate(names)]
         table_cfg = YcbTableConfig(
-            robot=config.robot, randomization=config.randomization, intrinsics=config.intrinsics
+            robot=config.robot,
+            randomization=config.randomization,
+            intrinsics=config.intrinsics,
+            hand_camera=False,  # the views' frames stay as they were before it
         )
         model, objects, base = compile_scene(object_set, table_cfg, parked, rng)
         data = mujoco.MjData(model)

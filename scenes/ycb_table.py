@@ -20,7 +20,7 @@ from scenes.objects.mjcf import add_object
 from scenes.objects.object_set import ObjectSet
 from scenes.objects.random_texture import random_texture
 from scenes.randomization import Randomization
-from scenes.robot import build_robot_spec, names
+from scenes.robot import build_robot_spec, hand_camera, names
 from scenes.scene import Scene, SceneObject
 
 TABLE_TOP = 0.75
@@ -43,6 +43,7 @@ class YcbTableConfig:
     objects: tuple[str, ...] | None = None  # these exactly, instead of a random draw
     robot: str = "embedded"
     hand: str = "franka"  # "franka" (the parallel-jaw hand) or "suction" (a vacuum cup)
+    hand_camera: bool = True  # the RGB-D camera on the flange (scenes.robot.hand_camera)
     randomization: Randomization = field(default_factory=Randomization)
     intrinsics: CameraIntrinsics = field(default_factory=CameraIntrinsics.realsense_d435)
     settle_max_time: float = 3.0  # simulated seconds
@@ -285,7 +286,7 @@ def compile_scene(
     rand = config.randomization
     # The robot's spec is the root: attaching it under a prefix would rename its
     # joints and actuators away from the Menagerie's names.
-    spec = build_robot_spec(config.robot, config.hand)
+    spec = build_robot_spec(config.robot, config.hand, config.hand_camera)
     spec.modelname = "ycb_table"
     base = np.array([0.0, 0.0, TABLE_TOP])
     spec.body(names.LINKS[0]).pos = base.tolist()
@@ -427,6 +428,9 @@ def build_ycb_table(
             table_top_z=TABLE_TOP,
             robot_base=base,
             settle_time=settle_time,
+            other_cameras=(
+                {names.HAND_CAMERA: hand_camera.DEFAULT.intrinsics} if config.hand_camera else {}
+            ),
         )
         problems = _problems(model, data, objects, config, scene.camera_pose())
         if not problems:

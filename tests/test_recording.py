@@ -94,24 +94,28 @@ def test_verified_hypotheses_and_estimates_are_drawn(episode):
         assert labels and labels[0][1][0][0].replace(".", "").split(",")[0].isdigit()
 
 
-def test_the_depth_lands_on_the_logged_meshes(episode):
-    """Depth (metres) through the logged pinhole and camera pose lands on the logged table,
-    floor, objects and robot at the time it was logged, within a centimetre."""
-    path, rec, names, _ = episode
-    ((t, fmt),) = component(path, "/world/camera/image/depth", "DepthImage:format")[:1]
-    ((_, buf),) = component(path, "/world/camera/image/depth", "DepthImage:buffer")[:1]
+def _depth_to_world(path, image: str, pose_entity: str, flip: bool):
+    """3000 of an image's depth pixels through its logged pinhole, in the world frame by its
+    camera entity's logged pose at the image's time (`flip`: the entity has MuJoCo's camera
+    axes, y up and z back, not OpenCV's); and that time."""
+    ((t, fmt),) = component(path, f"{image}/depth", "DepthImage:format")[:1]
+    ((_, buf),) = component(path, f"{image}/depth", "DepthImage:buffer")[:1]
     w, h = fmt[0]["width"], fmt[0]["height"]
     depth = np.frombuffer(np.asarray(buf[0], np.uint8).tobytes(), np.float32).reshape(h, w)
-    ((_, K),) = component(path, "/world/camera/image", "Pinhole:image_from_camera")[:1]
+    ((_, K),) = component(path, image, "Pinhole:image_from_camera")[:1]
     K = _mat(K[0])
-    c2w = _pose(path, "/world/camera", t["step"])
+    c2w = _pose(path, pose_entity, t["step"])
     v, u = np.nonzero(depth > 0)
     pick = np.random.default_rng(0).choice(len(v), 3000, replace=False)
     v, u = v[pick], u[pick]
     z = depth[v, u]
     cam = np.stack([(u + 0.5 - K[0, 2]) * z / K[0, 0], (v + 0.5 - K[1, 2]) * z / K[1, 1], z], 1)
-    world = cam @ c2w[:3, :3].T + c2w[:3, 3]
+    if flip:
+        cam = cam * [1.0, -1.0, -1.0]
+    return cam @ c2w[:3, :3].T + c2w[:3, 3], t
 
+
+def _distance_to_logged_meshes(path, rec, world, t):
     parts = []
     for entity in rec.meshes:
         mesh = _static_mesh(path, entity)
@@ -125,7 +129,26 @@ def test_the_depth_lands_on_the_logged_meshes(episode):
         mesh.apply_transform(pose)
         parts.append(mesh)
     scene = trimesh.util.concatenate(parts)
-    _, distance, _ = trimesh.proximity.closest_point(scene, world)
+    return trimesh.proximity.closest_point(scene, world)[1]
+
+
+def test_the_depth_lands_on_the_logged_meshes(episode):
+    """Depth (metres) through the logged pinhole and camera pose lands on the logged table,
+    floor, objects and robot at the time it was logged, within a centimetre."""
+    path, rec, names, _ = episode
+    world, t = _depth_to_world(path, "/world/camera/image", "/world/camera", flip=False)
+    distance = _distance_to_logged_meshes(path, rec, world, t)
+    assert np.median(distance) < 0.003, np.median(distance)
+    assert np.percentile(distance, 99) < 0.01, np.percentile(distance, 99)
+
+
+def test_the_hand_cameras_depth_lands_on_the_logged_meshes(episode):
+    """The same for the hand camera: its pinhole hangs from its body, logged with the robot."""
+    path, rec, names, _ = episode
+    body = f"/world/robot/{robot_names.HAND_CAMERA_BODY}"
+    assert any(m.startswith(f"{body}/") for m in rec.meshes)  # its housing
+    world, t = _depth_to_world(path, f"{body}/image", body, flip=True)
+    distance = _distance_to_logged_meshes(path, rec, world, t)
     assert np.median(distance) < 0.003, np.median(distance)
     assert np.percentile(distance, 99) < 0.01, np.percentile(distance, 99)
 

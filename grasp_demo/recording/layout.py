@@ -1,16 +1,23 @@
 """The layout a recording opens in (a rerun blueprint): one large 3D view of the scene; the
-camera's RGB with the masks over it and its depth; the time series; the episode's summary."""
+camera's RGB with the masks over it and its depth; the hand camera's RGB; the time series; the
+episode's summary."""
 
 from __future__ import annotations
 
 import numpy as np
 import rerun.blueprint as rrb
 
+from scenes.robot import names
+
+# Where the hand camera's images are (grasp_demo.recording.recorder logs them there).
+HAND_IMAGE = f"world/robot/{names.HAND_CAMERA_BODY}/image"
+
 SCENE_VIEW = "scene"
 VIEW_NAMES = (
     SCENE_VIEW,
     "camera: RGB and masks",
     "camera: depth",
+    "hand camera",
     "gripper and objects",
     "summary",
 )
@@ -25,7 +32,12 @@ def blueprint(look_at: np.ndarray) -> rrb.Blueprint:
         name=SCENE_VIEW,
         origin="world",
         # The depth is shown in its own panel; in 3D each object's observed points stand for it.
-        contents=["+ world/**", "- world/camera/image/depth", "- world/camera/image/segmentation"],
+        contents=[
+            "+ world/**",
+            "- world/camera/image/depth",
+            "- world/camera/image/segmentation",
+            f"- {HAND_IMAGE}/depth",
+        ],
         eye_controls=rrb.EyeControls3D(position=eye, look_target=look_at, eye_up=[0, 0, 1]),
         line_grid=False,
     )
@@ -37,12 +49,15 @@ def blueprint(look_at: np.ndarray) -> rrb.Blueprint:
     depth = rrb.Spatial2DView(
         name=VIEW_NAMES[2], origin="world/camera/image", contents=["+ $origin/depth"]
     )
-    series = rrb.TimeSeriesView(name=VIEW_NAMES[3], origin="plots")
-    summary = rrb.TextDocumentView(name=VIEW_NAMES[4], origin="episode/summary")
+    hand = rrb.Spatial2DView(name=VIEW_NAMES[3], origin=HAND_IMAGE, contents=["+ $origin/rgb"])
+    series = rrb.TimeSeriesView(name=VIEW_NAMES[4], origin="plots")
+    summary = rrb.TextDocumentView(name=VIEW_NAMES[5], origin="episode/summary")
     return rrb.Blueprint(
         rrb.Horizontal(
             scene,
-            rrb.Vertical(rrb.Horizontal(camera, depth), series, summary, row_shares=[3, 2, 3]),
+            rrb.Vertical(
+                rrb.Horizontal(camera, depth, hand), series, summary, row_shares=[3, 2, 3]
+            ),
             column_shares=[3, 2],
         ),
         rrb.BlueprintPanel(state="collapsed"),

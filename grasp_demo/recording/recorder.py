@@ -7,6 +7,8 @@ time series and summary, under rerun's entity-path conventions.
     world/objects/<object>                  the true pose over time; /mesh the textured model
     world/camera                            the camera's pose; /image its pinhole (K) with rgb,
                                             depth and segmentation (labelled by object) below
+    world/robot/hand_camera/image           the hand camera's pinhole, moving with the hand, with
+                                            the rgb and depth it saw at each perception
     world/observed/<object>                 the object's back-projected points
     world/estimates/<object>                the estimated pose: the model as a red wireframe
     world/hypotheses/<object>               verification's hypotheses as boxes labelled with
@@ -31,7 +33,7 @@ import rerun as rr
 import trimesh
 
 from grasp_demo.recording.columns import ColumnBuffer
-from grasp_demo.recording.layout import blueprint
+from grasp_demo.recording.layout import HAND_IMAGE, blueprint
 from grasp_demo.recording.sinks import RecordingOptions, open_stream
 from scenes.frame import Frame
 from scenes.geom_meshes import GeomMesh, body_meshes
@@ -49,7 +51,13 @@ OBSERVED_SHOWN = 600  # observed points per object
 POSES_EVERY = 2  # link and object poses every other control tick (25 Hz); scalars every tick
 FLUSH_EVERY = 1000  # ticks of series kept before they are sent (20 s of simulated time)
 # The arm's links and whichever hand it carries (the Franka hand and fingers, or the cup).
-ROBOT_BODIES = names.LINKS + (names.HAND, *names.FINGERS, names.SUCTION_TOOL, names.SUCTION_CUP)
+ROBOT_BODIES = names.LINKS + (
+    names.HAND,
+    *names.FINGERS,
+    names.SUCTION_TOOL,
+    names.SUCTION_CUP,
+    names.HAND_CAMERA_BODY,
+)
 
 
 def _robot_bodies(model: mujoco.MjModel) -> list[str]:
@@ -221,22 +229,32 @@ class Recorder:
             return
         self.series.flush()  # a live viewer is up to date at every perception
         self.rec.log("world/camera", _transform(frame.camera_to_world))
-        intr = frame.intrinsics
-        self.rec.log(
-            "world/camera/image",
-            rr.Pinhole(
-                image_from_camera=frame.K,
-                resolution=[intr.width, intr.height],
-                camera_xyz=rr.ViewCoordinates.RDF,  # OpenCV: x right, y down, z forward
-                image_plane_distance=0.25,
-            ),
-        )
-        self.rec.log("world/camera/image/rgb", rr.Image(frame.rgb))
-        self.rec.log("world/camera/image/depth", rr.DepthImage(frame.depth, meter=1.0))
+        self._image("world/camera/image", frame, rr.ViewCoordinates.RDF)  # OpenCV axes
         self.rec.log(
             "world/camera/image/segmentation",
             rr.SegmentationImage(frame.segmentation.astype(np.uint16), opacity=0.45),
         )
+
+    @timed("recording")
+    def hand_camera(self, frame: Frame) -> None:
+        """What the hand camera saw; its pinhole hangs from its body, whose axes are MuJoCo's
+        camera axes (x right, y up, z back), so the frustum follows the hand."""
+        if self.enabled:
+            self._image(HAND_IMAGE, frame, rr.ViewCoordinates.RUB)
+
+    def _image(self, entity: str, frame: Frame, axes: rr.ViewCoordinates) -> None:
+        intr = frame.intrinsics
+        self.rec.log(
+            entity,
+            rr.Pinhole(
+                image_from_camera=frame.K,
+                resolution=[intr.width, intr.height],
+                camera_xyz=axes,
+                image_plane_distance=0.25 if entity == "world/camera/image" else 0.08,
+            ),
+        )
+        self.rec.log(f"{entity}/rgb", rr.Image(frame.rgb))
+        self.rec.log(f"{entity}/depth", rr.DepthImage(frame.depth, meter=1.0))
 
     @timed("recording")
     def observed(self, name: str, points_world: np.ndarray) -> None:

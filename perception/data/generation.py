@@ -66,7 +66,10 @@ def _render_one(job: tuple) -> tuple[int, dict[str, bytes], dict]:
 
     rand = Randomization.full() if randomize else Randomization()
     rand = dataclasses.replace(rand, textures=textures)
-    with build_scene(scene, seed=frame_seed(seed, index), models=models, randomization=rand) as s:
+    # Without the hand camera, whose housing the fixed camera would see: a seed's frames stay
+    # the ones it made before the camera was mounted.
+    options = {"randomization": rand, "hand_camera": False}
+    with build_scene(scene, seed=frame_seed(seed, index), models=models, **options) as s:
         frame = s.render(amodal=True)
     files, entry = bop.encode_frame(index % FRAMES_PER_SCENE, frame)
     return index, files, entry

@@ -20,6 +20,9 @@ SUCTION_TOOL = "suction_tool"
 SUCTION_CUP = "suction_cup"
 SUCTION_ACTUATOR = "suction"
 HANDS = ("franka", "suction")
+# The RGB-D camera on the flange (scenes.robot.hand_camera), whichever tool it carries.
+HAND_CAMERA = "hand_rgbd"
+HAND_CAMERA_BODY = "hand_camera"
 
 # Franka's ready pose with the fingers open (panda.md).
 HOME_ARM_QPOS = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, np.pi / 2, -np.pi / 4])
