@@ -72,7 +72,13 @@ def collision_geoms(model: mujoco.MjModel, bodies: tuple[str, ...]) -> list[int]
 
 # The tool on the flange (whichever hand is mounted) and the wrist behind it: what the IK keeps
 # away from obstacles, and what the planner checks against the table.
-TOOL_BODIES = (names.HAND, *names.FINGERS, names.SUCTION_TOOL, names.SUCTION_CUP)
+TOOL_BODIES = (
+    names.HAND,
+    *names.FINGERS,
+    names.SUCTION_TOOL,
+    names.SUCTION_CUP,
+    names.HAND_CAMERA_BODY,  # the camera's housing beside the tool
+)
 WRIST_BODIES = ("link7", "link6")
 
 

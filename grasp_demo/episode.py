@@ -16,7 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from grasp_demo import ambiguity
+from grasp_demo import ambiguity, second_look
 from grasp_demo.ambiguity import AmbiguityConfig
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig, collision_geoms
 from grasp_demo.grasps import GraspSet
@@ -26,7 +26,10 @@ from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
 from grasp_demo.recording import Recorder, RecordingOptions
 from grasp_demo.resources import Resources
+from grasp_demo.second_look import SecondLookConfig
 from perception.geometry import metrics
+from perception.verification import multiview
+from perception.verification.score import Observation
 from scenes import build_scene
 from scenes.profiling import phase
 from scenes.robot import names
@@ -60,17 +63,21 @@ class EpisodeConfig:
     success_height: float = 0.10
     hold_time: float = 2.0
     max_attempts: int = 3  # per object: after a failed attempt, perceive again, try the next plan
+    # Where a target's verified pose is ambiguous, look again with the hand camera from the view
+    # that tells the rival poses apart, and verify against both views (grasp_demo.second_look).
+    second_look: bool = False
     ambiguity: AmbiguityConfig = field(default_factory=AmbiguityConfig)
+    look: SecondLookConfig = field(default_factory=SecondLookConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
     def plain(self) -> dict:
         """The configuration as an episode's summary records it (JSON values; the controller's,
-        planner's and ambiguity's settings left out)."""
+        planner's, ambiguity's and second look's settings left out)."""
         return {
             k: _plain(v)
             for k, v in asdict(self).items()
-            if k not in ("controller", "planner", "ambiguity")
+            if k not in ("controller", "planner", "ambiguity", "look")
         }
 
 
@@ -91,6 +98,11 @@ class PickRecord:
     twist: float | None = None  # the weight's torque about the hand's weakest axis there, N m
     earlier: list[str] = field(default_factory=list)  # the outcomes of the attempts before
     rivals: int = 0  # an ambiguous pose: the other hypotheses every grasp had to suit
+    # The second look, where one was taken: the rivals before it, the view's disagreement, its
+    # wall time; "" where none was needed, else why none was taken or what it found.
+    look: str = ""
+    rivals_before_look: int = 0
+    look_seconds: float = 0.0
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
     sim_seconds: float = 0.0
     hand: str = "franka"  # the hand of the last attempt
@@ -287,6 +299,7 @@ class Episode:
         """Every detection's observed points in the world, the pose source's estimates of the
         objects on the table, and why objects seen too little were not perceived."""
         found, unseen = self.masks(frame)
+        self._masks = found
         in_scene = {o.name for o in self.scene.objects}
         # A learned mask may name an object that is not on the table (a false detection): it is
         # no pick target, but what it covers is still something for the hand to avoid.
@@ -347,6 +360,12 @@ class Episode:
         if name in result.verification:
             record.score = float(result.verification[name].score)
             record.confident = bool(result.confident[name])
+        if self.cfg.second_look and result.confident.get(name) is False:
+            self._second_look(record, obj, frame, result)
+            est = result.poses[name]
+            self._score(record, obj, est, true)
+            record.score = float(result.verification[name].score)
+            record.confident = bool(result.confident[name])
         grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         allowed = None
@@ -385,6 +404,65 @@ class Episode:
         record.twist = float(self.hand.twist(plan.grasp[None], obj.model, est)[0])
         self._execute(record, obj, plan)
         return self._finish(record, start, sim0)
+
+    def _second_look(self, record: PickRecord, obj, frame, result: PoseResult) -> None:
+        """Look at the target again from the view that tells its rival poses apart, and verify
+        against both views; `result` then holds the new pose, verification and confidence."""
+        start, name = time.perf_counter(), obj.name
+        with phase("second look"):
+            c2w = frame.camera_to_world
+            v = result.verification[name]
+            rivals = ambiguity.rivals(v, c2w, obj.model.points, self.cfg.ambiguity)
+            record.rivals_before_look = len(rivals)
+            record.look = self._look(obj, frame, result, [result.poses[name], *rivals])
+        record.look_seconds = time.perf_counter() - start
+
+    def _look(self, obj, frame, result: PoseResult, poses: list[np.ndarray]) -> str:
+        name, verifier = obj.name, self.pose_source.verifier.model(obj.name)
+        if len(poses) < 2:
+            return "no rival pose to tell apart"
+        placed = [(self.scene.object(k).names.body, T) for k, T in result.poses.items()]
+        view = second_look.choose_view(
+            verifier.model,
+            poses,
+            self.scene.intrinsics_of(names.HAND_CAMERA),
+            lambda cam: self._reach_view(cam, placed),
+            self.cfg.look,
+        )
+        if view is None:
+            return "no reachable view tells the poses apart"
+        self.ctl.move_joints(view.q[self.ctl.arm_qpos])
+        seen = self.scene.render(camera=names.HAND_CAMERA)
+        self.recorder.hand_camera(seen)
+        if self.masks.kind == "oracle":
+            mask = self.masks(seen)[0].get(name)
+        else:  # the network does not serve the close-up: the poses in the running say where
+            mask = second_look.pose_mask(verifier.model, poses, seen)
+        if mask is None or mask.sum() < 50:
+            return "the hand camera did not see it"
+        views = [
+            multiview.View(Observation.from_frame(f.rgb, f.depth, m, f.K), f.camera_to_world)
+            for f, m in ((frame, self._masks[name]), (seen, mask))
+        ]
+        verified, _ = multiview.verify_views(verifier, views, poses)
+        result.verification[name] = verified
+        result.confident[name] = verified.confident
+        m2c = np.eye(4)
+        m2c[:3, :3], m2c[:3, 3] = verified.R, verified.t
+        result.poses[name] = frame.camera_to_world @ m2c
+        return f"looked from a view {view.disagreement:.2f} apart"
+
+    def _reach_view(self, camera_to_world: np.ndarray, placed) -> np.ndarray | None:
+        """The configuration that puts the hand camera at `camera_to_world`, clear of the table
+        and of the objects at their estimated poses; None if there is none."""
+        tcp_to_camera = np.linalg.inv(self.ctl.tcp_pose()) @ self.scene.camera_pose(
+            names.HAND_CAMERA
+        )
+        target = camera_to_world @ np.linalg.inv(tcp_to_camera)
+        q = self.planner.reachable(self.scene.data.qpos.copy(), target)
+        if q is None or not self.planner.clear_of_table(q):
+            return None
+        return q if self.planner.clear_of_objects(q, self.planner.hand_geoms, placed) else None
 
     def pick_with_retries(self, name: str) -> PickRecord:
         """Attempts until one succeeds, the object leaves the table, no other plan is left, or

@@ -51,6 +51,7 @@ class EvaluationConfig:
     robot: str = "embedded"
     hand: str = "franka"
     hand_camera: bool = True
+    second_look: bool = False
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None
@@ -61,6 +62,8 @@ class EvaluationConfig:
     progress: bool = True
 
     def episode_configs(self) -> list[EpisodeConfig]:
+        """Every episode to run: each seed under every pose source, and with `second_look` each
+        verified source both without the look and with it, on the same seeds."""
         return [
             EpisodeConfig(
                 scene=self.scene,
@@ -71,6 +74,7 @@ class EvaluationConfig:
                 robot=self.robot,
                 hand=self.hand,
                 hand_camera=self.hand_camera,
+                second_look=look,
                 checkpoint=self.checkpoint,
                 refiner=self.refiner,
                 masks=self.masks,
@@ -78,8 +82,14 @@ class EvaluationConfig:
                 max_attempts=self.max_attempts,
             )
             for source in self.pose_sources
+            for look in ((False, True) if self.second_look and "verify" in source else (False,))
             for k in range(self.episodes)
         ]
+
+
+def label(config: dict) -> str:
+    """An episode's row in the report: its pose source, and whether it took second looks."""
+    return config["pose_source"] + (" + second look" if config.get("second_look") else "")
 
 
 def _key(config: dict) -> str:
@@ -210,7 +220,7 @@ def _object_row(picks: list[dict], errors: list[float]) -> dict:
 def aggregate(episodes: list[dict]) -> dict:
     by_source: dict[str, list[dict]] = defaultdict(list)
     for ep in episodes:
-        by_source[ep["config"]["pose_source"]].append(ep)
+        by_source[label(ep["config"])].append(ep)
     out = {}
     for source, eps in by_source.items():
         per_obj: dict[str, list[dict]] = defaultdict(list)
@@ -236,6 +246,16 @@ def aggregate(episodes: list[dict]) -> dict:
             "failure_reasons": dict(reasons.most_common()),
             "failed_attempts": dict(attempt_failures.most_common()),
             "seconds_per_episode": float(np.mean([e["wall_seconds"] for e in eps])),
+            # verified sources: the targets whose pose was still ambiguous when planned, and
+            # what the second looks cost
+            "ambiguous_when_planned": _rate(
+                sum(p.get("confident") is False for p in every),
+                sum(p.get("confident") is not None for p in every),
+            ),
+            "second_looks": sum(bool(p.get("look")) for p in every),
+            "look_seconds_per_episode": float(
+                np.mean([sum(p.get("look_seconds", 0.0) for p in e["picks"]) for e in eps])
+            ),
         }
     return out
 
@@ -277,6 +297,22 @@ def markdown(results: dict, title: str) -> str:
             f"{o['no_grasp']} | {o['not_perceived']} | "
             f"{o['left_the_table']} | {r['episodes']} | {r['seconds_per_episode']:.1f} |"
         )
+    verified = [src for src in sources if results[src]["ambiguous_when_planned"]["n"]]
+    if verified:
+        lines += [
+            "",
+            "Verified poses: the targets whose pose was still ambiguous when the grasp was "
+            "planned (of those perceived), the second looks taken, and their wall time:",
+            "",
+            "| pose source | ambiguous when planned | second looks | look s per episode |",
+            "|---|---|---:|---:|",
+        ]
+        for src in verified:
+            r = results[src]
+            lines.append(
+                f"| {src} | {_interval(r['ambiguous_when_planned'])} | {r['second_looks']} | "
+                f"{r['look_seconds_per_episode']:.2f} |"
+            )
     if any(len(results[src]["overall"].get("picked_by", {})) > 1 for src in sources):
         lines += [
             "",

@@ -126,6 +126,11 @@ class PoseSource:
                     np.asarray(pts), np.asarray(mesh.face_normals[face])
                 )
 
+    @property
+    def verifier(self):
+        """The PoseVerifier of a verified source (None for the others)."""
+        return self._verifier
+
     def estimate(self, frame: Frame, masks: dict[str, np.ndarray]) -> PoseResult:
         if self.kind == "oracle":
             return PoseResult(

@@ -72,6 +72,12 @@ def parser() -> argparse.ArgumentParser:
         "hand left on the table",
     )
     p.add_argument(
+        "--second-look",
+        action="store_true",
+        help="where a target's verified pose is ambiguous, look again with the hand camera from "
+        "the view that tells the rival poses apart, and verify against both views",
+    )
+    p.add_argument(
         "--no-hand-camera",
         action="store_true",
         help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
@@ -148,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         robot=args.robot,
         hand=args.hand,
         hand_camera=not args.no_hand_camera,
+        second_look=args.second_look,
         models=args.models,
         checkpoint=args.checkpoint,
         refiner=args.refiner,

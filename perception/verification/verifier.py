@@ -152,16 +152,23 @@ class ModelVerifier:
         Rs, ts = np.stack([R for R, _ in poses]), np.stack([t for _, t in poses])
         return self._scored_many(obs, Rs, ts, ["symmetry"] * len(poses))
 
-    def hypotheses(self, obs: Observation, starts: list[tuple[np.ndarray, np.ndarray]]):
-        """Every hypothesis, polished on a subsample and scored, best first."""
+    def hypotheses(
+        self,
+        obs: Observation,
+        starts: list[tuple[np.ndarray, np.ndarray]],
+        coarse: bool | None = None,
+    ):
+        """Every hypothesis, polished on a subsample and scored, best first; `coarse` (default:
+        the configuration's) adds ICP's coarse starts."""
         cfg = self.cfg
+        coarse = cfg.coarse if coarse is None else coarse
         rng = np.random.default_rng(0)
         sub = obs.points[rng.permutation(len(obs.points))[: cfg.screen_points]]
         seeds = list(starts)
         origins = ["start"] * len(seeds)
-        if cfg.coarse or not starts:
-            coarse = self._coarse_starts(sub[: cfg.coarse_points])
-            seeds, origins = seeds + coarse, origins + ["coarse"] * len(coarse)
+        if coarse or not starts:
+            found = self._coarse_starts(sub[: cfg.coarse_points])
+            seeds, origins = seeds + found, origins + ["coarse"] * len(found)
         ranked = self._polish_all(obs, sub, seeds, origins)
         ranked.sort(key=lambda h: h.score.total, reverse=True)
         ranked += self._twins(obs, ranked)

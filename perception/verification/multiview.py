@@ -1,0 +1,88 @@
+"""Verification against several views at once: pose hypotheses in the world frame, each scored
+in every camera that saw the object (its depth, mask and colour in that camera's own frame),
+the scores averaged (so that a margin means what it means for one view: the confidence margin
+was chosen on single views).
+
+A pose that one view cannot tell from its rivals (a mug whose handle is hidden, a bowl turned
+about its axis) is often plain from another: the hypotheses of every view are pooled, each is
+scored in all of them, and the best total wins; its margin is to the best total of a pose
+more than `distinct` away, as for one view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from perception.verification.score import Observation, score_many
+from perception.verification.verifier import Hypothesis, ModelVerifier, Verification
+
+
+@dataclass(frozen=True)
+class View:
+    """What one camera saw of the object, and where the camera was (4x4 camera-to-world)."""
+
+    observation: Observation
+    camera_to_world: np.ndarray
+
+
+def _in_camera(T_world: np.ndarray, camera_to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    T = np.linalg.inv(camera_to_world) @ T_world
+    return T[:3, :3], T[:3, 3]
+
+
+def _world(R: np.ndarray, t: np.ndarray, camera_to_world: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return camera_to_world @ T
+
+
+def verify_views(
+    verifier: ModelVerifier, views: list[View], starts: list[np.ndarray], polish: int = 4
+) -> tuple[Verification, list[float]]:
+    """The best pose over all `views` from `starts` (4x4 model-to-world) by its mean score over
+    the views, as a Verification in the first view's camera frame (as one view's verification
+    is), and each view's score of it. Each view polishes the starts by ICP on its own points
+    and keeps its `polish` best; every pose kept is then scored in every view."""
+    if not views:
+        raise ValueError("verification needs at least one view")
+    pool: list[np.ndarray] = [np.asarray(T, dtype=float) for T in starts]
+    for view in views:
+        if len(view.observation.points) < 6:
+            continue  # a view that saw too little of it only scores
+        c2w = view.camera_to_world
+        local = [_in_camera(T, c2w) for T in starts]
+        ranked = verifier.hypotheses(view.observation, local, coarse=False)[:polish]
+        pool += [_world(h.R, h.t, c2w) for h in ranked]
+    totals = np.zeros(len(pool))
+    per_view = []
+    for view in views:
+        poses = [_in_camera(T, view.camera_to_world) for T in pool]
+        Rs, ts = np.stack([R for R, _ in poses]), np.stack([t for _, t in poses])
+        scores = score_many(
+            verifier.model, view.observation, Rs, ts, verifier.cfg.score, verifier.fast.tree
+        )
+        per_view.append(scores)
+        totals += np.array([s.total for s in scores]) / len(views)
+    order = np.argsort(-totals, kind="stable")
+    first = views[0].camera_to_world
+    ranked = []
+    for k in order:
+        R, t = _in_camera(pool[k], first)
+        ranked.append(Hypothesis(R, t, replace(per_view[0][k], total=float(totals[k])), "views"))
+    best = ranked[0]
+    far = verifier._distances(best, ranked[1:]) > verifier.cfg.distinct
+    others = [h.score.total for h, f in zip(ranked[1:], far, strict=True) if f]
+    margin = best.score.total - max(others) if others else float("inf")
+    explains = min(best.score.silhouette, best.score.fitness) >= verifier.cfg.explains
+    verification = Verification(
+        best.R,
+        best.t,
+        float(best.score.total),
+        float(margin),
+        bool(margin > verifier.cfg.margin and explains),
+        ranked,
+        bool(explains),
+    )
+    return verification, [float(s[order[0]].total) for s in per_view]
