@@ -18,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+from grasp_demo import second_look
 from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import POSE_SOURCES
@@ -39,17 +40,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--refiner", type=Path)
     p.add_argument("--robot", default="embedded")
     p.add_argument("--hand", default="franka", choices=HAND_CHOICES)
-    p.add_argument(
-        "--second-look",
-        action="store_true",
-        help="where a target's verified pose is ambiguous, look again with the hand camera from "
-        "the view that tells the rival poses apart, and verify against both views",
-    )
-    p.add_argument(
-        "--no-hand-camera",
-        action="store_true",
-        help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
-    )
+    second_look.add_arguments(p)
     p.add_argument(
         "--masks",
         default="learned",

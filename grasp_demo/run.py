@@ -22,6 +22,7 @@ import sys
 from contextlib import nullcontext
 from pathlib import Path
 
+from grasp_demo import second_look
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.recording import sinks
@@ -71,17 +72,7 @@ def parser() -> argparse.ArgumentParser:
         help="the Panda's end effector; franka+suction: a tool change to the cup for what the "
         "hand left on the table",
     )
-    p.add_argument(
-        "--second-look",
-        action="store_true",
-        help="where a target's verified pose is ambiguous, look again with the hand camera from "
-        "the view that tells the rival poses apart, and verify against both views",
-    )
-    p.add_argument(
-        "--no-hand-camera",
-        action="store_true",
-        help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
-    )
+    second_look.add_arguments(p)
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     sinks.add_arguments(p)
     p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")

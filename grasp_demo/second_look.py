@@ -13,12 +13,28 @@ reachable without coming near the table or an object; none is worth the trip bel
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from scenes.camera import CameraIntrinsics, look_at
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """`--second-look` and `--no-hand-camera`, for the commands that run episodes."""
+    p.add_argument(
+        "--second-look",
+        action="store_true",
+        help="where a target's verified pose is ambiguous, look again with the hand camera from "
+        "the view that tells the rival poses apart, and verify against both views",
+    )
+    p.add_argument(
+        "--no-hand-camera",
+        action="store_true",
+        help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
+    )
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from grasp_demo import evaluate
-from grasp_demo.evaluation import JOURNAL, EvaluationConfig, read_journal, run_episodes
+from grasp_demo.evaluation import JOURNAL, EvaluationConfig, label, read_journal, run_episodes
 
 pytestmark = pytest.mark.slow
 
@@ -78,3 +78,15 @@ def test_an_unusable_ray_cluster_is_refused_before_anything_starts(
         evaluate.main(["--ray", "--out", out])
     assert e.value.code == 2 and 'pip install -e ".[cluster]"' in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_second_look_runs_each_verified_source_with_and_without_it_on_the_same_seeds():
+    cfg = EvaluationConfig(
+        episodes=3, seed=7, pose_sources=("oracle", "icp+verify"), second_look=True
+    )
+    jobs = [(j.pose_source, j.second_look, j.seed) for j in cfg.episode_configs()]
+    assert jobs == [("oracle", False, s) for s in (7, 8, 9)] + [
+        ("icp+verify", look, s) for look in (False, True) for s in (7, 8, 9)
+    ]
+    assert label({"pose_source": "icp+verify", "second_look": True}) == "icp+verify + second look"
+    assert label({"pose_source": "oracle"}) == "oracle"  # journals from before the option
