@@ -214,6 +214,10 @@ class Episode:
         self.recorder.object_poses(
             {o.name: self.scene.object_pose(o.name) for o in self.scene.objects}
         )
+        if self.recorder.enabled and names.HAND_CAMERA in self.scene.other_cameras:
+            # Its view at the start; later only where it looks again (a render per pick would
+            # cost a tenth of a pick's time).
+            self.recorder.hand_camera(self.scene.render(camera=names.HAND_CAMERA))
 
     def _attach(self, hand: str) -> None:
         """The controller, hand and planner for the scene's robot as it is now."""
@@ -346,8 +350,6 @@ class Episode:
         self.recorder.set_time(self.scene.data.time)
         frame = self.scene.render()
         self.recorder.camera(frame)
-        if self.recorder.enabled and names.HAND_CAMERA in self.scene.other_cameras:
-            self.recorder.hand_camera(self.scene.render(camera=names.HAND_CAMERA))
         observed, result, unseen = self._perceive(frame)
         true = self.scene.object_pose(name)
         est = result.poses.get(name)

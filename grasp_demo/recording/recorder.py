@@ -8,7 +8,7 @@ time series and summary, under rerun's entity-path conventions.
     world/camera                            the camera's pose; /image its pinhole (K) with rgb,
                                             depth and segmentation (labelled by object) below
     world/robot/hand_camera/image           the hand camera's pinhole, moving with the hand, with
-                                            the rgb and depth it saw at each perception
+                                            the rgb and depth it saw at the start and at each look
     world/observed/<object>                 the object's back-projected points
     world/estimates/<object>                the estimated pose: the model as a red wireframe
     world/hypotheses/<object>               verification's hypotheses as boxes labelled with
