@@ -90,6 +90,7 @@ class PickRecord:
     translation_error: float | None = None
     rotation_error_deg: float | None = None
     score: float | None = None  # verified pose sources: the pose's verification score
+    margin: float | None = None  # and its margin to the best other pose (None: no other)
     confident: bool | None = None  # verified pose sources: False when the pose is ambiguous
     lift: float | None = None  # how far the object rose, metres
     attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
@@ -361,12 +362,14 @@ class Episode:
         self._score(record, obj, est, true)
         if name in result.verification:
             record.score = float(result.verification[name].score)
+            record.margin = _finite(result.verification[name].margin)
             record.confident = bool(result.confident[name])
         if self.cfg.second_look and result.confident.get(name) is False:
             self._second_look(record, obj, frame, result)
             est = result.poses[name]
             self._score(record, obj, est, true)
             record.score = float(result.verification[name].score)
+            record.margin = _finite(result.verification[name].margin)
             record.confident = bool(result.confident[name])
         grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
@@ -433,8 +436,12 @@ class Episode:
         )
         if view is None:
             return "no reachable view tells the poses apart"
+        before = self.scene.data.qpos[self.ctl.arm_qpos].copy()
         self.ctl.move_joints(view.q[self.ctl.arm_qpos])
         seen = self.scene.render(camera=names.HAND_CAMERA)
+        # Back to where the arm was: the grasps are planned from there, as without the look
+        # (from the view, the IK found fewer of them reachable).
+        self.ctl.move_joints(before)
         self.recorder.hand_camera(seen)
         if self.masks.kind == "oracle":
             mask = self.masks(seen)[0].get(name)
@@ -446,7 +453,7 @@ class Episode:
             multiview.View(Observation.from_frame(f.rgb, f.depth, m, f.K), f.camera_to_world)
             for f, m in ((frame, self._masks[name]), (seen, mask))
         ]
-        verified, _ = multiview.verify_views(verifier, views, poses)
+        verified, _ = multiview.verify_views(verifier, views, poses, margin=self.cfg.look.margin)
         result.verification[name] = verified
         result.confident[name] = verified.confident
         m2c = np.eye(4)
@@ -612,3 +619,7 @@ class Episode:
             self.viewer.close()
         self.scene.close()
         return result
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None

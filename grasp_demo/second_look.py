@@ -46,6 +46,9 @@ class SecondLookConfig:
     tolerance: float = 0.01  # metres: depths closer than this agree
     min_disagreement: float = 0.05
     max_tries: int = 12  # views checked for reach (an IK solve each) before giving up
+    # The score margin (mean over the two views) above which the pose is confident; None: the
+    # one view's (0.3).
+    margin: float | None = None
 
 
 @dataclass(frozen=True)

@@ -39,12 +39,17 @@ def _world(R: np.ndarray, t: np.ndarray, camera_to_world: np.ndarray) -> np.ndar
 
 
 def verify_views(
-    verifier: ModelVerifier, views: list[View], starts: list[np.ndarray], polish: int = 4
+    verifier: ModelVerifier,
+    views: list[View],
+    starts: list[np.ndarray],
+    polish: int = 4,
+    margin: float | None = None,
 ) -> tuple[Verification, list[float]]:
     """The best pose over all `views` from `starts` (4x4 model-to-world) by its mean score over
     the views, as a Verification in the first view's camera frame (as one view's verification
     is), and each view's score of it. Each view polishes the starts by ICP on its own points
-    and keeps its `polish` best; every pose kept is then scored in every view."""
+    and keeps its `polish` best; every pose kept is then scored in every view. `margin`: the
+    confidence margin (default: the one-view verifier's)."""
     if not views:
         raise ValueError("verification needs at least one view")
     pool: list[np.ndarray] = [np.asarray(T, dtype=float) for T in starts]
@@ -74,14 +79,15 @@ def verify_views(
     best = ranked[0]
     far = verifier._distances(best, ranked[1:]) > verifier.cfg.distinct
     others = [h.score.total for h, f in zip(ranked[1:], far, strict=True) if f]
-    margin = best.score.total - max(others) if others else float("inf")
+    gap = best.score.total - max(others) if others else float("inf")
     explains = min(best.score.silhouette, best.score.fitness) >= verifier.cfg.explains
+    needed = verifier.cfg.margin if margin is None else margin
     verification = Verification(
         best.R,
         best.t,
         float(best.score.total),
-        float(margin),
-        bool(margin > verifier.cfg.margin and explains),
+        float(gap),
+        bool(gap > needed and explains),
         ranked,
         bool(explains),
     )
