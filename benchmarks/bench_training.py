@@ -38,7 +38,7 @@ from perception.training.pose_training import pose_loss  # noqa: E402
 N_OBJECTS = 21
 
 
-def _step_fn(crop: int, batch: int, points: int):
+def _step_fn(crop: int, batch: int, points: int, bf16: bool = False):
     torch.manual_seed(0)
     enc = EncoderConfig(crop=crop, n_points=points).__dict__
     net = registry.build("wposenet", {"n_objects": N_OBJECTS, "encoder": enc}).train()
@@ -46,8 +46,11 @@ def _step_fn(crop: int, batch: int, points: int):
     opt = _optimizer(net)
     b = random_batch(batch, crop, points, N_OBJECTS)
 
+    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16)
+
     def step() -> float:
-        loss, _ = pose_loss("wposenet", net, b, {"lambda_dcm": 1.0})
+        with autocast:
+            loss, _ = pose_loss("wposenet", net, b, {"lambda_dcm": 1.0})
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -62,8 +65,8 @@ def _optimizer(net: torch.nn.Module) -> torch.optim.Optimizer:
     return make(net, 1e-3) if make else torch.optim.Adam(net.parameters(), 1e-3)
 
 
-def rate(crop: int, batch: int, points: int, steps: int) -> dict:
-    step = _step_fn(crop, batch, points)
+def rate(crop: int, batch: int, points: int, steps: int, bf16: bool = False) -> dict:
+    step = _step_fn(crop, batch, points, bf16)
     for _ in range(3):
         step()
     times = []
@@ -90,13 +93,16 @@ def where(crop: int, batch: int, points: int, top: int = 12) -> list[dict]:
     ]
 
 
-def loss_curve(data: Path, steps: int, seed: int, threads: int, every: int = 20) -> list[dict]:
+def loss_curve(
+    data: Path, steps: int, seed: int, threads: int, every: int = 20, bf16: bool = False
+) -> list[dict]:
     """The real trainer's logged loss for `steps` steps of W-PoseNet at crop 64, batch 16."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "perception.train", "--data", str(data), "--split", "train"]
         cmd += ["--val-split", "", "--model", "wposenet", "--crop", "64", "--batch", "16"]
         cmd += ["--steps", str(steps), "--seed", str(seed), "--threads", str(threads)]
         cmd += ["--log-every", str(every), "--eval-every", str(steps), "--quiet"]
+        cmd += ["--bf16"] if bf16 else []
         subprocess.run([*cmd, "--out", f"{tmp}/run"], check=True, stdout=subprocess.DEVNULL)
         lines = Path(f"{tmp}/run/log.jsonl").read_text().splitlines()
     rows = [json.loads(line) for line in lines]
@@ -110,7 +116,7 @@ def loss_curve(data: Path, steps: int, seed: int, threads: int, every: int = 20)
 def _curves(args: argparse.Namespace) -> dict:
     out = {}
     for seed in args.curve_seeds:
-        rows = loss_curve(args.curve, args.curve_steps, seed, args.threads)
+        rows = loss_curve(args.curve, args.curve_steps, seed, args.threads, bf16=args.bf16)
         tail = [r["loss"] for r in rows[len(rows) * 2 // 3 :]]
         out[str(seed)] = {"rows": rows, "last_third_mean_loss": float(np.mean(tail))}
         print(f"seed {seed}: mean loss over the last third {np.mean(tail):.4f}")
@@ -126,6 +132,9 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--points", type=int, default=500)
     p.add_argument("--steps", type=int, default=12)
+    p.add_argument(
+        "--bf16", action="store_true", help="bf16 autocast, as `perception.train --bf16`"
+    )
     p.add_argument("--curve", type=Path, help="a BOP data root with a train split")
     p.add_argument("--curve-steps", type=int, default=300)
     p.add_argument("--curve-seeds", type=int, nargs="+", default=[0, 1])
@@ -133,7 +142,7 @@ def main(argv: list[str] | None = None) -> dict:
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.set_flush_denormal(True)
-    rows = {c: rate(c, args.batch, args.points, args.steps) for c in args.crops}
+    rows = {c: rate(c, args.batch, args.points, args.steps, args.bf16) for c in args.crops}
     ops = where(args.crops[0], args.batch, args.points) if args.crops else []
     result = {
         "benchmark": "training",
@@ -146,7 +155,8 @@ def main(argv: list[str] | None = None) -> dict:
             "torch": torch.__version__,
             "python": platform.python_version(),
         },
-        "wposenet_fp32": {str(c): r for c, r in rows.items()},
+        "precision": "bf16" if args.bf16 else "fp32",
+        "wposenet_fp32" if not args.bf16 else "wposenet_bf16": {str(c): r for c, r in rows.items()},
         "profile_crop": args.crops[0] if args.crops else None,
         "profile": ops,
     }
@@ -155,7 +165,8 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"machine: {result['machine']}, {args.threads} thread(s), batch {args.batch}")
     for c, r in rows.items():
         print(
-            f"W-PoseNet fp32, crop {c}: {r['samples_per_s']:.1f} samples/s ({r['step_ms']:.0f} ms)"
+            f"W-PoseNet {'bf16' if args.bf16 else 'fp32'}, crop {c}: {r['samples_per_s']:.1f} "
+            f"samples/s ({r['step_ms']:.0f} ms)"
         )
     if ops:
         print(f"where a step goes (crop {args.crops[0]}, self CPU time):")
