@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -18,7 +17,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from report import cpu_name, write_json  # noqa: E402
+from report import median_ms, torch_machine, write_json  # noqa: E402
 
 from perception.nn import (
     predict,  # noqa: E402
@@ -48,17 +47,6 @@ def random_batch(b: int, crop: int, n: int, n_obj: int) -> dict:
     }
 
 
-def _median_ms(fn, repeats: int, warmup: int = 5) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1000 * float(np.median(times))
-
-
 def _latencies(args, enc: dict, n_obj: int) -> dict:
     """Batch-1 inference per object, alone and with two refiner iterations."""
     nets = {
@@ -72,13 +60,13 @@ def _latencies(args, enc: dict, n_obj: int) -> dict:
         net.eval().to(memory_format=torch.channels_last)
         params = sum(p.numel() for p in net.parameters()) / 1e6
         with torch.no_grad():
-            alone = _median_ms(lambda net=net: predict.estimate(net, one), args.repeats)
+            alone = median_ms(lambda net=net: predict.estimate(net, one), args.repeats)
 
             def with_refiner(net=net):
                 R, t, _, emb = predict.estimate(net, one)
                 predict.refine(refiner, one, emb, R, t, 2)
 
-            refined = _median_ms(with_refiner, args.repeats)
+            refined = median_ms(with_refiner, args.repeats)
         rows[name] = {
             "params_M": params,
             "ms_per_object": alone,
@@ -100,7 +88,7 @@ def _pose_train_rate(args, enc: dict, n_obj: int, arch: str, batch: int, bf16: b
         loss.backward()
         opt.step()
 
-    ms = _median_ms(step, max(5, args.repeats // 3), warmup=2)
+    ms = median_ms(step, max(5, args.repeats // 3), warmup=2)
     return batch / (ms / 1000)
 
 
@@ -120,7 +108,7 @@ def _refiner_train_rate(args, n_obj: int) -> float:
         loss.backward()
         ref_opt.step()
 
-    return 16 / (_median_ms(ref_step, 10, 2) / 1000)
+    return 16 / (median_ms(ref_step, 10, 2) / 1000)
 
 
 def _verification_ms(repeats: int) -> dict[str, float]:
@@ -205,12 +193,7 @@ def main(argv: list[str] | None = None) -> dict:
         "width": args.width,
         "crop": args.crop,
         "points": args.points,
-        "machine": {
-            "cpu": cpu_name(),
-            "cores": os.cpu_count(),
-            "torch": torch.__version__,
-            "python": platform.python_version(),
-        },
+        "machine": torch_machine(),
         "latency_batch1": rows,
         "training_samples_per_s": training,
         "segmentation_ms_per_640x480_frame": seg_ms["guided_filter"],
@@ -241,7 +224,7 @@ def _segmentation_train_rate(batch: int, size: tuple[int, int]) -> float:
         loss.backward()
         opt.step()
 
-    return batch / (_median_ms(step, 8, warmup=2) / 1000)
+    return batch / (median_ms(step, 8, warmup=2) / 1000)
 
 
 def _segmentation_ms(repeats: int) -> dict[str, float]:

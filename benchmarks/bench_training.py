@@ -16,11 +16,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -28,7 +26,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from bench_perception import random_batch  # noqa: E402
-from report import cpu_name, write_json  # noqa: E402
+from report import median_ms, torch_machine, write_json  # noqa: E402
 
 from perception.nn import registry  # noqa: E402
 from perception.nn.encoder import EncoderConfig  # noqa: E402
@@ -66,15 +64,7 @@ def _optimizer(net: torch.nn.Module) -> torch.optim.Optimizer:
 
 
 def rate(crop: int, batch: int, points: int, steps: int, bf16: bool = False) -> dict:
-    step = _step_fn(crop, batch, points, bf16)
-    for _ in range(3):
-        step()
-    times = []
-    for _ in range(steps):
-        t = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - t)
-    ms = 1000 * float(np.median(times))
+    ms = median_ms(_step_fn(crop, batch, points, bf16), steps, warmup=3)
     return {"step_ms": ms, "samples_per_s": batch / (ms / 1000)}
 
 
@@ -149,12 +139,7 @@ def main(argv: list[str] | None = None) -> dict:
         "threads": args.threads,
         "batch": args.batch,
         "points": args.points,
-        "machine": {
-            "cpu": cpu_name(),
-            "cores": os.cpu_count(),
-            "torch": torch.__version__,
-            "python": platform.python_version(),
-        },
+        "machine": torch_machine(),
         "precision": "bf16" if args.bf16 else "fp32",
         "wposenet_fp32" if not args.bf16 else "wposenet_bf16": {str(c): r for c, r in rows.items()},
         "profile_crop": args.crops[0] if args.crops else None,

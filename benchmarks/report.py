@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import json
 import os
+import time
+from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 from scenes.machine import cpu_name  # noqa: F401  (benchmarks import it from here)
 
@@ -15,3 +19,29 @@ def write_json(path: Path, result: dict) -> None:
     tmp.write_text(json.dumps(result, indent=1))
     os.replace(tmp, path)
     print(f"wrote {path}")
+
+
+def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 5) -> float:
+    """The median wall time of `fn()` over `repeats` calls after `warmup` untimed ones, ms."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1000 * float(np.median(times))
+
+
+def torch_machine() -> dict:
+    """The machine a torch benchmark ran on: CPU, cores, torch's and Python's versions."""
+    import platform
+
+    import torch
+
+    return {
+        "cpu": cpu_name(),
+        "cores": os.cpu_count(),
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+    }

@@ -359,15 +359,11 @@ class Episode:
         record = PickRecord(name, "not perceived", why)
         if est is None:
             return self._finish(record, start, sim0)
-        self._score(record, obj, est, true)
-        if name in result.verification:
-            record.score = float(result.verification[name].score)
-            record.margin = _finite(result.verification[name].margin)
-            record.confident = bool(result.confident[name])
         if self.cfg.second_look and result.confident.get(name) is False:
             self._second_look(record, obj, frame, result)
             est = result.poses[name]
-            self._score(record, obj, est, true)
+        self._score(record, obj, est, true)
+        if name in result.verification:
             record.score = float(result.verification[name].score)
             record.margin = _finite(result.verification[name].margin)
             record.confident = bool(result.confident[name])
@@ -427,11 +423,14 @@ class Episode:
         if len(poses) < 2:
             return "no rival pose to tell apart"
         placed = [(self.scene.object(k).names.body, T) for k, T in result.poses.items()]
+        tcp_to_camera = np.linalg.inv(self.ctl.tcp_pose()) @ self.scene.camera_pose(
+            names.HAND_CAMERA
+        )
         view = second_look.choose_view(
             verifier.model,
             poses,
             self.scene.intrinsics_of(names.HAND_CAMERA),
-            lambda cam: self._reach_view(cam, placed),
+            lambda cam: self._reach_view(cam @ np.linalg.inv(tcp_to_camera), placed),
             self.cfg.look,
         )
         if view is None:
@@ -453,21 +452,15 @@ class Episode:
             multiview.View(Observation.from_frame(f.rgb, f.depth, m, f.K), f.camera_to_world)
             for f, m in ((frame, self._masks[name]), (seen, mask))
         ]
-        verified, _ = multiview.verify_views(verifier, views, poses, margin=self.cfg.look.margin)
+        verified = multiview.verify_views(verifier, views, poses, margin=self.cfg.look.margin)
         result.verification[name] = verified
         result.confident[name] = verified.confident
-        m2c = np.eye(4)
-        m2c[:3, :3], m2c[:3, 3] = verified.R, verified.t
-        result.poses[name] = frame.camera_to_world @ m2c
+        result.poses[name] = multiview.world_pose(verified.R, verified.t, frame.camera_to_world)
         return f"looked from a view {view.disagreement:.2f} apart"
 
-    def _reach_view(self, camera_to_world: np.ndarray, placed) -> np.ndarray | None:
-        """The configuration that puts the hand camera at `camera_to_world`, clear of the table
-        and of the objects at their estimated poses; None if there is none."""
-        tcp_to_camera = np.linalg.inv(self.ctl.tcp_pose()) @ self.scene.camera_pose(
-            names.HAND_CAMERA
-        )
-        target = camera_to_world @ np.linalg.inv(tcp_to_camera)
+    def _reach_view(self, target: np.ndarray, placed) -> np.ndarray | None:
+        """The configuration that puts the TCP at `target` (where the hand camera sees from the
+        view), clear of the table and of the objects at their estimated poses; None if none."""
         q = self.planner.reachable(self.scene.data.qpos.copy(), target)
         if q is None or not self.planner.clear_of_table(q):
             return None

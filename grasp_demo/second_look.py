@@ -17,6 +17,7 @@ import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from scenes.camera import CameraIntrinsics, look_at
@@ -56,7 +57,6 @@ class ChosenView:
     camera_to_world: np.ndarray  # 4x4, OpenCV axes
     q: np.ndarray  # the robot's configuration there (nq,)
     disagreement: float
-    tried: int  # views checked for reach before this one
 
 
 def candidate_views(centre: np.ndarray, cfg: SecondLookConfig) -> list[np.ndarray]:
@@ -136,8 +136,6 @@ def pose_mask(model, poses: list[np.ndarray], frame, grow: int = 4, tol: float =
     `tol` of that pose's surface there (what stands in front, or behind, is left out). The
     segmentation network was trained on the fixed camera's views and does not find objects
     in the hand camera's close-ups; the poses in the running are all where the object is."""
-    import cv2
-
     world_to_cam = np.linalg.inv(frame.camera_to_world)
     kernel = np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)
     h, w = frame.depth.shape
@@ -146,10 +144,11 @@ def pose_mask(model, poses: list[np.ndarray], frame, grow: int = 4, tol: float =
         depth, _ = rendered(
             model.points, model.normals, model.colours, world_to_cam @ T, frame.K, (h, w)
         )
-        near = cv2.dilate(np.where(depth > 0, depth, 0).astype(np.float32), kernel)
-        far = -cv2.dilate(np.where(depth > 0, -depth, -np.inf).astype(np.float32), kernel)
+        # the surface's depth range around each pixel, over `grow` pixels (0 / inf: none)
+        deepest = cv2.dilate(np.where(depth > 0, depth, 0).astype(np.float32), kernel)
+        nearest = -cv2.dilate(np.where(depth > 0, -depth, -np.inf).astype(np.float32), kernel)
         d = frame.depth
-        mask |= (d > 0) & (near > 0) & (d > far - tol) & (d < near + tol)
+        mask |= (d > 0) & (deepest > 0) & (d > nearest - tol) & (d < deepest + tol)
     return mask
 
 
@@ -170,10 +169,10 @@ def choose_view(
     views = candidate_views(centre, cfg)
     scores = [disagreement(model, poses, view, K, shape, cfg.tolerance) for view in views]
     best_first = np.argsort(scores, kind="stable")[::-1][: cfg.max_tries]
-    for tried, k in enumerate(best_first):
+    for k in best_first:
         if scores[k] < cfg.min_disagreement:
             return None
         q = reach(views[k])
         if q is not None:
-            return ChosenView(views[k], q, float(scores[k]), tried)
+            return ChosenView(views[k], q, float(scores[k]))
     return None

@@ -14,6 +14,7 @@ from perception.training.recipe import STAGES, Command, commands, missing_inputs
 
 def test_the_recipe_feeds_each_stage_what_the_one_before_wrote():
     todo = commands(Path("d"), Path("r"), extra=("--threads", "1"), weights=Path("w"))
+    assert all(c.weights == Path("w") for c in todo)  # the data and the ablation too
     assert [c.stage for c in todo][:5] == ["data"] * 4 + ["colour"]
     assert [s.name for s in STAGES] == list(dict.fromkeys(c.stage for c in todo))
     by_stage = {c.stage: c.shell() for c in todo}

@@ -66,8 +66,13 @@ def test_the_view_chosen_is_reachable_and_clear_of_the_table_and_the_objects(amb
     placed = [(ep.scene.object(k).names.body, T) for k, T in result.poses.items()]
     model = ep.pose_source.verifier.model(TARGET).model
     intrinsics = ep.scene.intrinsics_of(names.HAND_CAMERA)
+    camera_to_tcp = np.linalg.inv(ep.scene.camera_pose(names.HAND_CAMERA)) @ ep.ctl.tcp_pose()
     view = second_look.choose_view(
-        model, poses, intrinsics, lambda cam: ep._reach_view(cam, placed), ep.cfg.look
+        model,
+        poses,
+        intrinsics,
+        lambda cam: ep._reach_view(cam @ camera_to_tcp, placed),
+        ep.cfg.look,
     )
     assert view is not None and view.disagreement >= ep.cfg.look.min_disagreement
     assert ep.planner.clear_of_table(view.q)

@@ -195,11 +195,10 @@ class _State:
     step: int = 0
     since: int | None = None  # the step its optimiser started at, if not 0 (--continue-from)
 
-    def set_lr(self) -> float:
+    def set_lr(self) -> None:
         lr = self.cfg.lr * cosine_factor(self.step, self.cfg.steps, self.since, self.cfg.warmup)
         for group in self.opt.param_groups:
             group["lr"] = lr
-        return lr
 
     def save(self, name: str) -> None:
         checkpoint.save(

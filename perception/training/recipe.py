@@ -106,7 +106,7 @@ class Command:
     module: str
     argv: tuple[str, ...]
     stop_at: int | None = None  # a training part's last step
-    weights: Path | None = None  # where a training stage's progress is kept
+    weights: Path = PROGRESS  # where the training stages' progress is kept
 
     def shell(self) -> str:
         return " ".join(("python", "-m", self.module, *self.argv))
@@ -133,7 +133,7 @@ def commands(
         for module, args in stage.steps:
             argv = tuple(args.format(data=data, runs=runs, weights=weights).split())
             if module != "perception.train":
-                out.append(Command(stage.name, module, argv))
+                out.append(Command(stage.name, module, argv, weights=weights))
                 continue
             for k in range(1, stage.parts + 1):
                 part = ("--stop-at", str(stage.total * k // stage.parts))
@@ -161,7 +161,7 @@ def missing_inputs(stage: str, weights: Path = PROGRESS) -> list[Path]:
 def run(command: Command, runs: Path, log=print) -> None:
     """Run one command in this process, after checking that what it needs exists; a training
     part already in the kept weights is skipped, and one that ends is exported there."""
-    weights = command.weights or PROGRESS
+    weights = command.weights
     missing = missing_inputs(command.stage, weights)
     if missing:
         raise TrainingError(

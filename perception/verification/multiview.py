@@ -27,12 +27,13 @@ class View:
     camera_to_world: np.ndarray
 
 
-def _in_camera(T_world: np.ndarray, camera_to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    T = np.linalg.inv(camera_to_world) @ T_world
+def _in_camera(T_world: np.ndarray, world_to_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    T = world_to_camera @ T_world
     return T[:3, :3], T[:3, 3]
 
 
-def _world(R: np.ndarray, t: np.ndarray, camera_to_world: np.ndarray) -> np.ndarray:
+def world_pose(R: np.ndarray, t: np.ndarray, camera_to_world: np.ndarray) -> np.ndarray:
+    """The 4x4 model-to-world pose of a model-to-camera (R, t)."""
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
     return camera_to_world @ T
@@ -44,51 +45,34 @@ def verify_views(
     starts: list[np.ndarray],
     polish: int = 4,
     margin: float | None = None,
-) -> tuple[Verification, list[float]]:
+) -> Verification:
     """The best pose over all `views` from `starts` (4x4 model-to-world) by its mean score over
     the views, as a Verification in the first view's camera frame (as one view's verification
-    is), and each view's score of it. Each view polishes the starts by ICP on its own points
-    and keeps its `polish` best; every pose kept is then scored in every view. `margin`: the
-    confidence margin (default: the one-view verifier's)."""
+    is). Each view polishes the starts by ICP on its own points and keeps its `polish` best;
+    every pose kept is then scored in every view. `margin`: the confidence margin (default:
+    the one-view verifier's)."""
     if not views:
         raise ValueError("verification needs at least one view")
+    to_camera = [np.linalg.inv(v.camera_to_world) for v in views]
     pool: list[np.ndarray] = [np.asarray(T, dtype=float) for T in starts]
-    for view in views:
+    for view, w2c in zip(views, to_camera, strict=True):
         if len(view.observation.points) < 6:
             continue  # a view that saw too little of it only scores
-        c2w = view.camera_to_world
-        local = [_in_camera(T, c2w) for T in starts]
+        local = [_in_camera(T, w2c) for T in starts]
         ranked = verifier.hypotheses(view.observation, local, coarse=False)[:polish]
-        pool += [_world(h.R, h.t, c2w) for h in ranked]
+        pool += [world_pose(h.R, h.t, view.camera_to_world) for h in ranked]
     totals = np.zeros(len(pool))
-    per_view = []
-    for view in views:
-        poses = [_in_camera(T, view.camera_to_world) for T in pool]
+    first_view = []
+    for view, w2c in zip(views, to_camera, strict=True):
+        poses = [_in_camera(T, w2c) for T in pool]
         Rs, ts = np.stack([R for R, _ in poses]), np.stack([t for _, t in poses])
         scores = score_many(
             verifier.model, view.observation, Rs, ts, verifier.cfg.score, verifier.fast.tree
         )
-        per_view.append(scores)
+        first_view = first_view or scores
         totals += np.array([s.total for s in scores]) / len(views)
-    order = np.argsort(-totals, kind="stable")
-    first = views[0].camera_to_world
     ranked = []
-    for k in order:
-        R, t = _in_camera(pool[k], first)
-        ranked.append(Hypothesis(R, t, replace(per_view[0][k], total=float(totals[k])), "views"))
-    best = ranked[0]
-    far = verifier._distances(best, ranked[1:]) > verifier.cfg.distinct
-    others = [h.score.total for h, f in zip(ranked[1:], far, strict=True) if f]
-    gap = best.score.total - max(others) if others else float("inf")
-    explains = min(best.score.silhouette, best.score.fitness) >= verifier.cfg.explains
-    needed = verifier.cfg.margin if margin is None else margin
-    verification = Verification(
-        best.R,
-        best.t,
-        float(best.score.total),
-        float(gap),
-        bool(gap > needed and explains),
-        ranked,
-        bool(explains),
-    )
-    return verification, [float(s[order[0]].total) for s in per_view]
+    for k in np.argsort(-totals, kind="stable"):
+        R, t = _in_camera(pool[k], to_camera[0])
+        ranked.append(Hypothesis(R, t, replace(first_view[k], total=float(totals[k])), "views"))
+    return verifier.verdict(ranked[0], ranked[1:], margin)

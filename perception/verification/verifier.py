@@ -190,17 +190,26 @@ class ModelVerifier:
         final = self._scored(obs, res.R, res.t, best.origin)
         if final.score.total < best.score.total:  # the refinement slid off: keep what scored
             final = best
-        far = self._distances(final, ranked[1:]) > cfg.distinct
-        others = [h.score.total for h, f in zip(ranked[1:], far, strict=True) if f]
-        margin = final.score.total - max(others) if others else float("inf")
-        explains = min(final.score.silhouette, final.score.fitness) >= cfg.explains
+        return self.verdict(final, ranked[1:])
+
+    def verdict(
+        self, best: Hypothesis, rest: list[Hypothesis], margin: float | None = None
+    ) -> Verification:
+        """`best` reported with its margin to the best of `rest` that is another pose, confident
+        above `margin` (default: the configuration's) if its model explains the mask."""
+        cfg = self.cfg
+        far = self._distances(best, rest) > cfg.distinct
+        others = [h.score.total for h, f in zip(rest, far, strict=True) if f]
+        gap = best.score.total - max(others) if others else float("inf")
+        explains = min(best.score.silhouette, best.score.fitness) >= cfg.explains
+        needed = cfg.margin if margin is None else margin
         return Verification(
-            final.R,
-            final.t,
-            final.score.total,
-            margin,
-            bool(margin > cfg.margin and explains),
-            [final, *ranked[1:]],
+            best.R,
+            best.t,
+            best.score.total,
+            gap,
+            bool(gap > needed and explains),
+            [best, *rest],
             bool(explains),
         )
 
