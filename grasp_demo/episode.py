@@ -73,12 +73,16 @@ class EpisodeConfig:
 
     def plain(self) -> dict:
         """The configuration as an episode's summary records it (JSON values; the controller's,
-        planner's, ambiguity's and second look's settings left out)."""
-        return {
+        planner's, ambiguity's and second look's settings left out, but for the second look's
+        margin where one is set)."""
+        plain = {
             k: _plain(v)
             for k, v in asdict(self).items()
             if k not in ("controller", "planner", "ambiguity", "look")
         }
+        if self.second_look and self.look.margin is not None:
+            plain["look_margin"] = self.look.margin
+        return plain
 
 
 @dataclass
@@ -92,6 +96,7 @@ class PickRecord:
     score: float | None = None  # verified pose sources: the pose's verification score
     margin: float | None = None  # and its margin to the best other pose (None: no other)
     confident: bool | None = None  # verified pose sources: False when the pose is ambiguous
+    explains: bool | None = None  # and whether its model explains the mask (confidence needs it)
     lift: float | None = None  # how far the object rose, metres
     attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
     first_attempt: str = ""  # the outcome of the first attempt
@@ -367,6 +372,7 @@ class Episode:
             record.score = float(result.verification[name].score)
             record.margin = _finite(result.verification[name].margin)
             record.confident = bool(result.confident[name])
+            record.explains = bool(result.verification[name].explains)
         grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         allowed = None

@@ -65,6 +65,7 @@ def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     for name in ("episodes", "n_objects", "max_attempts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    second_look.check_arguments(p, args.second_look, args.look_margin)
     cluster.check_arguments(p, args.workers, args.ray)
 
 
@@ -89,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             hand=args.hand,
             hand_camera=not args.no_hand_camera,
             second_look=args.second_look,
+            look_margin=args.look_margin,
             masks=args.masks,
             models=args.models,
             max_attempts=args.max_attempts,

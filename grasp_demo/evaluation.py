@@ -22,6 +22,7 @@ import numpy as np
 
 from grasp_demo.episode import EpisodeConfig
 from grasp_demo.episode_worker import episodes_as_they_finish
+from grasp_demo.second_look import SecondLookConfig
 
 OUTPUTS = ("grasp_results.md", "grasp_results.json", "grasp_success.png")
 # Each episode as it finishes, so that a stopped evaluation resumes (not a report: no refusal)
@@ -52,6 +53,7 @@ class EvaluationConfig:
     hand: str = "franka"
     hand_camera: bool = True
     second_look: bool = False
+    look_margin: float | None = None  # the two views' confidence margin (None: one view's)
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None
@@ -75,6 +77,7 @@ class EvaluationConfig:
                 hand=self.hand,
                 hand_camera=self.hand_camera,
                 second_look=look,
+                look=SecondLookConfig(margin=self.look_margin),
                 checkpoint=self.checkpoint,
                 refiner=self.refiner,
                 masks=self.masks,
@@ -253,11 +256,50 @@ def aggregate(episodes: list[dict]) -> dict:
                 sum(p.get("confident") is not None for p in every),
             ),
             "second_looks": sum(bool(p.get("look")) for p in every),
+            "look_margin": eps[0]["config"].get("look_margin", 0.3),
+            "after_a_look": confidence_after_look(every),
             "look_seconds_per_episode": float(
                 np.mean([sum(p.get("look_seconds", 0.0) for p in e["picks"]) for e in eps])
             ),
         }
     return out
+
+
+# Two-view confidence margins the report tries (the one view's is 0.3; choose on validation)
+LOOK_MARGINS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+
+
+def confidence_after_look(
+    picks: list[dict], margins: tuple[float, ...] = LOOK_MARGINS, within: float = 0.02
+) -> dict[str, dict]:
+    """What each margin over the two views would make of the targets looked at again: how many
+    it flags confident (the margin above it and the model explaining the mask) of those looked
+    at, and how many of those are within `within` ADD(S) of the truth, each with its Wilson
+    interval. The pose chosen does not depend on the margin, so one run gives every row."""
+    looked = [
+        p
+        for p in picks
+        if p.get("look", "").startswith("looked")
+        and p.get("explains") is not None
+        and p["pose_error"] is not None
+    ]
+    rows = {}
+    for m in margins:
+        sure = [p for p in looked if p["explains"] and (p["margin"] is None or p["margin"] > m)]
+        right = sum(p["pose_error"] < within for p in sure)
+        rows[f"{m:g}"] = {
+            "confident": _rate(len(sure), len(looked)),
+            "right": _rate(right, len(sure)),
+        }
+    return rows
+
+
+def smallest_margin(rows: dict[str, dict], bound: float = 0.98) -> float | None:
+    """The smallest margin of `confidence_after_look` whose confident poses are within 2 cm
+    with a 95% Wilson lower bound of at least `bound` (the rule the one view's margin was
+    chosen by); None if none is."""
+    good = [float(m) for m, r in rows.items() if r["right"]["n"] and r["right"]["ci95"][0] >= bound]
+    return min(good) if good else None
 
 
 def _cell(r: dict) -> str:
@@ -273,6 +315,28 @@ def _interval(r: dict) -> str:
     return (
         f"**{100 * r['rate']:.1f}%** [{100 * lo:.1f}, {100 * hi:.1f}] ({r['successes']}/{r['n']})"
     )
+
+
+def _look_margins(r: dict, src: str) -> list[str]:
+    """The report's table of what each two-view margin would flag confident."""
+    lines = [
+        "",
+        f"What a margin over the two views would flag confident of the targets looked at "
+        f"again ({src}; the margin used: {r['look_margin']:g}; the one view's is 0.3), and how "
+        "many of those are within 2 cm ADD(S):",
+        "",
+        "| margin | confident of looked at | within 2 cm (95% CI) |",
+        "|---:|---|---|",
+    ]
+    for m, row in r["after_a_look"].items():
+        lines.append(f"| {m} | {_cell(row['confident'])} | {_interval(row['right'])} |")
+    chosen = smallest_margin(r["after_a_look"])
+    return lines + [
+        "",
+        "The smallest whose 95% lower bound is 98% or more: "
+        + ("none" if chosen is None else f"{chosen:g}")
+        + " (choose it on validation seeds, report on others).",
+    ]
 
 
 def markdown(results: dict, title: str) -> str:
@@ -313,6 +377,8 @@ def markdown(results: dict, title: str) -> str:
                 f"| {src} | {_interval(r['ambiguous_when_planned'])} | {r['second_looks']} | "
                 f"{r['look_seconds_per_episode']:.2f} |"
             )
+    for src in [s for s in sources if results[s]["second_looks"]]:
+        lines += _look_margins(results[src], src)
     if any(len(results[src]["overall"].get("picked_by", {})) > 1 for src in sources):
         lines += [
             "",

@@ -32,10 +32,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "the view that tells the rival poses apart, and verify against both views",
     )
     p.add_argument(
+        "--look-margin",
+        type=float,
+        metavar="M",
+        help="the score margin over the two views above which a pose looked at again is "
+        "confident (default: the one view's, 0.3; the evaluation reports what others give)",
+    )
+    p.add_argument(
         "--no-hand-camera",
         action="store_true",
         help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
     )
+
+
+def check_arguments(p: argparse.ArgumentParser, look: bool, margin: float | None) -> None:
+    """A margin without the look it is for, or a negative one, is refused."""
+    if margin is None:
+        return
+    if not look:
+        p.error("--look-margin is the second look's: pass --second-look with it")
+    if margin < 0:
+        p.error(f"--look-margin is a difference of scores, at least 0; got {margin}")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,15 @@ import sys
 import pytest
 
 from grasp_demo import evaluate
-from grasp_demo.evaluation import JOURNAL, EvaluationConfig, label, read_journal, run_episodes
+from grasp_demo.evaluation import (
+    JOURNAL,
+    EvaluationConfig,
+    confidence_after_look,
+    label,
+    read_journal,
+    run_episodes,
+    smallest_margin,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -57,6 +65,8 @@ def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
         (["--episodes", "0"], "--episodes must be at least 1"),
         (["--workers", "0"], "--workers must be at least 1"),
         (["--pose-source", "oracle", "magic"], "invalid choice: 'magic'"),
+        (["--look-margin", "0.2"], "pass --second-look with it"),
+        (["--second-look", "--look-margin", "-0.1"], "at least 0"),
     ],
 )
 def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, argv, message):
@@ -90,3 +100,50 @@ def test_the_second_look_runs_each_verified_source_with_and_without_it_on_the_sa
     ]
     assert label({"pose_source": "icp+verify", "second_look": True}) == "icp+verify + second look"
     assert label({"pose_source": "oracle"}) == "oracle"  # journals from before the option
+
+
+def test_a_look_margin_is_part_of_the_episodes_it_ran(tmp_path):
+    cfg = EvaluationConfig(episodes=1, pose_sources=("icp+verify",), second_look=True)
+    plain, looked = (j.plain() for j in cfg.episode_configs())
+    assert "look_margin" not in plain and "look_margin" not in looked  # journals from before
+    other = EvaluationConfig(
+        episodes=1, pose_sources=("icp+verify",), second_look=True, look_margin=0.2
+    )
+    plain, looked = (j.plain() for j in other.episode_configs())
+    assert "look_margin" not in plain and looked["look_margin"] == 0.2
+    # A journal of the one view's margin is another evaluation's.
+    journal = tmp_path / JOURNAL
+    journal.write_text(json.dumps({"config": cfg.episode_configs()[1].plain()}) + "\n")
+    with pytest.raises(ValueError, match="another evaluation"):
+        read_journal(journal, other.episode_configs())
+
+
+def _looked(margin, error, explains=True):
+    return {
+        "look": "looked from a view 0.40 apart",
+        "margin": margin,
+        "pose_error": error,
+        "explains": explains,
+    }
+
+
+def test_each_margin_flags_the_looked_at_poses_above_it_that_explain_their_mask():
+    picks = [_looked(0.5, 0.001), _looked(0.22, 0.003), _looked(0.12, 0.08), _looked(None, 0.002)]
+    picks += [_looked(0.4, 0.001, explains=False), {"look": "", "margin": 0.9, "pose_error": 0.0}]
+    picks += [
+        {
+            "look": "no reachable view tells the poses apart",
+            "margin": 0.01,
+            "pose_error": 0.1,
+            "explains": True,
+        }
+    ]
+    rows = confidence_after_look(picks, margins=(0.1, 0.2, 0.3))
+    # Of the 5 looked at, the 4 that explain their mask; no other pose (None) passes any margin.
+    assert [rows[m]["confident"]["successes"] for m in ("0.1", "0.2", "0.3")] == [4, 3, 2]
+    assert {r["confident"]["n"] for r in rows.values()} == {5}
+    assert [rows[m]["right"]["successes"] for m in ("0.1", "0.2", "0.3")] == [3, 3, 2]
+    assert smallest_margin(rows, bound=0.4) == 0.2  # 0.1 lets the 8 cm pose through
+    assert smallest_margin(rows, bound=0.98) is None  # 3 poses prove nothing at 98%
+    many = confidence_after_look([_looked(0.5, 0.001)] * 200, margins=(0.3,))
+    assert smallest_margin(many) == 0.3
