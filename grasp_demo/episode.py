@@ -74,7 +74,7 @@ class EpisodeConfig:
     def plain(self) -> dict:
         """The configuration as an episode's summary records it (JSON values; the controller's,
         planner's, ambiguity's and second look's settings left out, but for the second look's
-        margin where one is set)."""
+        margin and number of views where they are not the defaults)."""
         plain = {
             k: _plain(v)
             for k, v in asdict(self).items()
@@ -82,6 +82,8 @@ class EpisodeConfig:
         }
         if self.second_look and self.look.margin is not None:
             plain["look_margin"] = self.look.margin
+        if self.second_look and self.look.looks != 1:
+            plain["looks"] = self.look.looks
         return plain
 
 
@@ -425,6 +427,8 @@ class Episode:
         record.look_seconds = time.perf_counter() - start
 
     def _look(self, obj, frame, result: PoseResult, poses: list[np.ndarray]) -> str:
+        """Up to `looks` views of the hand camera, each against the rivals the views before
+        left, until the pose is confident; what they found."""
         name, verifier = obj.name, self.pose_source.verifier.model(obj.name)
         if len(poses) < 2:
             return "no rival pose to tell apart"
@@ -432,37 +436,52 @@ class Episode:
         tcp_to_camera = np.linalg.inv(self.ctl.tcp_pose()) @ self.scene.camera_pose(
             names.HAND_CAMERA
         )
-        view = second_look.choose_view(
-            verifier.model,
-            poses,
-            self.scene.intrinsics_of(names.HAND_CAMERA),
-            lambda cam: self._reach_view(cam @ np.linalg.inv(tcp_to_camera), placed),
-            self.cfg.look,
-        )
-        if view is None:
-            return "no reachable view tells the poses apart"
         before = self.scene.data.qpos[self.ctl.arm_qpos].copy()
-        self.ctl.move_joints(view.q[self.ctl.arm_qpos])
-        seen = self.scene.render(camera=names.HAND_CAMERA)
+        fixed = Observation.from_frame(frame.rgb, frame.depth, self._masks[name], frame.K)
+        views, found, moved = [multiview.View(fixed, frame.camera_to_world)], [], False
+        for _ in range(self.cfg.look.looks):
+            view = second_look.choose_view(
+                verifier.model,
+                poses,
+                self.scene.intrinsics_of(names.HAND_CAMERA),
+                lambda cam: self._reach_view(cam @ np.linalg.inv(tcp_to_camera), placed),
+                self.cfg.look,
+                taken=[v.camera_to_world for v in views[1:]],
+            )
+            if view is None:
+                found.append("no reachable view tells the poses apart")
+                break
+            self.ctl.move_joints(view.q[self.ctl.arm_qpos])
+            moved = True
+            seen = self.scene.render(camera=names.HAND_CAMERA)
+            self.recorder.hand_camera(seen)
+            if self.masks.kind == "oracle":
+                mask = self.masks(seen)[0].get(name)
+            else:  # the network does not serve the close-up: the poses in the running say where
+                mask = second_look.pose_mask(verifier.model, poses, seen)
+            if mask is None or mask.sum() < 50:
+                found.append("the hand camera did not see it")
+                break
+            seen_obs = Observation.from_frame(seen.rgb, seen.depth, mask, seen.K)
+            views.append(multiview.View(seen_obs, seen.camera_to_world))
+            found.append(f"a view {view.disagreement:.2f} apart")
+            verified = multiview.verify_views(verifier, views, poses, margin=self.cfg.look.margin)
+            result.verification[name] = verified
+            result.confident[name] = verified.confident
+            result.poses[name] = multiview.world_pose(verified.R, verified.t, frame.camera_to_world)
+            rivals = ambiguity.rivals(
+                verified, frame.camera_to_world, obj.model.points, self.cfg.ambiguity
+            )
+            if verified.confident or not rivals:
+                break
+            poses = [result.poses[name], *rivals]
         # Back to where the arm was: the grasps are planned from there, as without the look
         # (from the view, the IK found fewer of them reachable).
-        self.ctl.move_joints(before)
-        self.recorder.hand_camera(seen)
-        if self.masks.kind == "oracle":
-            mask = self.masks(seen)[0].get(name)
-        else:  # the network does not serve the close-up: the poses in the running say where
-            mask = second_look.pose_mask(verifier.model, poses, seen)
-        if mask is None or mask.sum() < 50:
-            return "the hand camera did not see it"
-        views = [
-            multiview.View(Observation.from_frame(f.rgb, f.depth, m, f.K), f.camera_to_world)
-            for f, m in ((frame, self._masks[name]), (seen, mask))
-        ]
-        verified = multiview.verify_views(verifier, views, poses, margin=self.cfg.look.margin)
-        result.verification[name] = verified
-        result.confident[name] = verified.confident
-        result.poses[name] = multiview.world_pose(verified.R, verified.t, frame.camera_to_world)
-        return f"looked from a view {view.disagreement:.2f} apart"
+        if moved:
+            self.ctl.move_joints(before)
+        if len(views) == 1:
+            return found[0]
+        return "looked from " + ", then ".join(found)
 
     def _reach_view(self, target: np.ndarray, placed) -> np.ndarray | None:
         """The configuration that puts the TCP at `target` (where the hand camera sees from the

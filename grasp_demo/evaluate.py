@@ -65,7 +65,7 @@ def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     for name in ("episodes", "n_objects", "max_attempts"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    second_look.check_arguments(p, args.second_look, args.look_margin)
+    second_look.check_arguments(p, args.second_look, args.look_margin, args.looks)
     cluster.check_arguments(p, args.workers, args.ray)
 
 
@@ -91,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             hand_camera=not args.no_hand_camera,
             second_look=args.second_look,
             look_margin=args.look_margin,
+            looks=args.looks,
             masks=args.masks,
             models=args.models,
             max_attempts=args.max_attempts,

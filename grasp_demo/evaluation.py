@@ -54,6 +54,7 @@ class EvaluationConfig:
     hand_camera: bool = True
     second_look: bool = False
     look_margin: float | None = None  # the two views' confidence margin (None: one view's)
+    looks: int = 1  # views the hand camera takes at most while a pose stays ambiguous
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None
@@ -77,7 +78,7 @@ class EvaluationConfig:
                 hand=self.hand,
                 hand_camera=self.hand_camera,
                 second_look=look,
-                look=SecondLookConfig(margin=self.look_margin),
+                look=SecondLookConfig(margin=self.look_margin, looks=self.looks),
                 checkpoint=self.checkpoint,
                 refiner=self.refiner,
                 masks=self.masks,

@@ -119,7 +119,7 @@ def default_recording(scene: str, seed: int, folder: Path = Path("recordings")) 
 def main(argv: list[str] | None = None) -> int:
     p = parser()
     args = p.parse_args(argv)
-    second_look.check_arguments(p, args.second_look, args.look_margin)
+    second_look.check_arguments(p, args.second_look, args.look_margin, args.looks)
     from grasp_demo.episode import Episode, EpisodeConfig
     from perception.nn.checkpoint import CheckpointError
     from scenes import SceneError
@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         hand=args.hand,
         hand_camera=not args.no_hand_camera,
         second_look=args.second_look,
-        look=second_look.SecondLookConfig(margin=args.look_margin),
+        look=second_look.SecondLookConfig(margin=args.look_margin, looks=args.looks),
         models=args.models,
         checkpoint=args.checkpoint,
         refiner=args.refiner,

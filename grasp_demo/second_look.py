@@ -14,7 +14,7 @@ reachable without coming near the table or an object; none is worth the trip bel
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -39,19 +39,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "confident (default: the one view's, 0.3; the evaluation reports what others give)",
     )
     p.add_argument(
+        "--looks",
+        type=int,
+        default=1,
+        metavar="N",
+        help="views the hand camera takes at most while a pose stays ambiguous (default 1)",
+    )
+    p.add_argument(
         "--no-hand-camera",
         action="store_true",
         help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
     )
 
 
-def check_arguments(p: argparse.ArgumentParser, look: bool, margin: float | None) -> None:
-    """A margin without the look it is for, or a negative one, is refused."""
-    if margin is None:
-        return
-    if not look:
-        p.error("--look-margin is the second look's: pass --second-look with it")
-    if margin < 0:
+def check_arguments(
+    p: argparse.ArgumentParser, look: bool, margin: float | None, looks: int
+) -> None:
+    """A margin or a number of views without the look they are for, a negative margin or no
+    view at all is refused."""
+    if looks < 1:
+        p.error(f"--looks must be at least 1, got {looks}")
+    if not look and (margin is not None or looks != 1):
+        p.error("--look-margin and --looks are the second look's: pass --second-look with them")
+    if margin is not None and margin < 0:
         p.error(f"--look-margin is a difference of scores, at least 0; got {margin}")
 
 
@@ -64,6 +74,10 @@ class SecondLookConfig:
     tolerance: float = 0.01  # metres: depths closer than this agree
     min_disagreement: float = 0.05
     max_tries: int = 12  # views checked for reach (an IK solve each) before giving up
+    # Views taken at most while the pose stays ambiguous, each against the rivals the views
+    # before left; a view whose camera is within `apart` metres of one taken is not taken again.
+    looks: int = 1
+    apart: float = 0.05
     # The score margin (mean over the two views) above which the pose is confident; None: the
     # one view's (0.3).
     margin: float | None = None
@@ -175,15 +189,21 @@ def choose_view(
     intrinsics: CameraIntrinsics,
     reach: Callable[[np.ndarray], np.ndarray | None],
     cfg: SecondLookConfig = SecondLookConfig(),
+    taken: Sequence[np.ndarray] = (),
 ) -> ChosenView | None:
     """The most telling view of `poses` (the chosen one first, then its rivals) that `reach`
-    (a camera pose -> the robot's configuration there, or None) can reach; None if no view
-    tells them apart by `min_disagreement`."""
+    (a camera pose -> the robot's configuration there, or None) can reach, other than the
+    views `taken` (4x4 camera-to-world); None if no view tells them apart by
+    `min_disagreement`."""
     s = cfg.scale
     K = intrinsics.K * np.array([[s], [s], [1.0]])
     shape = (int(intrinsics.height * s), int(intrinsics.width * s))
     centre = poses[0][:3, :3] @ model.centroid + poses[0][:3, 3]
-    views = candidate_views(centre, cfg)
+    views = [
+        v
+        for v in candidate_views(centre, cfg)
+        if all(np.linalg.norm(v[:3, 3] - t[:3, 3]) > cfg.apart for t in taken)
+    ]
     scores = [disagreement(model, poses, view, K, shape, cfg.tolerance) for view in views]
     best_first = np.argsort(scores, kind="stable")[::-1][: cfg.max_tries]
     for k in best_first:

@@ -65,8 +65,10 @@ def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
         (["--episodes", "0"], "--episodes must be at least 1"),
         (["--workers", "0"], "--workers must be at least 1"),
         (["--pose-source", "oracle", "magic"], "invalid choice: 'magic'"),
-        (["--look-margin", "0.2"], "pass --second-look with it"),
+        (["--look-margin", "0.2"], "pass --second-look with them"),
         (["--second-look", "--look-margin", "-0.1"], "at least 0"),
+        (["--looks", "2"], "pass --second-look with them"),
+        (["--second-look", "--looks", "0"], "--looks must be at least 1"),
     ],
 )
 def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, argv, message):

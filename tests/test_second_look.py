@@ -85,6 +85,18 @@ def test_the_view_chosen_is_reachable_and_clear_of_the_table_and_the_objects(amb
     assert np.linalg.norm(cam.xpos - view.camera_to_world[:3, 3]) < 0.005
     forward = -cam.xmat.reshape(3, 3)[:, 2]  # MuJoCo's camera looks along its -z
     assert forward @ view.camera_to_world[:3, 2] > np.cos(np.radians(2))
+    # A further look takes another view than the one taken, not the same again.
+    again = second_look.choose_view(
+        model,
+        poses,
+        intrinsics,
+        lambda cam: ep._reach_view(cam @ camera_to_tcp, placed),
+        ep.cfg.look,
+        taken=[view.camera_to_world],
+    )
+    assert again is not None and again.disagreement <= view.disagreement
+    apart = np.linalg.norm(again.camera_to_world[:3, 3] - view.camera_to_world[:3, 3])
+    assert apart > ep.cfg.look.apart
 
 
 @pytest.mark.slow
