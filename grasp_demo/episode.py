@@ -74,7 +74,7 @@ class EpisodeConfig:
     def plain(self) -> dict:
         """The configuration as an episode's summary records it (JSON values; the controller's,
         planner's, ambiguity's and second look's settings left out, but for the second look's
-        margin and number of views where they are not the defaults)."""
+        number of views, and its margin where one is set)."""
         plain = {
             k: _plain(v)
             for k, v in asdict(self).items()
@@ -82,7 +82,7 @@ class EpisodeConfig:
         }
         if self.second_look and self.look.margin is not None:
             plain["look_margin"] = self.look.margin
-        if self.second_look and self.look.looks != 1:
+        if self.second_look:
             plain["looks"] = self.look.looks
         return plain
 

@@ -54,7 +54,7 @@ class EvaluationConfig:
     hand_camera: bool = True
     second_look: bool = False
     look_margin: float | None = None  # the two views' confidence margin (None: one view's)
-    looks: int = 1  # views the hand camera takes at most while a pose stays ambiguous
+    looks: int = SecondLookConfig.looks  # the hand camera's views at most, per ambiguous pose
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
     checkpoint: Path | None = None

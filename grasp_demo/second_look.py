@@ -41,9 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--looks",
         type=int,
-        default=1,
+        default=SecondLookConfig.looks,
         metavar="N",
-        help="views the hand camera takes at most while a pose stays ambiguous (default 1)",
+        help="views the hand camera takes at most while a pose stays ambiguous (default "
+        f"{SecondLookConfig.looks})",
     )
     p.add_argument(
         "--no-hand-camera",
@@ -59,7 +60,7 @@ def check_arguments(
     view at all is refused."""
     if looks < 1:
         p.error(f"--looks must be at least 1, got {looks}")
-    if not look and (margin is not None or looks != 1):
+    if not look and (margin is not None or looks != SecondLookConfig.looks):
         p.error("--look-margin and --looks are the second look's: pass --second-look with them")
     if margin is not None and margin < 0:
         p.error(f"--look-margin is a difference of scores, at least 0; got {margin}")
@@ -76,7 +77,9 @@ class SecondLookConfig:
     max_tries: int = 12  # views checked for reach (an IK solve each) before giving up
     # Views taken at most while the pose stays ambiguous, each against the rivals the views
     # before left; a view whose camera is within `apart` metres of one taken is not taken again.
-    looks: int = 1
+    # Two, chosen on validation seeds 5000-5149 (docs/grasping.md): the share of targets still
+    # ambiguous when planned 15.0% with one, 12.7% with two, against 25.6% without a look.
+    looks: int = 2
     apart: float = 0.05
     # The score margin (mean over the two views) above which the pose is confident; None: the
     # one view's (0.3).

@@ -67,7 +67,7 @@ def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
         (["--pose-source", "oracle", "magic"], "invalid choice: 'magic'"),
         (["--look-margin", "0.2"], "pass --second-look with them"),
         (["--second-look", "--look-margin", "-0.1"], "at least 0"),
-        (["--looks", "2"], "pass --second-look with them"),
+        (["--looks", "3"], "pass --second-look with them"),
         (["--second-look", "--looks", "0"], "--looks must be at least 1"),
     ],
 )
