@@ -67,13 +67,12 @@ def test_the_view_chosen_is_reachable_and_clear_of_the_table_and_the_objects(amb
     model = ep.pose_source.verifier.model(TARGET).model
     intrinsics = ep.scene.intrinsics_of(names.HAND_CAMERA)
     camera_to_tcp = np.linalg.inv(ep.scene.camera_pose(names.HAND_CAMERA)) @ ep.ctl.tcp_pose()
-    view = second_look.choose_view(
-        model,
-        poses,
-        intrinsics,
-        lambda cam: ep._reach_view(cam @ camera_to_tcp, placed),
-        ep.cfg.look,
-    )
+
+    def choose(taken=()):
+        reach = lambda cam: ep._reach_view(cam @ camera_to_tcp, placed)  # noqa: E731
+        return second_look.choose_view(model, poses, intrinsics, reach, ep.cfg.look, taken)
+
+    view = choose()
     assert view is not None and view.disagreement >= ep.cfg.look.min_disagreement
     assert ep.planner.clear_of_table(view.q)
     assert ep.planner.clear_of_objects(view.q, ep.planner.hand_geoms, placed)
@@ -86,14 +85,7 @@ def test_the_view_chosen_is_reachable_and_clear_of_the_table_and_the_objects(amb
     forward = -cam.xmat.reshape(3, 3)[:, 2]  # MuJoCo's camera looks along its -z
     assert forward @ view.camera_to_world[:3, 2] > np.cos(np.radians(2))
     # A further look takes another view than the one taken, not the same again.
-    again = second_look.choose_view(
-        model,
-        poses,
-        intrinsics,
-        lambda cam: ep._reach_view(cam @ camera_to_tcp, placed),
-        ep.cfg.look,
-        taken=[view.camera_to_world],
-    )
+    again = choose(taken=[view.camera_to_world])
     assert again is not None and again.disagreement <= view.disagreement
     apart = np.linalg.norm(again.camera_to_world[:3, 3] - view.camera_to_world[:3, 3])
     assert apart > ep.cfg.look.apart
