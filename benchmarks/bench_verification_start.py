@@ -31,10 +31,12 @@ from perception.verification.verifier import PoseVerifier, VerifierConfig  # noq
 THRESHOLD = 0.02  # metres ADD(S): a pose counts as right within this
 
 
-def instances(data: Path, split: str, images: int) -> list[dict]:
+def instances(
+    data: Path, split: str, images: int, checkpoint: Path | None = None, refiner: Path | None = None
+) -> list[dict]:
     sp, models = BopSplit(data, split), read_models(data)
     textured = {m.name: m for m in from_bop(data).values()}
-    est = PoseEstimator.from_checkpoint(None)
+    est = PoseEstimator.from_checkpoint(checkpoint, refiner)
     searches = {
         "network": PoseVerifier(textured, VerifierConfig(coarse=False)),
         "full": PoseVerifier(textured, VerifierConfig()),
@@ -82,12 +84,14 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--split", default="val")
     p.add_argument("--images", type=int, default=40)
     p.add_argument("--thresholds", type=float, nargs="+", default=[1.6, 1.8, 2.0, 2.2])
+    p.add_argument("--checkpoint", type=Path, help="a W-PoseNet checkpoint (default: shipped)")
+    p.add_argument("--refiner", type=Path, help="its refiner (default: the shipped one's)")
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/verification_start.json"))
     args = p.parse_args(argv)
     import torch
 
     torch.set_num_threads(1)
-    rows = instances(args.data, args.split, args.images)
+    rows = instances(args.data, args.split, args.images, args.checkpoint, args.refiner)
     summary = {
         name: {
             "within_2cm": float(np.mean([r[name]["error"] < THRESHOLD for r in rows])),
@@ -99,6 +103,7 @@ def main(argv: list[str] | None = None) -> dict:
         "benchmark": "verification_start",
         "data": str(args.data),
         "split": args.split,
+        "checkpoint": str(args.checkpoint or "shipped"),
         "instances": len(rows),
         "machine": {"cpu": cpu_name(), "cores": os.cpu_count()},
         "searches": summary,
