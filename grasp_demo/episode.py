@@ -80,10 +80,10 @@ class EpisodeConfig:
             for k, v in asdict(self).items()
             if k not in ("controller", "planner", "ambiguity", "look")
         }
-        if self.second_look and self.look.margin is not None:
-            plain["look_margin"] = self.look.margin
         if self.second_look:
             plain["looks"] = self.look.looks
+            if self.look.margin is not None:
+                plain["look_margin"] = self.look.margin
         return plain
 
 
@@ -433,9 +433,11 @@ class Episode:
         if len(poses) < 2:
             return "no rival pose to tell apart"
         placed = [(self.scene.object(k).names.body, T) for k, T in result.poses.items()]
-        tcp_to_camera = np.linalg.inv(self.ctl.tcp_pose()) @ self.scene.camera_pose(
-            names.HAND_CAMERA
+        # The mount: where the TCP must be for the hand camera to be at a view.
+        camera_to_tcp = (
+            np.linalg.inv(self.scene.camera_pose(names.HAND_CAMERA)) @ self.ctl.tcp_pose()
         )
+        intrinsics = self.scene.intrinsics_of(names.HAND_CAMERA)
         before = self.scene.data.qpos[self.ctl.arm_qpos].copy()
         fixed = Observation.from_frame(frame.rgb, frame.depth, self._masks[name], frame.K)
         views, found, moved = [multiview.View(fixed, frame.camera_to_world)], [], False
@@ -443,8 +445,8 @@ class Episode:
             view = second_look.choose_view(
                 verifier.model,
                 poses,
-                self.scene.intrinsics_of(names.HAND_CAMERA),
-                lambda cam: self._reach_view(cam @ np.linalg.inv(tcp_to_camera), placed),
+                intrinsics,
+                lambda cam: self._reach_view(cam @ camera_to_tcp, placed),
                 self.cfg.look,
                 taken=[v.camera_to_world for v in views[1:]],
             )

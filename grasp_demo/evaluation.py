@@ -23,6 +23,7 @@ import numpy as np
 from grasp_demo.episode import EpisodeConfig
 from grasp_demo.episode_worker import episodes_as_they_finish
 from grasp_demo.second_look import SecondLookConfig
+from perception.verification.verifier import VerifierConfig
 
 OUTPUTS = ("grasp_results.md", "grasp_results.json", "grasp_success.png")
 # Each episode as it finishes, so that a stopped evaluation resumes (not a report: no refusal)
@@ -257,7 +258,7 @@ def aggregate(episodes: list[dict]) -> dict:
                 sum(p.get("confident") is not None for p in every),
             ),
             "second_looks": sum(bool(p.get("look")) for p in every),
-            "look_margin": eps[0]["config"].get("look_margin", 0.3),
+            "look_margin": eps[0]["config"].get("look_margin", ONE_VIEW_MARGIN),
             "after_a_look": confidence_after_look(every),
             "look_seconds_per_episode": float(
                 np.mean([sum(p.get("look_seconds", 0.0) for p in e["picks"]) for e in eps])
@@ -266,7 +267,9 @@ def aggregate(episodes: list[dict]) -> dict:
     return out
 
 
-# Two-view confidence margins the report tries (the one view's is 0.3; choose on validation)
+# The verifier's margin, which a second look keeps unless told otherwise
+ONE_VIEW_MARGIN = VerifierConfig.margin
+# Two-view confidence margins the report tries (choose on validation)
 LOOK_MARGINS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 
 
@@ -323,7 +326,8 @@ def _look_margins(r: dict, src: str) -> list[str]:
     lines = [
         "",
         f"What a margin over the two views would flag confident of the targets looked at "
-        f"again ({src}; the margin used: {r['look_margin']:g}; the one view's is 0.3), and how "
+        f"again ({src}; the margin used: {r['look_margin']:g}; the one view's is "
+        f"{ONE_VIEW_MARGIN:g}), and how "
         "many of those are within 2 cm ADD(S):",
         "",
         "| margin | confident of looked at | within 2 cm (95% CI) |",
