@@ -4,7 +4,8 @@
         [--weights DIR] [-- --threads 1 ...]
 
 Stages, in order: data, colour, wposenet, densefusion, wposenet_refiner, densefusion_refiner,
-ablation. A long training stage runs in parts (colour 2, each network 4); at each part's end
+ablation. A long training stage runs in parts of 3,000 steps (colour 2, each network 10: a
+first round of 4 on one schedule to step 12000, then a second of 6 to 30000); at each part's end
 its weights are exported in half precision to DIR/STAGE.pt (default perception/weights/recipe,
 in the checkout: commit them, with DIR/parts.jsonl, the parts' cost), and the next part
 starts from them where RUNS no longer holds the run, on another machine say. Every command

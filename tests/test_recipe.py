@@ -45,10 +45,25 @@ def test_the_two_networks_share_one_budget():
 
 def test_a_long_stage_runs_in_parts_each_from_the_last_ones_weights():
     todo = [c for c in commands(Path("d"), Path("r"), weights=Path("w")) if c.stage == "wposenet"]
-    assert [c.stop_at for c in todo] == [3000, 6000, 9000, 12000]
-    assert all(c.argv[c.argv.index("--steps") + 1] == "12000" for c in todo)  # one schedule
+    assert [c.stop_at for c in todo] == list(range(3000, 30001, 3000))
+
+    def option(c, name):
+        return c.argv[c.argv.index(name) + 1]
+
+    # the first round on one schedule to 12000, the second on one to 30000 in a folder of its
+    # own, so that its first part starts a new optimiser from the first round's weights
+    assert [option(c, "--steps") for c in todo] == ["12000"] * 4 + ["30000"] * 6
+    assert [option(c, "--out") for c in todo] == ["r/wposenet"] * 4 + ["r/wposenet_round2"] * 6
+    assert all(c.out == Path(option(c, "--out")) for c in todo)
     assert "--continue-from" not in todo[0].argv
-    assert all(c.argv[c.argv.index("--continue-from") + 1] == "w/wposenet.pt" for c in todo[1:])
+    assert all(option(c, "--continue-from") == "w/wposenet.pt" for c in todo[1:])
+
+
+def test_a_refiner_waits_for_its_estimators_last_round(tmp_path):
+    checkpoint.save(tmp_path / "wposenet.pt", {"architecture": "wposenet", "step": 12000})
+    assert missing_inputs("wposenet_refiner", tmp_path) == [tmp_path / "wposenet.pt"]
+    checkpoint.save(tmp_path / "wposenet.pt", {"architecture": "wposenet", "step": 30000})
+    assert missing_inputs("wposenet_refiner", tmp_path) == []
 
 
 def test_a_stage_before_its_inputs_exist_names_the_stage_to_run_first(tmp_path, capsys):

@@ -41,36 +41,64 @@ PROGRESS = Path(__file__).resolve().parents[1] / "weights" / "recipe"
 class Stage:
     name: str
     # Its commands, each `python -m MODULE ARGS`, ARGS with {data}, {runs} and {weights} (the
-    # progress folder) to fill in.
+    # progress folder) to fill in; a training stage's one `perception.train` command without
+    # its run folder and schedule, which the recipe adds per part.
     steps: tuple[tuple[str, str], ...]
     needs: tuple[str, ...] = ()  # stages whose finished weights (WEIGHTS/STAGE.pt) it reads
-    # A training stage (one `perception.train` command): its optimisation steps, split into
-    # this many parts, each a separate command that stops at its share of the schedule.
-    total: int = 0
-    parts: int = 1
+    # A training stage: the last step of each of its rounds, one cosine schedule each, the
+    # rounds after the first going on from the weights the one before ended with (a new
+    # optimiser, warmed up), in a run folder of their own; each round runs in parts of `part`
+    # steps, each a separate command that stops at its share of the round's schedule.
+    rounds: tuple[int, ...] = ()
+    part: int = 0
+
+    @property
+    def total(self) -> int:
+        """The step the stage ends at (0: not a training stage)."""
+        return self.rounds[-1] if self.rounds else 0
+
+    @property
+    def parts(self) -> int:
+        return self.total // self.part if self.part else 1
+
+    def round_of(self, step: int) -> int:
+        """The round (0 the first) that the part ending at `step` belongs to."""
+        return next(r for r, end in enumerate(self.rounds) if step <= end)
+
+    def run_folder(self, runs: Path, step: int) -> Path:
+        """Its run folder: one per round, and one per input whose training went on for rounds
+        (a refiner for an estimator's last round does not resume one for its first)."""
+        r = self.round_of(step)
+        name = self.name if r == 0 else f"{self.name}_round{r + 1}"
+        for need in self.needs:
+            if len(BY_NAME[need].rounds) > 1:
+                name += f"_on{BY_NAME[need].total}"
+        return runs / name
 
 
-def _training(name: str, options: str, total: int, parts: int, needs=()) -> Stage:
+def _training(name: str, options: str, rounds: tuple[int, ...], part: int, needs=()) -> Stage:
     return Stage(
         name,
-        (("perception.train", f"{_TRAIN} --out {{runs}}/{name} {options} --steps {total}"),),
+        (("perception.train", f"{_TRAIN} {options}"),),
         needs=tuple(needs),
-        total=total,
-        parts=parts,
+        rounds=rounds,
+        part=part,
     )
 
 
 # Parts of at most about 40 minutes of one core on the 2-vCPU Xeon (docs/benchmarks.md): far
-# under the three hours that a part may take at most.
+# under the three hours that a part may take at most. Each network's second round (steps
+# 12000-30000, a warm restart at 0.65 of the peak rate) was added once the first had ended on
+# a validation curve still rising by 12 points per tenfold samples (docs/orientation.md).
 STAGES = (
     Stage("data", DATA),
-    _training("colour", "--model colour_coordinates --eval-every 500", total=6000, parts=2),
+    _training("colour", "--model colour_coordinates --eval-every 500", (6000,), 3000),
     *(
         _training(
             model,
             f"--model {model} --init-colour {{weights}}/colour.pt --eval-every 1000",
-            total=12000,
-            parts=4,
+            rounds=(12000, 30000),
+            part=3000,
             needs=("colour",),
         )
         for model in ("wposenet", "densefusion")
@@ -79,8 +107,8 @@ STAGES = (
         _training(
             f"{model}_refiner",
             f"--stage refiner --estimator {{weights}}/{model}.pt --eval-every 500",
-            total=3000,
-            parts=1,
+            rounds=(3000,),
+            part=3000,
             needs=(model,),
         )
         for model in ("wposenet", "densefusion")
@@ -107,6 +135,7 @@ class Command:
     argv: tuple[str, ...]
     stop_at: int | None = None  # a training part's last step
     weights: Path = PROGRESS  # where the training stages' progress is kept
+    out: Path | None = None  # a training part's run folder
 
     def shell(self) -> str:
         return " ".join(("python", "-m", self.module, *self.argv))
@@ -136,17 +165,44 @@ def commands(
                 out.append(Command(stage.name, module, argv, weights=weights))
                 continue
             for k in range(1, stage.parts + 1):
-                part = ("--stop-at", str(stage.total * k // stage.parts))
+                stop = stage.part * k
+                out_dir = stage.run_folder(runs, stop)
+                schedule = ("--out", str(out_dir), "--steps", str(stage.rounds[stage.round_of(stop)]))
+                part = ("--stop-at", str(stop))
                 init = ("--continue-from", str(weights / f"{stage.name}.pt")) if k > 1 else ()
-                c = Command(stage.name, module, argv + part + init + extra, int(part[1]), weights)
+                c = Command(
+                    stage.name, module, argv + schedule + part + init + extra, stop, weights, out_dir
+                )
                 out.append(c)
     return out
 
 
 def progress(stage: str, weights: Path = PROGRESS) -> int:
-    """The step a training stage's kept weights reached (0: none yet)."""
+    """The step a training stage's kept weights reached (0: none yet, or made from inputs other
+    than the finished weights of the stages it needs, say a refiner for an estimator's earlier
+    round)."""
     path = weights / f"{stage}.pt"
-    return int(checkpoint.load(path).get("step", 0)) if path.exists() else 0
+    if not path.exists():
+        return 0
+    made_from = kept_inputs(stage, weights)
+    if made_from is not None and made_from != finished_inputs(stage):
+        return 0
+    return int(checkpoint.load(path).get("step", 0))
+
+
+def finished_inputs(stage: str) -> dict[str, int]:
+    """The step each stage that `stage` needs ends at."""
+    return {need: BY_NAME[need].total for need in BY_NAME[stage].needs}
+
+
+def kept_inputs(stage: str, weights: Path = PROGRESS) -> dict[str, int] | None:
+    """The steps of the inputs that the stage's latest kept part was trained from, as its line
+    in parts.jsonl records them (None: no line, or one that does not say)."""
+    path = weights / "parts.jsonl"
+    lines = path.read_text().splitlines() if path.exists() else []
+    entries = [json.loads(line) for line in lines if line.strip()]
+    mine = [e for e in entries if e.get("stage") == stage]
+    return mine[-1].get("inputs") if mine else None
 
 
 def missing_inputs(stage: str, weights: Path = PROGRESS) -> list[Path]:
@@ -178,7 +234,8 @@ def run(command: Command, runs: Path, log=print) -> None:
     if rc:
         raise TrainingError(f"`{command.shell()}` failed (exit status {rc})")
     if command.stop_at is not None:
-        _keep(command, runs / command.stage / "last.pt", weights, time.monotonic() - start, log)
+        last = (command.out or runs / command.stage) / "last.pt"
+        _keep(command, last, weights, time.monotonic() - start, log)
 
 
 def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> None:
@@ -190,6 +247,9 @@ def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> N
         "stage": command.stage,
         "from_step": before,
         "to_step": written.get("step"),
+        "inputs": {need: progress(need, weights) for need in BY_NAME[command.stage].needs}
+        if command.stage in BY_NAME
+        else {},
         "seconds": round(seconds, 1),
         "threads": torch.get_num_threads(),
         "cpu": cpu_name(),
