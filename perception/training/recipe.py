@@ -167,13 +167,11 @@ def commands(
             for k in range(1, stage.parts + 1):
                 stop = stage.part * k
                 out_dir = stage.run_folder(runs, stop)
-                schedule = ("--out", str(out_dir), "--steps", str(stage.rounds[stage.round_of(stop)]))
-                part = ("--stop-at", str(stop))
+                steps = str(stage.rounds[stage.round_of(stop)])
+                schedule = ("--out", str(out_dir), "--steps", steps, "--stop-at", str(stop))
                 init = ("--continue-from", str(weights / f"{stage.name}.pt")) if k > 1 else ()
-                c = Command(
-                    stage.name, module, argv + schedule + part + init + extra, stop, weights, out_dir
-                )
-                out.append(c)
+                full = argv + schedule + init + extra
+                out.append(Command(stage.name, module, full, stop, weights, out_dir))
     return out
 
 
