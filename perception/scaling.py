@@ -2,9 +2,12 @@
 run would need to reach the paper's accuracy.
 
     python -m perception.scaling RUN [RUN ...] --out docs/scaling.png [--target 87.1]
+        [--ends STEP STEP ...]
 
-The trend is fitted to the first RUN (the later half of its validations); the JSON beside the
-PNG holds the curves, the trend and the estimate (`perception.training.scaling`).
+The trend is fitted to the first RUN: the later half of its validations, or with `--ends` the
+validations at the steps where its cosine schedules ended (a run in rounds, each a warm
+restart, compares like with like only there); the JSON beside the PNG holds the curves, the
+trend and the estimate (`perception.training.scaling`).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from perception.training.scaling import PAPER_ADDS_AUC, curve, fit, plot
+from perception.training.scaling import PAPER_ADDS_AUC, batch_of, curve, fit, fit_at, plot
 
 
 def parser() -> argparse.ArgumentParser:
@@ -26,6 +29,12 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, required=True, help="the PNG (a .json is written beside)")
     p.add_argument("--target", type=float, default=PAPER_ADDS_AUC)
+    p.add_argument(
+        "--ends",
+        type=int,
+        nargs="+",
+        help="fit the validations at these steps only: where each round's schedule ended",
+    )
     return p
 
 
@@ -37,7 +46,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         curves = {_label(r): curve(r) for r in args.runs}
-        trend = fit(*curves[_label(args.runs[0])])
+        samples, auc = curves[_label(args.runs[0])]
+        trend = (
+            fit(samples, auc)
+            if args.ends is None
+            else fit_at(samples, auc, args.ends, batch_of(args.runs[0]))
+        )
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -52,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             "slope_per_decade": trend.slope,
             "intercept": trend.intercept,
             "fitted_from_samples": trend.fitted_from,
+            "fitted_at_steps": args.ends,
             "run": args.runs[0].name,
         },
         "target": args.target,

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from perception.training.scaling import curve, fit
+from perception.training.scaling import curve, fit, fit_at
 
 
 def test_a_log_linear_curve_is_fitted_and_extrapolated():
@@ -16,6 +16,21 @@ def test_a_log_linear_curve_is_fitted_and_extrapolated():
     assert fit(samples, -auc).samples_for(90) == float("inf")
     with pytest.raises(ValueError, match="two validations"):
         fit(samples[:1], auc[:1])
+
+
+def test_a_run_in_rounds_is_fitted_at_its_schedules_ends_only():
+    steps = np.array([1000, 2000, 3000, 4000, 5000, 6000])
+    # a warm restart after step 3000: a dip, then a steep recovery that a fit over the later
+    # half would take for the trend
+    auc = np.array([50.0, 55.0, 60.0, 52.0, 58.0, 63.0])
+    trend = fit_at(steps * 16.0, auc, [3000, 6000], batch=16)
+    assert trend.slope == pytest.approx(3.0 / np.log10(2))
+    assert trend.fitted_from == 3000 * 16
+    assert fit(steps * 16.0, auc).slope > 3 * trend.slope
+    with pytest.raises(ValueError, match="no validation at steps \\[4500\\]"):
+        fit_at(steps * 16.0, auc, [3000, 4500], batch=16)
+    with pytest.raises(ValueError, match="two validations"):
+        fit_at(steps * 16.0, auc, [3000], batch=16)
 
 
 def test_the_curve_is_read_from_a_run_log(tmp_path):

@@ -34,6 +34,16 @@ class Trend:
         return float(10 ** ((auc - self.intercept) / self.slope))
 
 
+def batch_of(run: Path) -> int:
+    """The batch of one process of RUN (a run folder or a checkpoint)."""
+    run = Path(run)
+    if run.is_file():
+        import torch
+
+        return int(torch.load(run, map_location="cpu", weights_only=True)["train"]["batch"])
+    return int(json.loads((run / "run.json").read_text())["train"]["batch"])
+
+
 def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
     """(samples seen, validation ADD(S) AUC) at each validation of RUN: a run folder (its
     log.jsonl and run.json) or a checkpoint (exported weights keep their validation history).
@@ -65,6 +75,20 @@ def fit(samples: np.ndarray, auc: np.ndarray, later_share: float = 0.5) -> Trend
     x, y = np.log10(samples[first:]), auc[first:]
     slope, intercept = np.polyfit(x, y, 1)
     return Trend(float(slope), float(intercept), int(samples[first]))
+
+
+def fit_at(samples: np.ndarray, auc: np.ndarray, steps: list[int], batch: int) -> Trend:
+    """Least squares of AUC on log10(samples) over the validations at `steps` only: for a run
+    in rounds, the ends of its schedules, where each round's rate has decayed."""
+    wanted = np.array(steps, dtype=float) * batch
+    keep = np.isin(samples, wanted)
+    missing = sorted(set(steps) - {int(x) // batch for x in samples[keep]})
+    if missing:
+        raise ValueError(f"the run has no validation at steps {missing}")
+    if keep.sum() < 2:
+        raise ValueError("a trend needs at least two validations: pass two --ends or more")
+    slope, intercept = np.polyfit(np.log10(samples[keep]), auc[keep], 1)
+    return Trend(float(slope), float(intercept), int(samples[keep][0]))
 
 
 def plot(
