@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         for i, c in enumerate(todo, 1):
             print(f"[recipe {i}/{len(todo)}] {c.shell()}", flush=True)
-            run(c, args.runs)
+            run(c)
     except (PerceptionError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -85,13 +85,13 @@ def test_a_stage_in_parts_keeps_each_parts_weights_and_goes_on_from_them_elsewhe
     first = Command("colour", "perception.train", (*base, "--stop-at", "4"), 4, weights)
     init = ("--continue-from", str(weights / "colour.pt"))
     second = Command("colour", "perception.train", (*base, "--stop-at", "8", *init), 8, weights)
-    run(first, runs, log=lambda line: None)
+    run(first, log=lambda line: None)
     kept = checkpoint.load(weights / "colour.pt", "colour_coordinates")
     assert kept["step"] == 4
     floats = [v for v in kept["model"].values() if v.is_floating_point()]
     assert floats and all(v.dtype == torch.float16 for v in floats)
     shutil.rmtree(runs)  # another machine: nothing but the checkout
-    run(second, runs, log=lambda line: None)
+    run(second, log=lambda line: None)
     assert progress("colour", weights) == 8
     last = checkpoint.load(runs / "colour" / "last.pt")
     assert (last["step"], last["since"]) == (8, 4)
@@ -102,7 +102,7 @@ def test_a_stage_in_parts_keeps_each_parts_weights_and_goes_on_from_them_elsewhe
     assert [(p["from_step"], p["to_step"]) for p in parts] == [(0, 4), (4, 8)]
     assert all(p["seconds"] > 0 for p in parts)
     messages = []
-    run(second, runs, log=messages.append)  # done already: skipped, nothing written
+    run(second, log=messages.append)  # done already: skipped, nothing written
     assert "skipped" in messages[0] and len(parts) == 2
     assert len((weights / "parts.jsonl").read_text().splitlines()) == 2
 

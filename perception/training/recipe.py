@@ -135,7 +135,11 @@ class Command:
     argv: tuple[str, ...]
     stop_at: int | None = None  # a training part's last step
     weights: Path = PROGRESS  # where the training stages' progress is kept
-    out: Path | None = None  # a training part's run folder
+
+    @property
+    def out(self) -> Path | None:
+        """A training part's run folder (its `--out`)."""
+        return Path(self.argv[self.argv.index("--out") + 1]) if "--out" in self.argv else None
 
     def shell(self) -> str:
         return " ".join(("python", "-m", self.module, *self.argv))
@@ -171,7 +175,7 @@ def commands(
                 schedule = ("--out", str(out_dir), "--steps", steps, "--stop-at", str(stop))
                 init = ("--continue-from", str(weights / f"{stage.name}.pt")) if k > 1 else ()
                 full = argv + schedule + init + extra
-                out.append(Command(stage.name, module, full, stop, weights, out_dir))
+                out.append(Command(stage.name, module, full, stop, weights))
     return out
 
 
@@ -212,7 +216,7 @@ def missing_inputs(stage: str, weights: Path = PROGRESS) -> list[Path]:
     ]
 
 
-def run(command: Command, runs: Path, log=print) -> None:
+def run(command: Command, log=print) -> None:
     """Run one command in this process, after checking that what it needs exists; a training
     part already in the kept weights is skipped, and one that ends is exported there."""
     weights = command.weights
@@ -232,8 +236,7 @@ def run(command: Command, runs: Path, log=print) -> None:
     if rc:
         raise TrainingError(f"`{command.shell()}` failed (exit status {rc})")
     if command.stop_at is not None:
-        last = (command.out or runs / command.stage) / "last.pt"
-        _keep(command, last, weights, time.monotonic() - start, log)
+        _keep(command, command.out / "last.pt", weights, time.monotonic() - start, log)
 
 
 def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> None:
@@ -245,9 +248,7 @@ def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> N
         "stage": command.stage,
         "from_step": before,
         "to_step": written.get("step"),
-        "inputs": {need: progress(need, weights) for need in BY_NAME[command.stage].needs}
-        if command.stage in BY_NAME
-        else {},
+        "inputs": {need: progress(need, weights) for need in BY_NAME[command.stage].needs},
         "seconds": round(seconds, 1),
         "threads": torch.get_num_threads(),
         "cpu": cpu_name(),

@@ -34,30 +34,30 @@ class Trend:
         return float(10 ** ((auc - self.intercept) / self.slope))
 
 
-def batch_of(run: Path) -> int:
-    """The batch of one process of RUN (a run folder or a checkpoint)."""
+def _record(run: Path) -> tuple[int, list[dict]]:
+    """(batch of one process, logged entries) of RUN: a run folder (its run.json and
+    log.jsonl) or a checkpoint (exported weights keep their validation history)."""
     run = Path(run)
     if run.is_file():
         import torch
 
-        return int(torch.load(run, map_location="cpu", weights_only=True)["train"]["batch"])
-    return int(json.loads((run / "run.json").read_text())["train"]["batch"])
+        ckpt = torch.load(run, map_location="cpu", weights_only=True)
+        return int(ckpt["train"]["batch"]), ckpt.get("history", [])
+    batch = json.loads((run / "run.json").read_text())["train"]["batch"]
+    lines = (run / "log.jsonl").read_text().splitlines()
+    return int(batch), [json.loads(x) for x in lines if x.strip()]
+
+
+def batch_of(run: Path) -> int:
+    """The batch of one process of RUN (a run folder or a checkpoint)."""
+    return _record(run)[0]
 
 
 def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
     """(samples seen, validation ADD(S) AUC) at each validation of RUN: a run folder (its
     log.jsonl and run.json) or a checkpoint (exported weights keep their validation history).
     Samples are steps times the batch of one process."""
-    run = Path(run)
-    if run.is_file():
-        import torch
-
-        ckpt = torch.load(run, map_location="cpu", weights_only=True)
-        batch, val = ckpt["train"]["batch"], ckpt.get("history", [])
-    else:
-        batch = json.loads((run / "run.json").read_text())["train"]["batch"]
-        lines = (run / "log.jsonl").read_text().splitlines()
-        val = [json.loads(x) for x in lines if x.strip()]
+    batch, val = _record(run)
     val = [e for e in val if e.get("kind", "val") == "val" and e["step"] > 0 and "add_s_auc" in e]
     steps = {}
     for e in val:  # a resumed run may log one step twice; the later entry wins
