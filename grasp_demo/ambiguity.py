@@ -73,20 +73,42 @@ def robust(
         local = np.linalg.inv(other)[None] @ world[k]  # the grasps in that pose's object frame
         held = np.zeros(len(k), bool)
         for flip in (1.0,) if axisymmetric else (1.0, -1.0):  # closing either way
-            q = key(local, flip)
-            _, nearest = tree.query(q, distance_upper_bound=radius)
-            found = nearest < len(grasps)
-            held[found] |= _matches(grasps, local[found], nearest[found], cfg, axisymmetric)
-            rest = np.flatnonzero(~held)  # the nearest was no match: look at every neighbour
-            near = tree.query_ball_point(q[rest], radius)
-            counts = np.fromiter((len(n) for n in near), int, len(near))
-            if not counts.sum():
-                continue
-            row = np.repeat(rest, counts)  # a (candidate, neighbour) pair each
-            j = np.concatenate([np.asarray(n, int) for n in near])
-            held[row[_matches(grasps, local[row], j, cfg, axisymmetric)]] = True
+            _held_by_neighbours(grasps, tree, key(local, flip), local, held, radius, cfg)
         keep[k] = held
     return keep
+
+
+def _held_by_neighbours(
+    grasps: GraspSet,
+    tree: cKDTree,
+    q: np.ndarray,
+    local: np.ndarray,
+    held: np.ndarray,
+    radius: float,
+    cfg: AmbiguityConfig,
+    nearest: int = 4,
+) -> None:
+    """Mark in `held` the grasps `local` (keys `q`) not yet held that match a candidate within
+    `radius` of their key: the `nearest` few first, every neighbour only where those were all
+    inside the radius and none matched (most grasps match one of their nearest few, and
+    listing every neighbour of thousands costs several times the search)."""
+    axisymmetric = q.shape[1] == 6
+    todo = np.flatnonzero(~held)
+    _, near = tree.query(q[todo], k=nearest, distance_upper_bound=radius)
+    for column in near.T:
+        found = (column < len(grasps)) & ~held[todo]
+        match = _matches(grasps, local[todo[found]], column[found], cfg, axisymmetric)
+        held[todo[found]] |= match
+    rest = todo[~held[todo] & (near[:, -1] < len(grasps))]
+    if not len(rest):
+        return
+    ball = tree.query_ball_point(q[rest], radius)
+    counts = np.fromiter((len(n) for n in ball), int, len(ball))
+    if not counts.sum():
+        return
+    row = np.repeat(rest, counts)  # a (grasp, neighbour) pair each
+    j = np.concatenate([np.asarray(n, int) for n in ball])
+    held[row[_matches(grasps, local[row], j, cfg, axisymmetric)]] = True
 
 
 def _matches(

@@ -43,12 +43,10 @@ class Frame:
 
 
 def bbox_of(mask: np.ndarray) -> tuple[int, int, int, int]:
-    ys, xs = np.nonzero(mask)
+    """(x, y, width, height) of the mask's pixels; (-1, -1, -1, -1) for an empty mask."""
+    # The rows and columns that hold a pixel, not every pixel's coordinates: a frame's masks
+    # are mostly empty, and np.nonzero over each cost a tenth of the render.
+    ys, xs = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if len(xs) == 0:
         return (-1, -1, -1, -1)
-    return (
-        int(xs.min()),
-        int(ys.min()),
-        int(xs.max() - xs.min() + 1),
-        int(ys.max() - ys.min() + 1),
-    )
+    return (int(xs[0]), int(ys[0]), int(xs[-1] - xs[0] + 1), int(ys[-1] - ys[0] + 1))

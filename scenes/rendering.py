@@ -2,7 +2,8 @@
 
 Settings are chosen for a software renderer: no shadows, no multisampling
 (both cost several times the whole frame on Mesa's llvmpipe), one scene update
-shared by the three passes. Collision geoms (group 3) are never drawn.
+shared by the passes, and depth and segmentation read from one pass (MuJoCo draws
+depth in segmentation colours anyway). Collision geoms (group 3) are never drawn.
 """
 
 from __future__ import annotations
@@ -13,6 +14,14 @@ import numpy as np
 from scenes.camera import CameraIntrinsics
 
 SHOWN_GEOM_GROUPS = (1, 1, 1, 0, 0, 0)  # groups 0-2 visible; 3 holds collision geoms
+
+
+def _colour_index(ids: np.ndarray) -> np.ndarray:
+    """(H, W) int of (H, W, 3) uint8 segmentation colours, red the lowest byte."""
+    index = ids[..., 0].astype(np.int32)
+    index |= ids[..., 1].astype(np.int32) << 8
+    index |= ids[..., 2].astype(np.int32) << 16
+    return index
 
 
 class FrameRenderer:
@@ -70,10 +79,38 @@ class FrameRenderer:
         finally:
             self._renderer.disable_segmentation_rendering()
 
+    def depth_and_segmentation(self) -> tuple[np.ndarray, np.ndarray]:
+        """`depth()` and `segmentation()` from one pass: mujoco.Renderer draws its depth pass in
+        segmentation colours (for depth's precision far away), so the colour buffer that pass
+        leaves holds the segmentation pass's image. The same arrays, bit for bit, without the
+        second pass (tests/test_rendering.py)."""
+        depth = self.depth()
+        r = self._renderer
+        ids = np.empty((self.intrinsics.height, self.intrinsics.width, 3), np.uint8)
+        if r._gl_context:  # noqa: SLF001 - the pass just drawn, read again
+            r._gl_context.make_current()  # noqa: SLF001
+        mujoco.mjr_readPixels(ids, None, r._rect, r._mjr_context)  # noqa: SLF001
+        if r._gl_context:  # noqa: SLF001 - as mujoco.Renderer: EGL's rows come bottom first
+            ids = np.flipud(ids)
+        return depth, self._instance_of_colour()[_colour_index(ids)]
+
+    def _instance_of_colour(self) -> np.ndarray:
+        """The instance of each segmentation colour of the scene drawn (colour k + 1: the k-th
+        drawn geom; 0: background), as `segmentation()` maps them."""
+        scene = self._renderer.scene
+        table = np.zeros(scene.ngeom + 1, np.int32)
+        geom = int(mujoco.mjtObj.mjOBJ_GEOM)
+        for g in scene.geoms[: scene.ngeom]:
+            if g.segid != -1 and g.objtype == geom:
+                table[g.segid + 1] = self.geom_to_instance[g.objid]
+        return table
+
     def render(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB, depth and segmentation of one state, sharing one scene update."""
         self.update(data)
-        return self.rgb(), self.depth(), self.segmentation()
+        rgb = self.rgb()
+        depth, seg = self.depth_and_segmentation()
+        return rgb, depth, seg
 
     def render_isolated(self, data: mujoco.MjData, instances: list[int]) -> dict[int, np.ndarray]:
         """Each instance's unoccluded mask: the scene drawn with that instance's geoms alone."""
