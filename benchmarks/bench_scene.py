@@ -89,7 +89,11 @@ def main(argv: list[str] | None = None) -> dict:
     object_set.embedded_model.cache_clear()
     cold = _timed(lambda: build_scene("ycb_table", seed=0, n_objects=args.n_objects).close())
     build, settle_sim = [], []
-    passes = {"rgb": [], "depth": [], "segmentation": [], "update": [], "all_three": []}
+    passes = {
+        k: []
+        for k in ("rgb", "depth", "segmentation", "update", "all_three", "depth_and_segmentation")
+    }
+    passes["frame"] = []  # Scene.render: the passes a frame takes, and its ground truth
     for seed in range(args.seeds):
         t = time.perf_counter()
         scene = build_scene("ycb_table", seed=seed, n_objects=args.n_objects)
@@ -114,6 +118,12 @@ def main(argv: list[str] | None = None) -> dict:
             passes["depth"].append(t3 - t2)
             passes["segmentation"].append(t4 - t3)
             passes["all_three"].append(t4 - t0)
+            if hasattr(r, "depth_and_segmentation"):  # checkouts from before it (PYTHONPATH)
+                r.depth_and_segmentation()  # the two in one pass, as a frame takes them
+                passes["depth_and_segmentation"].append(time.perf_counter() - t4)
+            t5 = time.perf_counter()
+            scene.render()
+            passes["frame"].append(time.perf_counter() - t5)
         scene.close()
     costly = _costly_settings(args.n_objects, args.frames)
 
@@ -123,7 +133,7 @@ def main(argv: list[str] | None = None) -> dict:
         "settings": "no shadows, no multisampling (offsamples=0), no reflections",
         "n_objects": args.n_objects,
         "machine": info,
-        "render": {k: _ms(v) for k, v in passes.items()},
+        "render": {k: _ms(v) for k, v in passes.items() if v},
         "rgb_with_shadows_and_4x_msaa": _ms(costly),
         "build_and_settle_s": {
             "median": float(np.median(build)),

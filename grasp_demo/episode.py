@@ -26,7 +26,7 @@ from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
 from grasp_demo.recording import Recorder, RecordingOptions
 from grasp_demo.resources import Resources
-from grasp_demo.second_look import SecondLookConfig
+from grasp_demo.second_look import MEAN_MARGIN, SecondLookConfig
 from perception.geometry import metrics
 from perception.verification import multiview
 from perception.verification.score import Observation
@@ -82,8 +82,9 @@ class EpisodeConfig:
         }
         if self.second_look:
             plain["looks"] = self.look.looks
-            if self.look.margin is not None:
-                plain["look_margin"] = self.look.margin
+            # Journals of the earlier default (the one view's margin for any number of views)
+            # hold no margin: they are another evaluation's.
+            plain["look_margin"] = MEAN_MARGIN if self.look.margin is None else self.look.margin
         return plain
 
 
@@ -110,6 +111,7 @@ class PickRecord:
     # wall time; "" where none was needed, else why none was taken or what it found.
     look: str = ""
     rivals_before_look: int = 0
+    views: int = 1  # the views its pose was verified against: the fixed camera's and the looks'
     look_seconds: float = 0.0
     seconds: float = 0.0  # wall time of this pick: perception, planning and motion
     sim_seconds: float = 0.0
@@ -423,15 +425,17 @@ class Episode:
             v = result.verification[name]
             rivals = ambiguity.rivals(v, c2w, obj.model.points, self.cfg.ambiguity)
             record.rivals_before_look = len(rivals)
-            record.look = self._look(obj, frame, result, [result.poses[name], *rivals])
+            record.look, record.views = self._look(
+                obj, frame, result, [result.poses[name], *rivals]
+            )
         record.look_seconds = time.perf_counter() - start
 
-    def _look(self, obj, frame, result: PoseResult, poses: list[np.ndarray]) -> str:
+    def _look(self, obj, frame, result: PoseResult, poses: list[np.ndarray]) -> tuple[str, int]:
         """Up to `looks` views of the hand camera, each against the rivals the views before
-        left, until the pose is confident; what they found."""
+        left, until the pose is confident; what they found, and the views verified against."""
         name, verifier = obj.name, self.pose_source.verifier.model(obj.name)
         if len(poses) < 2:
-            return "no rival pose to tell apart"
+            return "no rival pose to tell apart", 1
         placed = [(self.scene.object(k).names.body, T) for k, T in result.poses.items()]
         # The mount: where the TCP must be for the hand camera to be at a view.
         camera_to_tcp = (
@@ -482,8 +486,8 @@ class Episode:
         if moved:
             self.ctl.move_joints(before)
         if len(views) == 1:
-            return found[0]
-        return "looked from " + ", then ".join(found)
+            return found[0], 1
+        return "looked from " + ", then ".join(found), len(views)
 
     def _reach_view(self, target: np.ndarray, placed) -> np.ndarray | None:
         """The configuration that puts the TCP at `target` (where the hand camera sees from the

@@ -22,7 +22,8 @@ import numpy as np
 
 from grasp_demo.episode import EpisodeConfig
 from grasp_demo.episode_worker import episodes_as_they_finish
-from grasp_demo.second_look import SecondLookConfig
+from grasp_demo.second_look import MEAN_MARGIN, SecondLookConfig
+from perception.verification.multiview import mean_margin
 from perception.verification.verifier import VerifierConfig
 
 OUTPUTS = ("grasp_results.md", "grasp_results.json", "grasp_success.png")
@@ -54,7 +55,7 @@ class EvaluationConfig:
     hand: str = "franka"
     hand_camera: bool = True
     second_look: bool = False
-    look_margin: float | None = None  # the two views' confidence margin (None: one view's)
+    look_margin: float | None = None  # the margin over the views (None: mean_margin's)
     looks: int = SecondLookConfig.looks  # the hand camera's views at most, per ambiguous pose
     masks: str = "learned"
     models: Path | None = None  # object models in the YCB-Video layout (default: embedded)
@@ -258,6 +259,7 @@ def aggregate(episodes: list[dict]) -> dict:
                 sum(p.get("confident") is not None for p in every),
             ),
             "second_looks": sum(bool(p.get("look")) for p in every),
+            # journals from before the margin over the views: the one view's, whatever their number
             "look_margin": eps[0]["config"].get("look_margin", ONE_VIEW_MARGIN),
             "after_a_look": confidence_after_look(every),
             "look_seconds_per_episode": float(
@@ -276,10 +278,12 @@ LOOK_MARGINS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 def confidence_after_look(
     picks: list[dict], margins: tuple[float, ...] = LOOK_MARGINS, within: float = 0.02
 ) -> dict[str, dict]:
-    """What each margin over the two views would make of the targets looked at again: how many
-    it flags confident (the margin above it and the model explaining the mask) of those looked
-    at, and how many of those are within `within` ADD(S) of the truth, each with its Wilson
-    interval. The pose chosen does not depend on the margin, so one run gives every row."""
+    """What each margin over the views (of their mean score) would make of the targets looked at
+    again: how many it flags confident (the margin above it and the model explaining the mask)
+    of those looked at, and how many of those are within `within` ADD(S) of the truth, each
+    with its Wilson interval; the row MEAN_MARGIN: each pose's margin against `mean_margin` of
+    its number of views. The pose chosen does not depend on the margin, so one run gives every
+    row (though where a look stops does)."""
     looked = [
         p
         for p in picks
@@ -287,22 +291,34 @@ def confidence_after_look(
         and p.get("explains") is not None
         and p["pose_error"] is not None
     ]
-    rows = {}
-    for m in margins:
-        sure = [p for p in looked if p["explains"] and (p["margin"] is None or p["margin"] > m)]
+
+    def row(needed) -> dict:
+        sure = [
+            p for p in looked if p["explains"] and (p["margin"] is None or p["margin"] > needed(p))
+        ]
         right = sum(p["pose_error"] < within for p in sure)
-        rows[f"{m:g}"] = {
-            "confident": _rate(len(sure), len(looked)),
-            "right": _rate(right, len(sure)),
-        }
+        return {"confident": _rate(len(sure), len(looked)), "right": _rate(right, len(sure))}
+
+    rows = {f"{m:g}": row(lambda p, m=m: m) for m in margins}
+    rows[MEAN_MARGIN] = row(lambda p: mean_margin(ONE_VIEW_MARGIN, views_of(p)))
     return rows
+
+
+def views_of(pick: dict) -> int:
+    """The views a pick's pose was verified against; for episodes from before it was recorded,
+    one and the views its look names ("looked from a view 0.80 apart, then a view ...")."""
+    return pick["views"] if "views" in pick else 1 + pick.get("look", "").count(" a view ")
 
 
 def smallest_margin(rows: dict[str, dict], bound: float = 0.98) -> float | None:
     """The smallest margin of `confidence_after_look` whose confident poses are within 2 cm
     with a 95% Wilson lower bound of at least `bound` (the rule the one view's margin was
     chosen by); None if none is."""
-    good = [float(m) for m, r in rows.items() if r["right"]["n"] and r["right"]["ci95"][0] >= bound]
+    good = [
+        float(m)
+        for m, r in rows.items()
+        if m != MEAN_MARGIN and r["right"]["n"] and r["right"]["ci95"][0] >= bound
+    ]
     return min(good) if good else None
 
 
@@ -325,10 +341,10 @@ def _look_margins(r: dict, src: str) -> list[str]:
     """The report's table of what each two-view margin would flag confident."""
     lines = [
         "",
-        f"What a margin over the two views would flag confident of the targets looked at "
-        f"again ({src}; the margin used: {r['look_margin']:g}; the one view's is "
-        f"{ONE_VIEW_MARGIN:g}), and how "
-        "many of those are within 2 cm ADD(S):",
+        f"What a margin over the views would flag confident of the targets looked at "
+        f"again ({src}; the margin used: {r['look_margin']}; the one view's is "
+        f"{ONE_VIEW_MARGIN:g}; {MEAN_MARGIN}: the one view's over the square root of the views "
+        "each pose was verified against), and how many of those are within 2 cm ADD(S):",
         "",
         "| margin | confident of looked at | within 2 cm (95% CI) |",
         "|---:|---|---|",

@@ -20,7 +20,12 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from perception.verification.verifier import VerifierConfig
 from scenes.camera import CameraIntrinsics, look_at
+
+# The default margin after a look, as an episode's configuration records it: the one view's over
+# the square root of the views (perception.verification.multiview.mean_margin)
+MEAN_MARGIN = f"{VerifierConfig.margin:g}/sqrt(views)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,8 +40,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--look-margin",
         type=float,
         metavar="M",
-        help="the score margin over the two views above which a pose looked at again is "
-        "confident (default: the one view's, 0.3; the evaluation reports what others give)",
+        help="the score margin over the views (their mean score) above which a pose looked at "
+        "again is confident (default: the one view's 0.3 over the square root of the number of "
+        "views; the evaluation reports what others give)",
     )
     p.add_argument(
         "--looks",
@@ -81,8 +87,9 @@ class SecondLookConfig:
     # ambiguous when planned 15.0% with one, 12.7% with two, against 25.6% without a look.
     looks: int = 2
     apart: float = 0.05
-    # The score margin (mean over the two views) above which the pose is confident; None: the
-    # one view's (0.3).
+    # The score margin (of the mean over the views) above which the pose is confident; None:
+    # the one view's (0.3) over the square root of the number of views
+    # (perception.verification.multiview.mean_margin).
     margin: float | None = None
 
 

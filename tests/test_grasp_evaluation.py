@@ -15,7 +15,10 @@ from grasp_demo.evaluation import (
     read_journal,
     run_episodes,
     smallest_margin,
+    views_of,
 )
+from grasp_demo.second_look import MEAN_MARGIN
+from perception.verification.multiview import mean_margin
 
 pytestmark = pytest.mark.slow
 
@@ -107,26 +110,31 @@ def test_the_second_look_runs_each_verified_source_with_and_without_it_on_the_sa
 def test_a_look_margin_is_part_of_the_episodes_it_ran(tmp_path):
     cfg = EvaluationConfig(episodes=1, pose_sources=("icp+verify",), second_look=True)
     plain, looked = (j.plain() for j in cfg.episode_configs())
-    assert "look_margin" not in plain and "look_margin" not in looked  # journals from before
+    assert "look_margin" not in plain and looked["look_margin"] == MEAN_MARGIN
+    old = {k: v for k, v in looked.items() if k != "look_margin"}  # the one view's, before
+    journal = tmp_path / JOURNAL
+    journal.write_text(json.dumps({"config": old}) + "\n")
+    with pytest.raises(ValueError, match="another evaluation"):
+        read_journal(journal, cfg.episode_configs())
     other = EvaluationConfig(
         episodes=1, pose_sources=("icp+verify",), second_look=True, look_margin=0.2
     )
     plain, looked = (j.plain() for j in other.episode_configs())
     assert "look_margin" not in plain and looked["look_margin"] == 0.2
-    # A journal of the one view's margin is another evaluation's.
-    journal = tmp_path / JOURNAL
+    # A journal of the default margin is another evaluation's.
     journal.write_text(json.dumps({"config": cfg.episode_configs()[1].plain()}) + "\n")
     with pytest.raises(ValueError, match="another evaluation"):
         read_journal(journal, other.episode_configs())
 
 
-def _looked(margin, error, explains=True):
-    return {
+def _looked(margin, error, explains=True, views=None):
+    pick = {
         "look": "looked from a view 0.40 apart",
         "margin": margin,
         "pose_error": error,
         "explains": explains,
     }
+    return pick if views is None else pick | {"views": views}
 
 
 def test_each_margin_flags_the_looked_at_poses_above_it_that_explain_their_mask():
@@ -149,3 +157,26 @@ def test_each_margin_flags_the_looked_at_poses_above_it_that_explain_their_mask(
     assert smallest_margin(rows, bound=0.98) is None  # 3 poses prove nothing at 98%
     many = confidence_after_look([_looked(0.5, 0.001)] * 200, margins=(0.3,))
     assert smallest_margin(many) == 0.3
+
+
+def test_the_margin_over_the_views_falls_with_their_number():
+    assert mean_margin(0.3, 1) == 0.3
+    assert mean_margin(0.3, 4) == pytest.approx(0.15)
+    with pytest.raises(ValueError, match="at least one view"):
+        mean_margin(0.3, 0)
+    # 0.2 passes over three views (0.3 / sqrt 3 = 0.17), not over two (0.21).
+    picks = [
+        _looked(0.2, 0.001, views=3),
+        _looked(0.2, 0.001, views=2),
+        _looked(0.5, 0.05, views=2),
+    ]
+    rows = confidence_after_look(picks, margins=(0.3,))
+    assert rows[MEAN_MARGIN]["confident"]["successes"] == 2
+    assert rows[MEAN_MARGIN]["right"]["successes"] == 1
+    assert smallest_margin(rows, bound=0.0) == 0.3  # the rule is not one of the margins tried
+    # Episodes from before the number was recorded: the views their look names.
+    assert views_of({"look": "looked from a view 0.80 apart, then a view 0.79 apart"}) == 3
+    assert (
+        views_of({"look": "looked from a view 0.8 apart, then the hand camera did not see it"}) == 2
+    )
+    assert views_of({"look": "", "views": 1}) == 1

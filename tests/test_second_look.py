@@ -97,5 +97,6 @@ def test_a_second_view_removes_the_rivals_the_first_could_not_tell_apart(ambiguo
     record = ep.pick(TARGET)
     assert record.rivals_before_look > 1 and record.look.startswith("looked from a view")
     assert record.rivals == 0 and record.confident is True
+    assert record.views == 2  # the fixed camera's and the hand camera's
     assert record.pose_error < 0.01  # the one left is the right pose
     assert 0 < record.look_seconds < 10
