@@ -63,3 +63,14 @@ def test_auc_of_a_hand_built_error_list():
     assert metrics.auc(np.zeros(3)) == pytest.approx(1.0, abs=1e-12)
     assert metrics.auc(np.full(3, 0.2)) == 0.0
     assert metrics.share_below(errors, 0.02) == pytest.approx(0.2)
+
+
+def test_adds_many_is_adds_against_each_pose():
+    rng = np.random.default_rng(2)
+    R, t = _rand_pose(rng)
+    others = [_rand_pose(rng) for _ in range(7)] + [(R, t)]
+    Rs, ts = np.stack([o[0] for o in others]), np.stack([o[1] for o in others])
+    many = metrics.adds_many(R, t, Rs, ts, PTS)
+    one_by_one = [metrics.adds(R, t, R2, t2, PTS) for R2, t2 in others]
+    np.testing.assert_allclose(many, one_by_one, rtol=1e-12, atol=1e-15)
+    assert many[-1] == 0.0

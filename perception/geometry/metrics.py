@@ -34,6 +34,15 @@ def adds(R_est, t_est, R_gt, t_gt, pts: np.ndarray) -> float:
     return float(dist.mean())
 
 
+def adds_many(R_est, t_est, Rs_gt, ts_gt, pts: np.ndarray) -> np.ndarray:
+    """`adds` of one estimate against each of H poses (H, 3, 3), (H, 3) -> (H,): the same
+    numbers, the estimate's closest-point tree built once."""
+    tree = cKDTree(transform(pts, R_est, t_est))
+    gt = pts[None] @ np.transpose(Rs_gt, (0, 2, 1)) + np.asarray(ts_gt)[:, None]
+    dist, _ = tree.query(gt.reshape(-1, 3), k=1)
+    return dist.reshape(len(gt), -1).mean(axis=1)
+
+
 def add_or_adds(R_est, t_est, R_gt, t_gt, pts: np.ndarray, symmetric: bool) -> float:
     """ADD(S): ADD-S for the objects YCB-Video treats as symmetric, ADD for the rest."""
     return (adds if symmetric else add)(R_est, t_est, R_gt, t_gt, pts)

@@ -122,10 +122,10 @@ class ModelVerifier:
         if not others:
             return np.zeros(0)
         pts = self._metric_points
-        if self.model.symmetric:
-            return np.array([metrics.adds(a.R, a.t, h.R, h.t, pts) for h in others])
         Rs = np.stack([h.R for h in others])
         ts = np.stack([h.t for h in others])
+        if self.model.symmetric:
+            return metrics.adds_many(a.R, a.t, Rs, ts, pts)
         moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]
         return np.linalg.norm(moved - (pts @ a.R.T + a.t), axis=2).mean(axis=1)
 
