@@ -80,3 +80,15 @@ def mujoco_camera_quat(cam_to_world: np.ndarray) -> np.ndarray:
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, (cam_to_world[:3, :3] @ MJ_FROM_CV).ravel())
     return quat
+
+
+def add_camera(
+    body: mujoco.MjsBody, name: str, cam_to_world: np.ndarray, intrinsics: CameraIntrinsics
+) -> mujoco.MjsCamera:
+    """A camera on `body` (the world body: `cam_to_world` is its OpenCV pose in the world) that
+    renders with exactly `intrinsics`."""
+    cam = body.add_camera(
+        name=name, pos=cam_to_world[:3, 3].tolist(), quat=mujoco_camera_quat(cam_to_world).tolist()
+    )
+    intrinsics.apply_to(cam)
+    return cam

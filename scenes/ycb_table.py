@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from scenes.camera import CameraIntrinsics, look_at, mujoco_camera_quat
+from scenes.camera import CameraIntrinsics, add_camera, look_at
 from scenes.errors import SceneError
 from scenes.objects.mjcf import add_object
 from scenes.objects.object_set import ObjectSet
@@ -294,10 +294,7 @@ def compile_scene(
         spec.delete(key)  # its qpos lacks the objects; the home pose is set by name instead
     _add_world(spec, rng, rand)
     cam_pose = camera_pose(rng, rand)
-    cam = spec.worldbody.add_camera(
-        name=CAMERA_NAME, pos=cam_pose[:3, 3].tolist(), quat=mujoco_camera_quat(cam_pose).tolist()
-    )
-    config.intrinsics.apply_to(cam)
+    add_camera(spec.worldbody, CAMERA_NAME, cam_pose, config.intrinsics)
     objects = []
     # Its own generator, drawn only when asked for: every other scene stays as it was.
     tex_rng = np.random.default_rng(rng.integers(2**63)) if rand.textures > 0 else None

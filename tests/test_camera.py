@@ -2,7 +2,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from scenes.camera import CameraIntrinsics, look_at, mujoco_camera_quat
+from scenes.camera import CameraIntrinsics, add_camera, look_at
 
 OFF_CENTRE = CameraIntrinsics(width=640, height=480, fx=600.0, fy=630.0, cx=331.0, cy=228.0)
 
@@ -13,10 +13,7 @@ def _render_sphere(intr: CameraIntrinsics, cam_to_world: np.ndarray, point: np.n
     spec.visual.global_.offwidth, spec.visual.global_.offheight = intr.width, intr.height
     body = spec.worldbody.add_body(pos=point.tolist())
     body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0], contype=0, conaffinity=0)
-    cam = spec.worldbody.add_camera(
-        name="c", pos=cam_to_world[:3, 3].tolist(), quat=mujoco_camera_quat(cam_to_world).tolist()
-    )
-    intr.apply_to(cam)
+    add_camera(spec.worldbody, "c", cam_to_world, intr)
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)

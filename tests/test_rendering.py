@@ -1,7 +1,7 @@
 import mujoco
 import numpy as np
 
-from scenes.camera import CameraIntrinsics, look_at, mujoco_camera_quat
+from scenes.camera import CameraIntrinsics, add_camera, look_at
 from scenes.rendering import FrameRenderer
 
 INTR = CameraIntrinsics(width=160, height=120, fx=150.0, fy=150.0, cx=80.0, cy=60.0)
@@ -16,10 +16,7 @@ def _three_boxes() -> tuple[mujoco.MjModel, mujoco.MjData]:
         body = spec.worldbody.add_body(pos=[x, 0.02 * k, 0.03 + 0.02 * k])
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.04, 0.03, 0.03 + 0.02 * k])
     cam_to_world = look_at([0.25, -0.3, 0.45], [0.0, 0.0, 0.03])
-    cam = spec.worldbody.add_camera(
-        name="c", pos=cam_to_world[:3, 3].tolist(), quat=mujoco_camera_quat(cam_to_world).tolist()
-    )
-    INTR.apply_to(cam)
+    add_camera(spec.worldbody, "c", cam_to_world, INTR)
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
