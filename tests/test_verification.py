@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from perception.geometry import metrics
 from perception.verification.appearance import TexturedModel
+from perception.verification.multiview import View, _polished_together
 from perception.verification.score import Observation, ScoreConfig, score
 from perception.verification.symmetries import near_symmetries, principal_axes
 from perception.verification.verifier import ModelVerifier
@@ -207,3 +208,23 @@ def test_a_mask_on_another_object_is_not_explained_and_never_confident(table):
     )
     assert not wrong.explains and not wrong.confident
     assert right.explains
+
+
+def test_poses_polished_on_the_views_together_come_back_to_the_truth(table):
+    frame, models = table
+    verifier = ModelVerifier(_textured(models, "003_cracker_box"))
+    gt, _, _ = _truth(frame, "003_cracker_box")
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    view = View(obs, frame.camera_to_world)
+    truth = frame.camera_to_world @ gt.model_to_camera  # model to world
+    off = truth.copy()
+    off[:3, 3] += [0.008, -0.006, 0.004]
+    pts = verifier.model.points
+
+    def error(T):
+        return metrics.add(T[:3, :3], T[:3, 3], truth[:3, :3], truth[:3, 3], pts)
+
+    assert error(off) > 0.01
+    (polished,) = _polished_together(verifier, [view, view], [off])
+    assert error(polished) < 0.003  # the views' points, in the world frame, pull it back
+    assert _polished_together(verifier, [view], [off]) == []  # one view: its own polish only

@@ -5,9 +5,9 @@ number of views (`mean_margin`: the mean of n independent views' scores is that 
 and the one view's margin was chosen on single views).
 
 A pose that one view cannot tell from its rivals (a mug whose handle is hidden, a bowl turned
-about its axis) is often plain from another: the hypotheses of every view are pooled, each is
-scored in all of them, and the best total wins; its margin is to the best total of a pose
-more than `distinct` away, as for one view.
+about its axis) is often plain from another: the hypotheses of every view are pooled, polished
+on all the views' points together, each is scored in all of them, and the best total wins;
+its margin is to the best total of a pose more than `distinct` away, as for one view.
 """
 
 from __future__ import annotations
@@ -52,6 +52,31 @@ def world_pose(R: np.ndarray, t: np.ndarray, camera_to_world: np.ndarray) -> np.
     return camera_to_world @ T
 
 
+def _polished_together(
+    verifier: ModelVerifier, views: list[View], poses: list[np.ndarray]
+) -> list[np.ndarray]:
+    """`poses` (4x4 model-to-world) polished by ICP on the points of every view that saw the
+    object at once, in the world frame: a pose that each view alone leaves a little off (a
+    pitcher's handle seen by one, its body by the other) can fit them all. None with fewer
+    than two such views."""
+    cfg, rng = verifier.cfg, np.random.default_rng(0)
+    clouds = []
+    for view in views:
+        points = view.observation.points
+        if len(points) >= 6:
+            sub = points[rng.permutation(len(points))[: cfg.screen_points]]
+            clouds.append(sub @ view.camera_to_world[:3, :3].T + view.camera_to_world[:3, 3])
+    if len(clouds) < 2 or not poses:
+        return []
+    T = np.stack(poses)
+    Rs, ts, _ = verifier.fast.refine_many(
+        np.concatenate(clouds), T[:, :3, :3], T[:, :3, 3], cfg.polish_iterations
+    )
+    out = np.tile(np.eye(4), (len(T), 1, 1))
+    out[:, :3, :3], out[:, :3, 3] = Rs, ts
+    return list(out)
+
+
 def verify_views(
     verifier: ModelVerifier,
     views: list[View],
@@ -62,7 +87,8 @@ def verify_views(
     """The best pose over all `views` from `starts` (4x4 model-to-world) by its mean score over
     the views, as a Verification in the first view's camera frame (as one view's verification
     is). Each view polishes the starts by ICP on its own points and keeps its `polish` best;
-    every pose kept is then scored in every view. `margin`: the confidence margin (default:
+    every pose kept is polished again on all the views' points together, and all of them are
+    then scored in every view. `margin`: the confidence margin (default:
     `mean_margin` of the one-view verifier's)."""
     if not views:
         raise ValueError("verification needs at least one view")
@@ -74,6 +100,7 @@ def verify_views(
         local = [_in_camera(T, w2c) for T in starts]
         ranked = verifier.hypotheses(view.observation, local, coarse=False)[:polish]
         pool += [world_pose(h.R, h.t, view.camera_to_world) for h in ranked]
+    pool += _polished_together(verifier, views, pool)
     totals = np.zeros(len(pool))
     first_view = []
     for view, w2c in zip(views, to_camera, strict=True):
