@@ -73,7 +73,9 @@ def robust(
         local = np.linalg.inv(other)[None] @ world[k]  # the grasps in that pose's object frame
         held = np.zeros(len(k), bool)
         for flip in (1.0,) if axisymmetric else (1.0, -1.0):  # closing either way
-            _held_by_neighbours(grasps, tree, key(local, flip), local, held, radius, cfg)
+            _held_by_neighbours(
+                grasps, tree, key(local, flip), local, held, radius, cfg, axisymmetric
+            )
         keep[k] = held
     return keep
 
@@ -86,13 +88,13 @@ def _held_by_neighbours(
     held: np.ndarray,
     radius: float,
     cfg: AmbiguityConfig,
+    axisymmetric: bool,
     nearest: int = 4,
 ) -> None:
     """Mark in `held` the grasps `local` (keys `q`) not yet held that match a candidate within
     `radius` of their key: the `nearest` few first, every neighbour only where those were all
     inside the radius and none matched (most grasps match one of their nearest few, and
     listing every neighbour of thousands costs several times the search)."""
-    axisymmetric = q.shape[1] == 6
     todo = np.flatnonzero(~held)
     _, near = tree.query(q[todo], k=nearest, distance_upper_bound=radius)
     for column in near.T:
