@@ -269,6 +269,51 @@ def aggregate(episodes: list[dict]) -> dict:
     return out
 
 
+def _attempted(episodes: list[dict]) -> dict[str, dict[tuple[int, str], dict]]:
+    """Each row's attempted picks (those that moved the arm) by (seed, object)."""
+    rows: dict[str, dict[tuple[int, str], dict]] = defaultdict(dict)
+    for ep in episodes:
+        for p in ep["picks"]:
+            if p["outcome"] in ("success", "failed"):
+                rows[label(ep["config"])][(ep["config"]["seed"], p["object"])] = p
+    return rows
+
+
+def _attempt_rate(picks: list[dict]) -> dict:
+    return _rate(
+        sum(p["outcome"] == "success" for p in picks), sum(p.get("attempts", 1) for p in picks)
+    )
+
+
+def paired_attempts(episodes: list[dict]) -> list[dict]:
+    """Success per attempt of every two rows run on the same seeds, on the objects both
+    attempted in the same episode, and what each attempted that the other did not.
+
+    A row that attempts objects the other leaves on the table (a second look's resolved
+    poses) attempts harder ones, and its per-attempt rate falls without any grasp getting worse:
+    on the objects both attempted the comparison is free of that selection."""
+    rows = _attempted(episodes)
+    seeds: dict[str, set[int]] = defaultdict(set)
+    for ep in episodes:
+        seeds[label(ep["config"])].add(ep["config"]["seed"])
+    names = list(dict.fromkeys(label(ep["config"]) for ep in episodes))
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            if seeds[a] != seeds[b]:
+                continue
+            both = sorted(rows[a].keys() & rows[b].keys())
+            entry = {"rows": [a, b], "objects": len(both)}
+            for name, other in ((a, b), (b, a)):
+                alone = [rows[name][k] for k in sorted(rows[name].keys() - rows[other].keys())]
+                entry[name] = {
+                    "per_attempt": _attempt_rate([rows[name][k] for k in both]),
+                    "alone": _attempt_rate(alone) | {"objects": len(alone)},
+                }
+            out.append(entry)
+    return out
+
+
 # The verifier's margin, which a second look keeps unless told otherwise
 ONE_VIEW_MARGIN = VerifierConfig.margin
 # Two-view confidence margins the report tries (choose on validation)
@@ -360,7 +405,34 @@ def _look_margins(r: dict, src: str) -> list[str]:
     ]
 
 
-def markdown(results: dict, title: str) -> str:
+def _paired(paired: list[dict]) -> list[str]:
+    """The report's table of `paired_attempts`."""
+    if not paired:
+        return []
+    lines = [
+        "",
+        "Per attempt on the objects both rows attempted in the same episode (free of which "
+        "objects each dares), and on those only one of them attempted:",
+        "",
+        "| rows | objects both attempted | per attempt: first | per attempt: second | "
+        "attempted by the first alone | by the second alone |",
+        "|---|---:|---|---|---|---|",
+    ]
+    for e in paired:
+        a, b = e["rows"]
+        alone = [
+            f"{e[r]['alone']['objects']} object{'s' * (e[r]['alone']['objects'] != 1)}, "
+            f"{_cell(e[r]['alone'])} of attempts"
+            for r in (a, b)
+        ]
+        lines.append(
+            f"| {a} / {b} | {e['objects']} | {_interval(e[a]['per_attempt'])} | "
+            f"{_interval(e[b]['per_attempt'])} | {alone[0]} | {alone[1]} |"
+        )
+    return lines
+
+
+def markdown(results: dict, title: str, paired: list[dict] | None = None) -> str:
     sources = list(results)
     lines = [
         f"# {title}",
@@ -400,6 +472,7 @@ def markdown(results: dict, title: str) -> str:
             )
     for src in [s for s in sources if results[s]["second_looks"]]:
         lines += _look_margins(results[src], src)
+    lines += _paired(paired or [])
     if any(len(results[src]["overall"].get("picked_by", {})) > 1 for src in sources):
         lines += [
             "",
@@ -473,8 +546,11 @@ def write_report(episodes: list[dict], command: str, out: Path) -> str:
         f"robot {first['robot']}, hand {first.get('hand', 'franka')}, masks {first['masks']}"
     )
     out.mkdir(parents=True, exist_ok=True)
-    md = markdown(results, title)
-    data = json.dumps({"command": command, "results": results, "episodes": episodes}, indent=1)
+    paired = paired_attempts(episodes)
+    md = markdown(results, title, paired)
+    data = json.dumps(
+        {"command": command, "results": results, "paired": paired, "episodes": episodes}, indent=1
+    )
     for name, text in (("grasp_results.json", data), ("grasp_results.md", md)):
         tmp = out / f"{name}.tmp"
         tmp.write_text(text)

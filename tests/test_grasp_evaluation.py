@@ -12,6 +12,8 @@ from grasp_demo.evaluation import (
     EvaluationConfig,
     confidence_after_look,
     label,
+    markdown,
+    paired_attempts,
     read_journal,
     run_episodes,
     smallest_margin,
@@ -180,3 +182,33 @@ def test_the_margin_over_the_views_falls_with_their_number():
         views_of({"look": "looked from a view 0.8 apart, then the hand camera did not see it"}) == 2
     )
     assert views_of({"look": "", "views": 1}) == 1
+
+
+def _episode(seed: int, look: bool, picks: list[tuple[str, str, int]]) -> dict:
+    config = {"pose_source": "wposenet+verify", "second_look": look, "seed": seed}
+    return {
+        "config": config,
+        "picks": [{"object": o, "outcome": out, "attempts": n} for o, out, n in picks],
+    }
+
+
+def test_paired_attempts_compare_only_the_objects_both_rows_attempted():
+    plain = [
+        _episode(0, False, [("mug", "success", 1), ("bowl", "no grasp", 0)]),
+        _episode(1, False, [("mug", "failed", 3), ("can", "success", 2)]),
+    ]
+    look = [
+        _episode(0, True, [("mug", "success", 1), ("bowl", "failed", 3)]),
+        _episode(1, True, [("mug", "success", 2), ("can", "success", 1)]),
+    ]
+    (pair,) = paired_attempts(plain + look)
+    a, b = pair["rows"]
+    assert (a, b) == ("wposenet+verify", "wposenet+verify + second look")
+    assert pair["objects"] == 3  # the bowl only the look attempted
+    assert (pair[a]["per_attempt"]["successes"], pair[a]["per_attempt"]["n"]) == (2, 6)
+    assert (pair[b]["per_attempt"]["successes"], pair[b]["per_attempt"]["n"]) == (3, 4)
+    assert pair[b]["alone"]["objects"] == 1 and pair[b]["alone"]["n"] == 3
+    assert pair[a]["alone"]["objects"] == 0
+    assert "| wposenet+verify / wposenet+verify + second look | 3 |" in markdown({}, "t", [pair])
+    # rows on other seeds are not paired
+    assert paired_attempts(plain + [_episode(7, True, [("mug", "success", 1)])]) == []
