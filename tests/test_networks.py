@@ -170,6 +170,22 @@ def test_shared_layers_channels_last_match_the_convolutions():
         shared_mlp(x.transpose(1, 2), nn.Sequential(nn.Linear(5, 2)))
 
 
+@pytest.mark.parametrize("shape", [(3, 7, 5, 4), (3, 9, 6), (9, 6)])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16])
+def test_max_over_points_matches_max_in_value_and_gradient(shape, dtype):
+    from perception.nn.pointwise import max_over_points
+
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(shape, generator=g).relu().to(dtype)  # zeros: ties at the maximum
+    a, b = x.clone().requires_grad_(), x.clone().requires_grad_()
+    ours, theirs = max_over_points(a), b.max(dim=-2).values
+    assert ours.shape == theirs.shape and torch.equal(ours, theirs)
+    grad = torch.randn(theirs.shape, generator=g).to(dtype)
+    ours.backward(grad)
+    theirs.backward(grad)
+    assert torch.equal(a.grad, b.grad)  # ties too: the first of them takes the gradient
+
+
 def test_colour_features_at_chosen_pixels_match_the_full_map():
     """The last stage computed at the chosen pixels alone equals the full-resolution map
     picked at them, borders included, and so do its gradients."""

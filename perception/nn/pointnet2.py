@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from perception.nn.pointwise import pointwise, shared_mlp
+from perception.nn.pointwise import max_over_points, pointwise, shared_mlp
 
 
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
@@ -69,7 +69,7 @@ class SetAbstraction(nn.Module):
         per_point = pointwise(feat, self.first_f) + pointwise(xyz, self.first_x)  # (B, N, C0)
         grouped = gather(per_point, neigh)  # (B, S, k, C0)
         h = torch.relu(grouped - pointwise(centres, self.first_x).unsqueeze(2))
-        return centres, shared_mlp(h, self.rest).max(dim=2).values
+        return centres, max_over_points(shared_mlp(h, self.rest))
 
 
 class FeaturePropagation(nn.Module):

@@ -13,7 +13,7 @@ from perception.nn.encoder import EncoderConfig, PixelEncoder
 from perception.nn.init import he_init_
 from perception.nn.pair_encoding import PairEncoding, pair_partners
 from perception.nn.pointnet2 import FeaturePropagation, SetAbstraction, gather
-from perception.nn.pointwise import shared_mlp
+from perception.nn.pointwise import max_over_points, shared_mlp
 from perception.nn.rotation import REPRESENTATIONS, ray_rotation, to_matrix
 
 
@@ -99,7 +99,7 @@ class WPoseNet(nn.Module):
         if generator is None and not self.training:
             generator = torch.Generator().manual_seed(0)  # same input, same pairs, same pose
         partner = pair_partners(n, b, generator, x.device)
-        g = self.pairs(x, gather(x, partner)).max(dim=1).values  # (B, d_pair)
+        g = max_over_points(self.pairs(x, gather(x, partner)))  # (B, d_pair)
         h = self.head(g)
         sel = torch.arange(b, device=x.device)
         k = REPRESENTATIONS[self.cfg.rotation]
