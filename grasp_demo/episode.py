@@ -66,6 +66,9 @@ class EpisodeConfig:
     # Where a target's verified pose is ambiguous, look again with the hand camera from the view
     # that tells the rival poses apart, and verify against both views (grasp_demo.second_look).
     second_look: bool = False
+    # A verified pose source starts each object's verification from its last one (the same
+    # camera), searching in full only where the object looks moved (perception's `priors`).
+    frame_priors: bool = True
     ambiguity: AmbiguityConfig = field(default_factory=AmbiguityConfig)
     look: SecondLookConfig = field(default_factory=SecondLookConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -100,6 +103,7 @@ class PickRecord:
     margin: float | None = None  # and its margin to the best other pose (None: no other)
     confident: bool | None = None  # verified pose sources: False when the pose is ambiguous
     explains: bool | None = None  # and whether its model explains the mask (confidence needs it)
+    from_prior: bool | None = None  # and whether it came from the last frame's verification
     lift: float | None = None  # how far the object rose, metres
     attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
     first_attempt: str = ""  # the outcome of the first attempt
@@ -211,9 +215,10 @@ class Episode:
         source += (config.refine_iterations,)
         masks = (config.masks, config.segmentation, config.models)
         if resources is None:
-            self.pose_source, self.masks = PoseSource(*source), Masks(*masks)
+            self.pose_source = PoseSource(*source, frame_priors=config.frame_priors)
+            self.masks = Masks(*masks)
         else:
-            self.pose_source = resources.pose_source(*source, config.models)
+            self.pose_source = resources.pose_source(*source, config.models, config.frame_priors)
             self.masks = resources.masks(*masks)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
@@ -377,6 +382,7 @@ class Episode:
             record.margin = _finite(result.verification[name].margin)
             record.confident = bool(result.confident[name])
             record.explains = bool(result.verification[name].explains)
+            record.from_prior = bool(result.verification[name].from_prior)
         grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         allowed = None

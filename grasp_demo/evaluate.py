@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from grasp_demo import second_look
+from grasp_demo import pose_sources, second_look
 from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import POSE_SOURCES
@@ -41,6 +41,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="embedded")
     p.add_argument("--hand", default="franka", choices=HAND_CHOICES)
     second_look.add_arguments(p)
+    pose_sources.add_arguments(p)
     p.add_argument(
         "--masks",
         default="learned",
@@ -89,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             robot=args.robot,
             hand=args.hand,
             hand_camera=not args.no_hand_camera,
+            frame_priors=not args.no_frame_priors,
             second_look=args.second_look,
             look_margin=args.look_margin,
             looks=args.looks,

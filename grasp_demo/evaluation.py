@@ -54,6 +54,7 @@ class EvaluationConfig:
     robot: str = "embedded"
     hand: str = "franka"
     hand_camera: bool = True
+    frame_priors: bool = True  # verification from each object's last one (EpisodeConfig's)
     second_look: bool = False
     look_margin: float | None = None  # the margin over the views (None: mean_margin's)
     looks: int = SecondLookConfig.looks  # the hand camera's views at most, per ambiguous pose
@@ -79,6 +80,7 @@ class EvaluationConfig:
                 robot=self.robot,
                 hand=self.hand,
                 hand_camera=self.hand_camera,
+                frame_priors=self.frame_priors,
                 second_look=look,
                 look=SecondLookConfig(margin=self.look_margin, looks=self.looks),
                 checkpoint=self.checkpoint,

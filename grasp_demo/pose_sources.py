@@ -74,6 +74,16 @@ class Masks:
         return self._net.masks(frame.rgb, frame.depth, frame.K)
 
 
+def add_arguments(p) -> None:
+    """`--no-frame-priors`, for the commands that run episodes."""
+    p.add_argument(
+        "--no-frame-priors",
+        action="store_true",
+        help="verify every object with the full search in every frame, instead of from its "
+        "last verification where it has not moved",
+    )
+
+
 class PoseSource:
     def __init__(
         self,
@@ -84,14 +94,20 @@ class PoseSource:
         iterations: int = 2,
         estimator=None,
         verifier=None,
+        frame_priors: bool = True,
     ):
         """`estimator` and `verifier`: ones already loaded (`grasp_demo.resources`), used instead
-        of loading the checkpoint and preparing the scene's models again."""
+        of loading the checkpoint and preparing the scene's models again. `frame_priors`: a
+        verified source starts each object's verification from its last one from the same
+        camera, and searches in full only where the object looks moved."""
         if kind not in POSE_SOURCES:
             raise ValueError(
                 f"unknown pose source {kind!r}; choose one of {', '.join(POSE_SOURCES)}"
             )
         self.kind, self.iterations = kind, iterations
+        self.frame_priors = frame_priors
+        # The last verifications, by object, and the camera they were made from
+        self._priors: tuple[np.ndarray, dict] | None = None
         self._icp: dict[str, PointToPlaneIcp] = {}
         self._estimator = None
         self._verifier = None
@@ -140,8 +156,15 @@ class PoseSource:
             return self._icp_poses(frame, masks)
         verify = self._verifier is not None
         est = self._estimator.estimate(
-            frame.rgb, frame.depth, frame.K, masks, self.iterations, verify=verify
+            frame.rgb,
+            frame.depth,
+            frame.K,
+            masks,
+            self.iterations,
+            verify=verify,
+            priors=self._priors_for(frame),
         )
+        self._keep(frame, est.verification)
         poses = {}
         for name, (R, t, _score, _confident) in est.items():
             if self.kind == "wposenet+icp":
@@ -161,13 +184,25 @@ class PoseSource:
                 skipped[name] = f"only {len(pts)} depth points in its mask"
                 continue
             if self._verifier is not None:
-                v = self._verifier.verify(name, frame.rgb, frame.depth, frame.K, mask)
+                prior = self._priors_for(frame).get(name)
+                v = self._verifier.verify(name, frame.rgb, frame.depth, frame.K, mask, (), prior)
                 R, t, confident[name], verification[name] = v.R, v.t, v.confident, v
             else:
                 res = self._icp[name].from_coarse(pts)
                 R, t = res.R, res.t
             poses[name] = frame.camera_to_world @ _pose(R, t)
+        self._keep(frame, verification)
         return PoseResult(poses, skipped, confident, verification)
+
+    def _priors_for(self, frame: Frame) -> dict:
+        """The last verifications, where they were made from this frame's camera pose."""
+        if not self.frame_priors or self._priors is None:
+            return {}
+        c2w, verifications = self._priors
+        return verifications if np.array_equal(c2w, frame.camera_to_world) else {}
+
+    def _keep(self, frame: Frame, verification: dict) -> None:
+        self._priors = (frame.camera_to_world.copy(), dict(verification))
 
 
 def _pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:

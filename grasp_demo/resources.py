@@ -57,6 +57,7 @@ class Resources:
         refiner: Path | None,
         iterations: int,
         models: Path | None,
+        frame_priors: bool = True,
     ) -> PoseSource:
         """A `kind` pose source for `scene` (its objects from the object set `models`), with the
         networks and verifier kept here."""
@@ -68,4 +69,5 @@ class Resources:
             iterations,
             estimator=self.estimator(checkpoint, refiner) if kind.startswith("wposenet") else None,
             verifier=self.verifier(models) if kind.endswith("verify") else None,
+            frame_priors=frame_priors,
         )

@@ -22,7 +22,7 @@ import sys
 from contextlib import nullcontext
 from pathlib import Path
 
-from grasp_demo import second_look
+from grasp_demo import pose_sources, second_look
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.recording import sinks
@@ -73,6 +73,7 @@ def parser() -> argparse.ArgumentParser:
         "hand left on the table",
     )
     second_look.add_arguments(p)
+    pose_sources.add_arguments(p)
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     sinks.add_arguments(p)
     p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")
@@ -147,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         robot=args.robot,
         hand=args.hand,
         hand_camera=not args.no_hand_camera,
+        frame_priors=not args.no_frame_priors,
         second_look=args.second_look,
         look=second_look.SecondLookConfig(margin=args.look_margin, looks=args.looks),
         models=args.models,

@@ -13,7 +13,7 @@ colour, and the best is returned with its score and whether it is confident or a
 from __future__ import annotations
 
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import torch
@@ -23,6 +23,9 @@ from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
 from perception.nn import checkpoint, predict, registry
 from perception.shipped import pose_weights as shipped_weights
 from scenes.profiling import timed
+
+if TYPE_CHECKING:  # for the annotation: verification is imported where it is used
+    from perception.verification.verifier import Verification
 
 
 class PoseEstimate(NamedTuple):
@@ -141,10 +144,13 @@ class PoseEstimator:
         masks: dict[str | int, np.ndarray],
         iterations: int = 2,
         verify: bool = True,
+        priors: dict[str, Verification] | None = None,
     ) -> Estimates:
         """Pose of each masked object; objects whose mask has too few depth points are reported in
         `result.skipped` instead of guessed. `verify`: check the network's (refined) pose and its
-        alternatives against the image and return the best, with its score and confidence."""
+        alternatives against the image and return the best, with its score and confidence;
+        `priors`: the last frame's verifications from the same camera, by object name, which
+        spare the full search for the objects that have not moved."""
         self.check_inputs(rgb, depth, K)
         depth = np.where(np.isfinite(depth), depth, 0.0)  # NaN or infinite: missing depth
         if iterations > 0 and self.refiner is None:
@@ -191,12 +197,13 @@ class PoseEstimator:
                 float(score[j]),
             )
         if verify:
-            self._verify(result, rgb, depth, K, masks)
+            self._verify(result, rgb, depth, K, masks, priors or {})
         return result
 
-    def _verify(self, result: Estimates, rgb, depth, K, masks: dict) -> None:
+    def _verify(self, result: Estimates, rgb, depth, K, masks: dict, priors: dict) -> None:
         by_key = {self.objects[self._class_index(k)]["name"]: m for k, m in masks.items()}
         for name, est in list(result.items()):
-            v = self.verifier.verify(name, rgb, depth, K, np.asarray(by_key[name], bool), [est[:2]])
+            mask = np.asarray(by_key[name], bool)
+            v = self.verifier.verify(name, rgb, depth, K, mask, [est[:2]], priors.get(name))
             result[name] = PoseEstimate(v.R, v.t, v.score, v.confident)
             result.verification[name] = v

@@ -228,3 +228,36 @@ def test_poses_polished_on_the_views_together_come_back_to_the_truth(table):
     (polished,) = _polished_together(verifier, [view, view], [off])
     assert error(polished) < 0.003  # the views' points, in the world frame, pull it back
     assert _polished_together(verifier, [view], [off]) == []  # one view: its own polish only
+
+
+def test_the_last_frames_verification_is_kept_where_the_object_has_not_moved(table):
+    frame, models = table
+    verifier = ModelVerifier(_textured(models, "003_cracker_box"))
+    box, _, _ = _truth(frame, "003_cracker_box")
+    mug, _, _ = _truth(frame, "025_mug")
+    obs = Observation.from_frame(frame.rgb, frame.depth, box.mask_visible, frame.K)
+    full = verifier.verify(obs, [])
+    again = verifier.verify(obs, [], prior=full)
+    assert again.from_prior and not full.from_prior
+    pts = verifier.model.points
+    assert metrics.add(again.R, again.t, full.R, full.t, pts) < 0.002
+    assert again.confident == full.confident and again.explains
+    assert again.score == pytest.approx(full.score, abs=0.05)
+    # Its rivals come along, so an ambiguous pose stays ambiguous: the margin is the prior's.
+    assert again.margin == pytest.approx(full.margin, abs=0.05) or full.margin == again.margin
+    # A prior elsewhere (the box's model fitted under the mug's mask): the object looks moved,
+    # and the full search runs.
+    elsewhere = verifier.verify(
+        Observation.from_frame(frame.rgb, frame.depth, mug.mask_visible, frame.K), []
+    )
+    searched = verifier.verify(obs, [], prior=elsewhere)
+    assert not searched.from_prior
+    assert metrics.add(searched.R, searched.t, full.R, full.t, pts) < 1e-9
+    # An ambiguous prior gets the full search again, and so does an object that looks changed
+    # (half its mask gone: a neighbour moved in front of it).
+    assert not verifier.verify(obs, [], prior=replace(full, confident=False)).from_prior
+    half = box.mask_visible.copy()
+    rows = np.flatnonzero(half.any(axis=1))
+    half[rows[len(rows) // 2] :] = False
+    cut = Observation.from_frame(frame.rgb, frame.depth, half, frame.K)
+    assert not verifier.verify(cut, [], prior=full).from_prior

@@ -7,11 +7,14 @@ scored (`perception.verification.score`); the best is refined by ICP on all of t
 reported with its score and its margin to the best hypothesis that is a different pose (more
 than `distinct` apart in ADD, or ADD-S for the objects treated as symmetric). A small margin
 means the image does not tell the two apart: the pose is reported as ambiguous.
+
+An object verified in the last frame from the same camera starts from that verification's best
+hypotheses instead, and the full search runs only where the object looks moved (`prior`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,7 +24,7 @@ from perception.verification.appearance import TexturedModel
 from perception.verification.preparation import prepare
 from perception.verification.score import Observation, Score, ScoreConfig, score, score_many
 from perception.verification.symmetries import SymmetryConfig, principal_axes
-from scenes.profiling import timed
+from scenes.profiling import phase, timed
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,18 @@ class VerifierConfig:
     # or of the mask's points on the model (fitness). A mask on another object than the one
     # named (docs/verification.md) fails it.
     explains: float = 0.5
+    # From the last frame's verification of the same object (`verify(..., prior=...)`), where
+    # that was confident and the object looks the same (its mask overlapping the last one's by
+    # `prior_iou`, the depth within `prior_depth` metres, median): the prior's best hypotheses
+    # are the starts, without the coarse search or new twins, and the result stands if its
+    # best is the prior's pose (within `distinct`) scoring at most `prior_drop` less.
+    # Otherwise the full search runs: a neighbour picked away uncovers more of the object,
+    # which the search may read better, and an ambiguous pose gets the search's fresh chance
+    # in every frame.
+    prior_iou: float = 0.95
+    prior_depth: float = 0.002
+    prior_keep: int = 16
+    prior_drop: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -71,6 +86,8 @@ class Verification:
     confident: bool
     hypotheses: list[Hypothesis]  # every hypothesis weighed, best first
     explains: bool = True  # whether the model at this pose explains the mask at all
+    from_prior: bool = False  # found from the last frame's hypotheses, without the full search
+    observation: Observation | None = None  # what it was verified against
 
 
 class ModelVerifier:
@@ -177,20 +194,68 @@ class ModelVerifier:
         again = self._polish_all(obs, sub, [(h.R, h.t) for h in top], [h.origin for h in top])
         return sorted(again + ranked[cfg.polished :], key=lambda h: h.score.total, reverse=True)
 
-    def verify(self, obs: Observation, starts: list[tuple[np.ndarray, np.ndarray]]) -> Verification:
-        """The best hypothesis, refined on all the observed points, with its margin."""
-        cfg = self.cfg
+    def verify(
+        self,
+        obs: Observation,
+        starts: list[tuple[np.ndarray, np.ndarray]],
+        prior: Verification | None = None,
+    ) -> Verification:
+        """The best hypothesis, refined on all the observed points, with its margin. With the
+        `prior` verification of the same object from the same camera, confident, and the object
+        looking the same: from its hypotheses, without the full search where they still hold."""
         if len(obs.points) < 6:
             raise ValueError(f"{self.model.name}: {len(obs.points)} observed points, too few")
-        ranked = self.hypotheses(obs, starts)
+        if prior is not None and prior.confident and self._looks_the_same(prior.observation, obs):
+            kept = self._from_prior(obs, starts, prior)
+            if kept is not None:
+                return replace(kept, observation=obs)
+        return replace(self._settled(obs, self.hypotheses(obs, starts)), observation=obs)
+
+    def _looks_the_same(self, before: Observation | None, now: Observation) -> bool:
+        """Whether the object's mask and depth are as they were: the mask overlapping the one
+        before by `prior_iou` (intersection over union) and the depth where both have it within
+        `prior_depth` (median)."""
+        if before is None or before.mask.shape != now.mask.shape:
+            return False
+        both, either = before.mask & now.mask, before.mask | now.mask
+        if both.sum() < self.cfg.prior_iou * either.sum():
+            return False
+        a, b = before.depth[both], now.depth[both]
+        seen = (a > 0) & (b > 0)
+        return bool(seen.any() and np.median(np.abs(a[seen] - b[seen])) <= self.cfg.prior_depth)
+
+    def _settled(self, obs: Observation, ranked: list[Hypothesis]) -> Verification:
+        """The best of `ranked` refined on all the observed points, judged against the rest."""
         best = ranked[0]
         rng = np.random.default_rng(1)
-        pts = obs.points[rng.permutation(len(obs.points))[: cfg.points]]
-        res = self.icp.refine(pts, best.R, best.t, cfg.final_iterations)
+        pts = obs.points[rng.permutation(len(obs.points))[: self.cfg.points]]
+        res = self.icp.refine(pts, best.R, best.t, self.cfg.final_iterations)
         final = self._scored(obs, res.R, res.t, best.origin)
         if final.score.total < best.score.total:  # the refinement slid off: keep what scored
             final = best
         return self.verdict(final, ranked[1:])
+
+    def _from_prior(self, obs: Observation, starts: list, prior: Verification):
+        """The last frame's best hypotheses (its pose and the rivals its margin was measured
+        against, twins among them) polished on this frame and scored with `starts`; None
+        where the object looks moved: its best is another pose than the prior's, or scores
+        more than `prior_drop` below it. The object unmoved, the search's other starts would
+        find what they found before, so they are spared."""
+        cfg = self.cfg
+        with phase("verification from the last frame"):
+            carried = [(h.R, h.t) for h in prior.hypotheses[: cfg.prior_keep]]
+            origins = ["start"] * len(starts) + [
+                h.origin for h in prior.hypotheses[: cfg.prior_keep]
+            ]
+            rng = np.random.default_rng(0)
+            sub = obs.points[rng.permutation(len(obs.points))[: cfg.screen_points]]
+            ranked = self._polish_all(obs, sub, list(starts) + carried, origins)
+            ranked.sort(key=lambda h: h.score.total, reverse=True)
+            best = ranked[0]
+            moved = self._distances(best, [Hypothesis(prior.R, prior.t, best.score, "")])[0]
+            if moved > cfg.distinct or best.score.total < prior.score - cfg.prior_drop:
+                return None
+            return replace(self._settled(obs, ranked), from_prior=True)
 
     def verdict(
         self, best: Hypothesis, rest: list[Hypothesis], margin: float | None = None
@@ -238,8 +303,9 @@ class PoseVerifier:
         K: np.ndarray,
         mask: np.ndarray,
         starts: list[tuple[np.ndarray, np.ndarray]] = (),
+        prior: Verification | None = None,
     ) -> Verification:
         """The verified pose of object `key` seen under `mask`, from `starts` (none: ICP's
-        coarse starts alone)."""
+        coarse starts alone) and the `prior` verification of it from the same camera."""
         obs = Observation.from_frame(rgb, depth, mask, K)
-        return self.model(key).verify(obs, list(starts))
+        return self.model(key).verify(obs, list(starts), prior)
