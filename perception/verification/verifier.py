@@ -237,7 +237,8 @@ class ModelVerifier:
 
     def _from_prior(self, obs: Observation, starts: list, prior: Verification):
         """The last frame's best hypotheses (its pose and the rivals its margin was measured
-        against, twins among them) polished on this frame and scored with `starts`; None
+        against, twins among them), as they were and polished on this frame, scored with
+        `starts`; None
         where the object looks moved: its best is another pose than the prior's, or scores
         more than `prior_drop` below it. The object unmoved, the search's other starts would
         find what they found before, so they are spared."""
@@ -250,6 +251,10 @@ class ModelVerifier:
             rng = np.random.default_rng(0)
             sub = obs.points[rng.permutation(len(obs.points))[: cfg.screen_points]]
             ranked = self._polish_all(obs, sub, list(starts) + carried, origins)
+            # As they were too: polishing on a subsample can move a pose refined on every point.
+            as_they_were = prior.hypotheses[: cfg.prior_keep]
+            Rs, ts = np.stack([h.R for h in as_they_were]), np.stack([h.t for h in as_they_were])
+            ranked += self._scored_many(obs, Rs, ts, [h.origin for h in as_they_were])
             ranked.sort(key=lambda h: h.score.total, reverse=True)
             best = ranked[0]
             moved = self._distances(best, [Hypothesis(prior.R, prior.t, best.score, "")])[0]
