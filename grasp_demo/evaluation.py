@@ -202,18 +202,15 @@ def _attempt_why(name: str, outcome: str) -> str:
 
 def _object_row(picks: list[dict], errors: list[float]) -> dict:
     c = Counter(p["outcome"] for p in picks)
-    attempted = [p for p in picks if p["outcome"] in ("success", "failed")]
+    attempted = [p for p in picks if _moved_the_arm(p)]
     first = sum(p.get("first_attempt", p["outcome"]) == "success" for p in attempted)
-    # A pick's `attempts` counts the attempts that moved the arm: one that found no plan or
-    # did not see the object ends the pick without counting.
-    executed = sum(p.get("attempts", 1) for p in attempted)
     return {
         "on_table": len(picks),
         "clearance": _rate(c["success"], len(picks)),
         "attempted": len(attempted),
         "first_attempt": _rate(first, len(attempted)),
         "within_attempts": _rate(c["success"], len(attempted)),
-        "per_attempt": _rate(c["success"], executed),
+        "per_attempt": _attempt_rate(attempted),
         "no_grasp": c["no grasp"],
         "not_perceived": c["not perceived"],
         "left_the_table": c["left the table"],
@@ -242,7 +239,7 @@ def aggregate(episodes: list[dict]) -> dict:
                     attempt_failures[_attempt_why(p["object"], earlier)] += 1
                 if p["outcome"] == "failed":
                     attempt_failures[_attempt_why(p["object"], f"failed: {p['reason']}")] += 1
-                if p["outcome"] in ("success", "failed") and p["pose_error"] is not None:
+                if _moved_the_arm(p) and p["pose_error"] is not None:
                     errors[p["object"]].append(p["pose_error"])
                 if p["outcome"] != "success":
                     reasons[_why(p)] += 1
@@ -271,19 +268,17 @@ def aggregate(episodes: list[dict]) -> dict:
     return out
 
 
-def _attempted(episodes: list[dict]) -> dict[str, dict[tuple[int, str], dict]]:
-    """Each row's attempted picks (those that moved the arm) by (seed, object)."""
-    rows: dict[str, dict[tuple[int, str], dict]] = defaultdict(dict)
-    for ep in episodes:
-        for p in ep["picks"]:
-            if p["outcome"] in ("success", "failed"):
-                rows[label(ep["config"])][(ep["config"]["seed"], p["object"])] = p
-    return rows
+def _moved_the_arm(pick: dict) -> bool:
+    """Whether a pick was attempted: one that found no plan or did not see its object was not."""
+    return pick["outcome"] in ("success", "failed")
 
 
-def _attempt_rate(picks: list[dict]) -> dict:
+def _attempt_rate(attempted: list[dict]) -> dict:
+    """Successes over the attempts of attempted picks: a pick's `attempts` counts those that
+    moved the arm."""
     return _rate(
-        sum(p["outcome"] == "success" for p in picks), sum(p.get("attempts", 1) for p in picks)
+        sum(p["outcome"] == "success" for p in attempted),
+        sum(p.get("attempts", 1) for p in attempted),
     )
 
 
@@ -294,11 +289,14 @@ def paired_attempts(episodes: list[dict]) -> list[dict]:
     A row that attempts objects the other leaves on the table (a second look's resolved
     poses) attempts harder ones, and its per-attempt rate falls without any grasp getting worse:
     on the objects both attempted the comparison is free of that selection."""
-    rows = _attempted(episodes)
+    rows: dict[str, dict[tuple[int, str], dict]] = defaultdict(dict)  # attempted picks
     seeds: dict[str, set[int]] = defaultdict(set)
     for ep in episodes:
-        seeds[label(ep["config"])].add(ep["config"]["seed"])
-    names = list(dict.fromkeys(label(ep["config"]) for ep in episodes))
+        name, seed = label(ep["config"]), ep["config"]["seed"]
+        seeds[name].add(seed)
+        for p in filter(_moved_the_arm, ep["picks"]):
+            rows[name][(seed, p["object"])] = p
+    names = list(seeds)  # in the order the rows first appear
     out = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:

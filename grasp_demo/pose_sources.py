@@ -178,13 +178,14 @@ class PoseSource:
     def _icp_poses(self, frame: Frame, masks: dict[str, np.ndarray]) -> PoseResult:
         """ICP from coarse starts; then, for icp+verify, verification of its hypotheses."""
         poses, skipped, confident, verification = {}, {}, {}, {}
+        priors = self._priors_for(frame)
         for name, mask in masks.items():
             pts = _icp_points(frame, mask)
             if len(pts) < MIN_POINTS:
                 skipped[name] = f"only {len(pts)} depth points in its mask"
                 continue
             if self._verifier is not None:
-                prior = self._priors_for(frame).get(name)
+                prior = priors.get(name)
                 v = self._verifier.verify(name, frame.rgb, frame.depth, frame.K, mask, (), prior)
                 R, t, confident[name], verification[name] = v.R, v.t, v.confident, v
             else:

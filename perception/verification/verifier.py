@@ -179,8 +179,7 @@ class ModelVerifier:
         the configuration's) adds ICP's coarse starts."""
         cfg = self.cfg
         coarse = cfg.coarse if coarse is None else coarse
-        rng = np.random.default_rng(0)
-        sub = obs.points[rng.permutation(len(obs.points))[: cfg.screen_points]]
+        sub = self._screen_points(obs)
         seeds = list(starts)
         origins = ["start"] * len(seeds)
         if coarse or not starts:
@@ -208,8 +207,13 @@ class ModelVerifier:
         if prior is not None and prior.confident and self._looks_the_same(prior.observation, obs):
             kept = self._from_prior(obs, starts, prior)
             if kept is not None:
-                return replace(kept, observation=obs)
+                return kept
         return replace(self._settled(obs, self.hypotheses(obs, starts)), observation=obs)
+
+    def _screen_points(self, obs: Observation) -> np.ndarray:
+        """The observed points hypotheses are polished and screened on: a seeded subsample."""
+        rng = np.random.default_rng(0)
+        return obs.points[rng.permutation(len(obs.points))[: self.cfg.screen_points]]
 
     def _looks_the_same(self, before: Observation | None, now: Observation) -> bool:
         """Whether the object's mask and depth are as they were: the mask overlapping the one
@@ -238,29 +242,27 @@ class ModelVerifier:
     def _from_prior(self, obs: Observation, starts: list, prior: Verification):
         """The last frame's best hypotheses (its pose and the rivals its margin was measured
         against, twins among them), as they were and polished on this frame, scored with
-        `starts`; None
-        where the object looks moved: its best is another pose than the prior's, or scores
-        more than `prior_drop` below it. The object unmoved, the search's other starts would
-        find what they found before, so they are spared."""
+        `starts`; None where the object looks moved: its best is another pose than the
+        prior's, or scores more than `prior_drop` below it. The object unmoved, the search's
+        other starts would find what they found before, so they are spared."""
         cfg = self.cfg
         with phase("verification from the last frame"):
-            carried = [(h.R, h.t) for h in prior.hypotheses[: cfg.prior_keep]]
-            origins = ["start"] * len(starts) + [
-                h.origin for h in prior.hypotheses[: cfg.prior_keep]
-            ]
-            rng = np.random.default_rng(0)
-            sub = obs.points[rng.permutation(len(obs.points))[: cfg.screen_points]]
-            ranked = self._polish_all(obs, sub, list(starts) + carried, origins)
+            carried = prior.hypotheses[: cfg.prior_keep]
+            origins = [h.origin for h in carried]
+            poses = list(starts) + [(h.R, h.t) for h in carried]
+            ranked = self._polish_all(
+                obs, self._screen_points(obs), poses, ["start"] * len(starts) + origins
+            )
             # As they were too: polishing on a subsample can move a pose refined on every point.
-            as_they_were = prior.hypotheses[: cfg.prior_keep]
-            Rs, ts = np.stack([h.R for h in as_they_were]), np.stack([h.t for h in as_they_were])
-            ranked += self._scored_many(obs, Rs, ts, [h.origin for h in as_they_were])
+            Rs, ts = np.stack([h.R for h in carried]), np.stack([h.t for h in carried])
+            ranked += self._scored_many(obs, Rs, ts, origins)
             ranked.sort(key=lambda h: h.score.total, reverse=True)
             best = ranked[0]
-            moved = self._distances(best, [Hypothesis(prior.R, prior.t, best.score, "")])[0]
+            # The prior's own pose is its first hypothesis (`verdict` puts the best first).
+            moved = self._distances(best, carried[:1])[0]
             if moved > cfg.distinct or best.score.total < prior.score - cfg.prior_drop:
                 return None
-            return replace(self._settled(obs, ranked), from_prior=True)
+            return replace(self._settled(obs, ranked), from_prior=True, observation=obs)
 
     def verdict(
         self, best: Hypothesis, rest: list[Hypothesis], margin: float | None = None
