@@ -10,9 +10,9 @@ from scipy.spatial.transform import Rotation
 from perception.geometry import metrics
 from perception.verification.appearance import TexturedModel
 from perception.verification.multiview import View, _polished_together
-from perception.verification.score import Observation, ScoreConfig, score
+from perception.verification.score import Observation, Score, ScoreConfig, score
 from perception.verification.symmetries import near_symmetries, principal_axes
-from perception.verification.verifier import ModelVerifier
+from perception.verification.verifier import Hypothesis, ModelVerifier
 from scenes import build_scene
 
 
@@ -191,6 +191,55 @@ def test_hypotheses_scored_together_score_as_they_do_one_by_one(table):
         for field in ("total", "colour", "fine", "silhouette", "fitness"):
             assert getattr(b, field) == pytest.approx(getattr(a, field), abs=1e-5)
     assert together[0].total == max(s.total for s in together)  # the true pose wins
+
+
+@pytest.mark.parametrize("name", ["061_foam_brick", "003_cracker_box", "025_mug"])
+def test_the_margin_is_measured_to_the_best_hypothesis_that_is_another_pose(table, name):
+    # Against every hypothesis's distance measured (ADD, or ADD-S for the symmetric brick): the
+    # verdict measures only the best few, ADD-S only where ADD is far.
+    frame, models = table
+    verifier = ModelVerifier(_textured(models, name))
+    gt, R, t = _truth(frame, name)
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    v = verifier.verify(obs, [(R, t)])
+    best, rest = v.hypotheses[0], v.hypotheses[1:]
+    pts = verifier._metric_points
+    Rs, ts = np.stack([h.R for h in rest]), np.stack([h.t for h in rest])
+    if verifier.model.symmetric:
+        dist = metrics.adds_many(best.R, best.t, Rs, ts, pts)
+    else:
+        dist = np.array([metrics.add(h.R, h.t, best.R, best.t, pts) for h in rest])
+    far = dist > verifier.cfg.distinct
+    assert far.sum() < len(rest)  # the polished starts agree with the best
+    others = [h.score.total for h, f in zip(rest, far, strict=True) if f]
+    expected = best.score.total - max(others) if others else float("inf")
+    assert v.margin == pytest.approx(expected, abs=1e-12)
+    assert verifier.verdict(best, rest[::-1]).margin == pytest.approx(expected, abs=1e-12)
+    lone = verifier.verdict(best, [h for h, f in zip(rest, far, strict=True) if not f])
+    assert lone.margin == float("inf")
+
+
+def test_a_symmetric_objects_half_turn_is_the_same_pose_for_the_margin(table):
+    # The brick turned half way about its long axis is far in ADD and the same pose in ADD-S:
+    # the margin is to the pose beside it. The cracker box is not treated as symmetric: there
+    # the same turn is another pose.
+    frame, models = table
+    for name, symmetric in (("061_foam_brick", True), ("003_cracker_box", False)):
+        verifier = ModelVerifier(_textured(models, name))
+        _, R, t = _truth(frame, name)
+        axes = principal_axes(verifier.model.surface)
+        c = R @ verifier.model.centroid + t
+        # A half turn about the model's long axis, about its centroid.
+        long = R @ axes[:, np.argmax(np.ptp(verifier.model.points @ axes, axis=0))]
+        turn = Rotation.from_rotvec(np.pi * long).as_matrix()
+        turned = (turn @ R, turn @ (t - c) + c)
+        beside = (R, t + np.array([0.05, 0.0, 0.0]))
+        at = {"true": (R, t), "turned": turned, "beside": beside}
+        scores = {"true": 2.0, "turned": 1.9, "beside": 1.2}
+        hyp = {k: Hypothesis(*at[k], Score(scores[k], 0.0, 1.0, 1.0), "start") for k in scores}
+        assert metrics.add(*turned, R, t, verifier.model.points) > 0.02
+        v = verifier.verdict(hyp["true"], [hyp["beside"], hyp["turned"]])
+        assert v.margin == pytest.approx(0.8 if symmetric else 0.1)
 
 
 def test_a_mask_on_another_object_is_not_explained_and_never_confident(table):

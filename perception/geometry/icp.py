@@ -13,6 +13,7 @@ from itertools import product
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 from perception.geometry.nearest import NearestGrid
 
@@ -86,18 +87,23 @@ class PointToPlaneIcp:
         B, N = len(R), len(observed)
         max_d = self.max_distance
         for _ in range(iterations):
-            src = (observed[None] - t[:, None]) @ R
-            d, idx = self.tree.query(src.reshape(-1, 3))
-            w = (d < max_d).reshape(B, N).astype(np.float64)
-            m = np.take(self.points, idx, axis=0).reshape(B, N, 3)
-            n = np.take(self.normals, idx, axis=0).reshape(B, N, 3)
-            A = np.concatenate(
-                [_cross(src.reshape(-1, 3), n.reshape(-1, 3)).reshape(B, N, 3), n], axis=2
-            )
-            b = np.einsum("bni,bni->bn", m - src, n)
-            Aw = np.transpose(A * w[..., None], (0, 2, 1))
-            x = np.linalg.solve(Aw @ A + 1e-9 * np.eye(6), Aw @ b[..., None])[..., 0]
-            dR = _rodrigues_many(x[:, :3])
+            src = ((observed[None] - t[:, None]) @ R).reshape(-1, 3)
+            d, idx = self.tree.query(src)
+            m = np.take(self.points, idx, axis=0)
+            n = np.take(self.normals, idx, axis=0)
+            # The rows [s x n, n] of the linearised system, zero where the match is too far
+            # (weights 0 or 1: the normal equations of the kept rows).
+            A = np.empty((B * N, 6))
+            A[:, :3] = _cross(src, n)
+            A[:, 3:] = n
+            A *= (d < max_d)[:, None]
+            b = np.einsum("ij,ij->i", m - src, n).reshape(B, N, 1)
+            A = A.reshape(B, N, 6)
+            At = A.transpose(0, 2, 1)
+            normal = At @ A
+            normal += 1e-9 * np.eye(6)
+            x = np.linalg.solve(normal, At @ b)[..., 0]
+            dR = Rotation.from_rotvec(x[:, :3]).as_matrix()
             R = R @ np.transpose(dR, (0, 2, 1))
             t = t - (R @ x[:, 3:, None])[..., 0]
             max_d = max(self.inlier * 2, max_d * 0.8)
@@ -150,19 +156,6 @@ def _rodrigues(w: np.ndarray) -> np.ndarray:
     k = w / a
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
-
-
-def _rodrigues_many(w: np.ndarray) -> np.ndarray:
-    """`_rodrigues` of each (B, 3) rotation vector at once: (B, 3, 3)."""
-    a = np.linalg.norm(w, axis=1)
-    k = w / np.where(a < 1e-12, 1.0, a)[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-    s, c = np.sin(a)[:, None, None], (1 - np.cos(a))[:, None, None]
-    out = np.eye(3) + s * K + c * (K @ K)
-    out[a < 1e-12] = np.eye(3)
-    return out
 
 
 def cube_rotations() -> list[np.ndarray]:

@@ -35,14 +35,26 @@ class NearestGrid:
             raise ValueError(f"a {table.shape} table for a {tuple(self.shape)} grid")
         self.table = table
         self._flat = self.table.ravel()
-        self._strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1], np.int64)
+        self._strides = (self.shape[1] * self.shape[2], self.shape[2], 1)
+        self._columns = np.ascontiguousarray(self.points.T)
 
     def query(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(distance to the matched point, its index) for each (N, 3) query point; points
         outside the grid match the point of the nearest border cell."""
-        cell = np.floor((q - self.origin) / self.voxel).astype(np.int64)
-        np.clip(cell, 0, self.shape - 1, out=cell)
-        idx = self._flat[cell @ self._strides]
-        # np.take gathers rows several times faster than fancy indexing on short arrays.
-        diff = q - np.take(self.points, idx, axis=0)
-        return np.sqrt(np.einsum("ij,ij->i", diff, diff)), idx
+        # A coordinate at a time: arithmetic between (N, 3) and (3,) arrays runs numpy's inner
+        # loop three elements long, several times slower than on whole columns.
+        flat = np.zeros(len(q), np.int64)
+        for k in range(3):
+            # Truncation is the floor here: what it rounds up (-1 < x < 0) is clipped to 0.
+            cell = ((q[:, k] - self.origin[k]) / self.voxel).astype(np.int64)
+            np.maximum(cell, 0, out=cell)  # np.clip costs twice these two on short arrays
+            np.minimum(cell, self.shape[k] - 1, out=cell)
+            cell *= self._strides[k]
+            flat += cell
+        idx = self._flat[flat]
+        squared = np.zeros(len(q))
+        for k in range(3):
+            diff = q[:, k] - self._columns[k].take(idx)
+            diff *= diff
+            squared += diff
+        return np.sqrt(squared), idx

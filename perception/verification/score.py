@@ -198,16 +198,21 @@ def score_many(
         return []
     # Row 3h + i of the stacked rotations gives coordinate i of every sample under hypothesis h.
     p = (Rs.reshape(3 * H, 3) @ model.points.T).reshape(H, 3, -1) + ts[:, :, None]
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    z = p[:, 2]
     # (R n) . (R m + t) = n . m + n . (R^T t): facing the camera without rotating the normals.
     Rt_t = np.einsum("hji,hj->hi", Rs, ts)
     facing = (Rt_t @ model.normals.T + np.einsum("ij,ij->i", model.normals, model.points)) < 0
     K = obs.K
     h, w = obs.depth.shape
-    hyp, sample = np.nonzero(facing & (z > 0))
-    zf = z[hyp, sample]
-    u = np.rint(K[0, 0] * x[hyp, sample] / zf + K[0, 2])
-    v = np.rint(K[1, 1] * y[hyp, sample] / zf + K[1, 2])
+    # Flat indices: one-dimensional gathers from p cost a third of 2D ones from its views.
+    M = p.shape[2]
+    seen = np.flatnonzero(facing & (z > 0))
+    hyp, sample = np.divmod(seen, M)
+    at = seen + hyp * (2 * M)  # sample's x in p, flat; y and z follow M and 2M later
+    flat = p.reshape(-1)
+    zf = flat.take(at + 2 * M)
+    u = np.rint(K[0, 0] * flat.take(at) / zf + K[0, 2])
+    v = np.rint(K[1, 1] * flat.take(at + M) / zf + K[1, 2])
     inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
     hyp, sample, zf = hyp[inside], sample[inside], zf[inside]
     ui, vi = u[inside].astype(np.intp), v[inside].astype(np.intp)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from perception.geometry import metrics
 from perception.geometry.icp import PointToPlaneIcp, cube_rotations
@@ -146,6 +147,35 @@ class ModelVerifier:
         moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]
         return np.linalg.norm(moved - (pts @ a.R.T + a.t), axis=2).mean(axis=1)
 
+    def _best_rival(
+        self, best: Hypothesis, rest: list[Hypothesis], chunk: int = 8
+    ) -> Hypothesis | None:
+        """The best-scoring of `rest` that is another pose than `best` (further than `distinct`
+        in ADD, or ADD-S for the objects treated as symmetric), None when there is none: what
+        the margin is measured to. ADD-S is never more than ADD, so it is measured only where
+        ADD is far, in order of score and a few at a time, up to the first that is far too."""
+        if not rest:
+            return None
+        order = sorted(range(len(rest)), key=lambda k: -rest[k].score.total)
+        pts = self._metric_points
+        Rs = np.stack([rest[k].R for k in order])
+        ts = np.stack([rest[k].t for k in order])
+        moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]  # (H, P, 3)
+        placed = pts @ best.R.T + best.t
+        far = np.flatnonzero(
+            np.linalg.norm(moved - placed, axis=2).mean(axis=1) > self.cfg.distinct
+        )
+        if self.model.symmetric and len(far):
+            tree = cKDTree(placed)
+            for at in range(0, len(far), chunk):
+                ks = far[at : at + chunk]
+                dist, _ = tree.query(moved[ks].reshape(-1, 3))
+                beyond = ks[dist.reshape(len(ks), -1).mean(axis=1) > self.cfg.distinct]
+                if len(beyond):
+                    return rest[order[beyond[0]]]
+            return None
+        return rest[order[far[0]]] if len(far) else None
+
     def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
         s = score(self.model, obs, R, t, self.cfg.score, self.fast.tree)
         return Hypothesis(R, t, s, origin)
@@ -270,9 +300,8 @@ class ModelVerifier:
         """`best` reported with its margin to the best of `rest` that is another pose, confident
         above `margin` (default: the configuration's) if its model explains the mask."""
         cfg = self.cfg
-        far = self._distances(best, rest) > cfg.distinct
-        others = [h.score.total for h, f in zip(rest, far, strict=True) if f]
-        gap = best.score.total - max(others) if others else float("inf")
+        rival = self._best_rival(best, rest)
+        gap = best.score.total - rival.score.total if rival else float("inf")
         explains = min(best.score.silhouette, best.score.fitness) >= cfg.explains
         needed = cfg.margin if margin is None else margin
         return Verification(
