@@ -194,6 +194,14 @@ def profile_report(profile, result) -> str:
     motion = sum(p.seconds for p in result.picks)
     lines = [f"wall time by phase (the innermost phase counts; {result.seconds:.1f} s episode)"]
     lines.append(profile.table())
+    verification, network = profile.median_ms("verification"), profile.ms_per_item("pose network")
+    if verification is not None and network is not None:
+        lines.append(
+            f"verification per object: median {verification:.1f} ms over "
+            f"{profile.calls['verification']} calls, the search inside it included; the pose "
+            f"network (W-PoseNet and its refiner) {network:.1f} ms per object over "
+            f"{profile.items['pose network']} objects in {profile.calls['pose network']} frames"
+        )
     if simulated:
         lines.append(
             f"simulated {simulated:.1f} s of motion: real-time factor {simulated / motion:.2f} "

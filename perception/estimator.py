@@ -22,7 +22,7 @@ from perception.data.crops import CropConfig, crop_instance
 from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
 from perception.nn import checkpoint, predict, registry
 from perception.shipped import pose_weights as shipped_weights
-from scenes.profiling import timed
+from scenes import profiling
 
 if TYPE_CHECKING:  # for the annotation: verification is imported where it is used
     from perception.verification.verifier import Verification
@@ -134,7 +134,7 @@ class PoseEstimator:
         if K.shape != (3, 3):
             raise ValueError(f"K must be a 3x3 intrinsic matrix, got {K.shape}")
 
-    @timed("pose network")
+    @profiling.timed("pose network")
     @torch.no_grad()
     def estimate(
         self,
@@ -180,6 +180,7 @@ class PoseEstimator:
             items.append((name, k, img.transpose(2, 0, 1), pts[sel], choose[sel]))
         if not items:
             return result
+        profiling.count("pose network", len(items))  # the frame's objects, in one batch
         batch = {
             "rgb": torch.from_numpy(np.stack([i[2] for i in items])).float(),
             "points": torch.from_numpy(np.stack([i[3] for i in items])).float(),

@@ -25,11 +25,16 @@ class Profile:
 
     seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     calls: Counter = field(default_factory=Counter)
+    # Each call's wall time with the phases inside it (for a median per call), and the items a
+    # phase handled where it handles several at once (`count`: a frame's objects).
+    inclusive: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    items: Counter = field(default_factory=Counter)
     total: float = 0.0
     # Phases count in the thread that started the profile only: one stack cannot follow
     # several threads (time the others spend shows as the main thread's wait for them).
     thread: int = field(default_factory=threading.get_ident)
     _stack: list[str] = field(default_factory=list)
+    _started: list[float] = field(default_factory=list)
     _mark: float = 0.0
 
     def _switch(self) -> None:
@@ -41,11 +46,25 @@ class Profile:
     def enter(self, name: str) -> None:
         self._switch()
         self._stack.append(name)
+        self._started.append(self._mark)
         self.calls[name] += 1
 
     def leave(self) -> None:
         self._switch()
-        self._stack.pop()
+        self.inclusive[self._stack.pop()].append(self._mark - self._started.pop())
+
+    def median_ms(self, name: str) -> float | None:
+        """The median call of phase `name`, the phases inside it included; None if uncalled."""
+        calls = sorted(self.inclusive.get(name, ()))
+        if not calls:
+            return None
+        mid = len(calls) // 2
+        return 500 * (calls[mid] + calls[~mid])
+
+    def ms_per_item(self, name: str) -> float | None:
+        """Phase `name`'s own seconds per item it handled (`count`), in ms; None without."""
+        n = self.items.get(name, 0)
+        return 1000 * self.seconds.get(name, 0.0) / n if n else None
 
     def rows(self) -> list[tuple[str, float, int]]:
         """(phase, seconds, calls), longest first, "other" last (time in no phase)."""
@@ -62,10 +81,13 @@ class Profile:
         return "\n".join(lines)
 
     def as_dict(self) -> dict:
-        return {
-            "total_s": self.total,
-            "phases": {n: {"seconds": s, "calls": c} for n, s, c in self.rows()},
-        }
+        phases = {n: {"seconds": s, "calls": c} for n, s, c in self.rows()}
+        for n, entry in phases.items():
+            if self.median_ms(n) is not None:
+                entry["median_ms_inclusive"] = self.median_ms(n)
+            if self.items.get(n):
+                entry["items"] = self.items[n]
+        return {"total_s": self.total, "phases": phases}
 
 
 def _here() -> Profile | None:
@@ -86,6 +108,14 @@ def phase(name: str) -> Iterator[None]:
         yield
     finally:
         p.leave()
+
+
+def count(name: str, items: int) -> None:
+    """Record that phase `name` handles `items` things at once (a frame's objects), for its time
+    per item; nothing outside a profile."""
+    p = _here()
+    if p is not None:
+        p.items[name] += items
 
 
 @contextmanager

@@ -40,7 +40,11 @@ def test_nested_phases_count_for_the_innermost_and_add_up_to_the_total(clock):
     assert p.calls == {"planning": 1, "IK": 2}
     rows = {name: (s, n) for name, s, n in p.rows()}
     assert rows["other"] == (1.0, 0) and [r[0] for r in p.rows()] == ["IK", "planning", "other"]
-    assert "IK" in p.table() and p.as_dict()["phases"]["IK"] == {"seconds": 4.0, "calls": 2}
+    assert "IK" in p.table() and p.as_dict()["phases"]["IK"] == {
+        "seconds": 4.0,
+        "calls": 2,
+        "median_ms_inclusive": 2000.0,  # calls of 3 s and 1 s
+    }
 
 
 def test_a_decorated_function_is_its_phase_and_a_raise_closes_it(clock):
@@ -84,3 +88,21 @@ def test_phases_in_other_threads_are_not_counted_and_leave_the_stack_alone(clock
             worker.join()
             clock.now += 1.0
     assert dict(p.seconds) == {"planning": 6.0} and p.total == 6.0
+
+
+def test_a_phases_median_call_includes_the_phases_inside_it_and_items_share_its_time(clock):
+    with profiling.profiling() as p:
+        for inner in (1.0, 3.0, 2.0):
+            with profiling.phase("verification"):
+                clock.now += 1.0
+                with profiling.phase("search"):
+                    clock.now += inner
+        with profiling.phase("pose network"):
+            profiling.count("pose network", 4)
+            clock.now += 2.0
+    assert p.median_ms("verification") == 3000.0  # calls of 2, 4 and 3 s, the search included
+    assert p.median_ms("search") == 2000.0 and p.median_ms("IK") is None
+    assert p.ms_per_item("pose network") == 500.0 and p.ms_per_item("search") is None
+    assert p.as_dict()["phases"]["pose network"]["items"] == 4
+    profiling.count("pose network", 3)  # outside a profile: nothing
+    assert p.items["pose network"] == 4
