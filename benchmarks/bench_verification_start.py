@@ -1,8 +1,11 @@
 """How far W-PoseNet's pose alone takes verification: per instance of a split, the search from
-the network's refined pose and its near-symmetric twins only (no ICP coarse starts) against
-today's full search, each one's error and time, and for a range of score thresholds how many
-instances a "trust the network above this score" rule would spare the full search and how
-many of those it would get wrong. What verification that starts from the network can save
+the network's refined pose and its near-symmetric twins only (no ICP coarse starts), the full
+search that adds them (the default), and `VerifierConfig.network_first`, which runs the first
+and the second only where the first is not confident enough: each one's error and time, how
+many full searches `network_first` spared; for a range of margins what it would spare with
+`network_margin` there and how right those poses are; and for a range of score thresholds how
+many instances a "trust the network above this score" rule would spare the full search and
+how many of those it would get wrong. What verification that starts from the network can save
 grows with how often the network lands in the right basin.
 
 python benchmarks/bench_verification_start.py --data data/proxy --split val [--images 40]
@@ -21,6 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
+from grasp_demo.evaluation import wilson_interval  # noqa: E402
 from perception.data.bop import BopSplit, read_models  # noqa: E402
 from perception.estimator import PoseEstimator  # noqa: E402
 from perception.geometry import metrics  # noqa: E402
@@ -40,6 +44,8 @@ def instances(
     searches = {
         "network": PoseVerifier(textured, VerifierConfig(coarse=False)),
         "full": PoseVerifier(textured, VerifierConfig()),
+        # The network's search, and the full one where that is not confident enough.
+        "network first": PoseVerifier(textured, VerifierConfig(network_first=True)),
     }
     rows = []
     for sid, iid in sp.images[:images]:
@@ -53,14 +59,21 @@ def instances(
             if m.name not in poses or len(obs.points) < 6:
                 continue
             start = [tuple(poses[m.name][:2])]
-            row = {"object": m.name}
+            row = {"object": m.name, "symmetric": bool(m.symmetric)}
             for name, verifier in searches.items():
                 prepared = verifier.model(m.name)  # its preparation is not the search's time
                 t = time.perf_counter()
                 v = prepared.verify(obs, start)
                 seconds = time.perf_counter() - t
                 err = metrics.add_or_adds(v.R, v.t, inst.R, inst.t, m.points, m.symmetric)
-                row[name] = {"error": err, "ms": 1000 * seconds, "score": v.score}
+                row[name] = {
+                    "error": err,
+                    "ms": 1000 * seconds,
+                    "score": v.score,
+                    "margin": min(v.margin, 1e9),
+                    "confident": v.confident,
+                    "from_network": v.from_network,
+                }
             rows.append(row)
     return rows
 
@@ -78,12 +91,43 @@ def gates(rows: list[dict], thresholds: list[float]) -> list[dict]:
     return out
 
 
+def network_margins(rows: list[dict], margins: list[float]) -> list[dict]:
+    """For each margin: the share of instances whose network-only search would stand under
+    `VerifierConfig.network_first` with `network_margin` at it (confident, the margin above it
+    and measured to another pose, or the object symmetric), how many of those lie within 2 cm,
+    its 95% Wilson lower bound, and how many are wrong where the full search is right."""
+    out = []
+    for m in margins:
+        kept = [
+            r
+            for r in rows
+            if r["network"]["confident"]
+            and r["network"]["margin"] > m
+            and (r["network"]["margin"] < 1e9 or r["symmetric"])
+        ]
+        right = sum(r["network"]["error"] < THRESHOLD for r in kept)
+        worse = sum(r["network"]["error"] >= THRESHOLD > r["full"]["error"] for r in kept)
+        out.append(
+            {
+                "margin": m,
+                "spared": len(kept) / len(rows),
+                "within_2cm": right / len(kept) if kept else float("nan"),
+                "lower_bound": wilson_interval(right, len(kept))[0] if kept else float("nan"),
+                "made_wrong": worse,
+            }
+        )
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", type=Path, required=True)
     p.add_argument("--split", default="val")
     p.add_argument("--images", type=int, default=40)
     p.add_argument("--thresholds", type=float, nargs="+", default=[1.6, 1.8, 2.0, 2.2])
+    p.add_argument(
+        "--margins", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2]
+    )
     p.add_argument("--checkpoint", type=Path, help="a W-PoseNet checkpoint (default: shipped)")
     p.add_argument("--refiner", type=Path, help="its refiner (default: the shipped one's)")
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/verification_start.json"))
@@ -97,7 +141,7 @@ def main(argv: list[str] | None = None) -> dict:
             "within_2cm": float(np.mean([r[name]["error"] < THRESHOLD for r in rows])),
             "median_ms": float(np.median([r[name]["ms"] for r in rows])),
         }
-        for name in ("network", "full")
+        for name in ("network", "full", "network first")
     }
     result = {
         "benchmark": "verification_start",
@@ -108,18 +152,27 @@ def main(argv: list[str] | None = None) -> dict:
         "machine": {"cpu": cpu_name(), "cores": os.cpu_count()},
         "searches": summary,
         "gates": gates(rows, args.thresholds),
+        "network_margins": network_margins(rows, args.margins),
         "rows": rows,
     }
     print(f"{args.data}/{args.split}: {len(rows)} instances, one thread")
     for name, s in summary.items():
         print(
-            f"{name + ' search':16s} within 2 cm {100 * s['within_2cm']:5.1f}%, "
+            f"{name + ' search':22s} within 2 cm {100 * s['within_2cm']:5.1f}%, "
             f"median {s['median_ms']:.1f} ms an object"
         )
+    spared = np.mean([r["network first"]["from_network"] for r in rows])
+    print(f"network first: the full search spared for {100 * spared:.0f}% of the instances")
     for g in result["gates"]:
         print(
             f"trust the network at score >= {g['threshold']:.1f}: spares {100 * g['spared']:.0f}%"
             f" of the full searches, {g['made_wrong']} of those wrong where it was right"
+        )
+    for g in result["network_margins"]:
+        print(
+            f"network first, margin > {g['margin']:.1f}: spares {100 * g['spared']:.0f}%, "
+            f"{100 * g['within_2cm']:.1f}% of those within 2 cm (lower bound "
+            f"{100 * g['lower_bound']:.1f}%), {g['made_wrong']} wrong where the full one was right"
         )
     write_json(args.out, result)
     return result

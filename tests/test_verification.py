@@ -12,7 +12,7 @@ from perception.verification.appearance import TexturedModel
 from perception.verification.multiview import View, _polished_together
 from perception.verification.score import Observation, Score, ScoreConfig, score
 from perception.verification.symmetries import near_symmetries, principal_axes
-from perception.verification.verifier import Hypothesis, ModelVerifier
+from perception.verification.verifier import Hypothesis, ModelVerifier, VerifierConfig
 from scenes import build_scene
 
 
@@ -310,3 +310,34 @@ def test_the_last_frames_verification_is_kept_where_the_object_has_not_moved(tab
     half[rows[len(rows) // 2] :] = False
     cut = Observation.from_frame(frame.rgb, frame.depth, half, frame.K)
     assert not verifier.verify(cut, [], prior=full).from_prior
+
+
+def test_the_networks_pose_is_searched_first_and_the_full_search_runs_where_it_is_unsure(table):
+    frame, models = table
+    model = _textured(models, "003_cracker_box")
+    gt, R, t = _truth(frame, "003_cracker_box")
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    loose = VerifierConfig(network_first=True, network_margin=0.3)
+    strict = VerifierConfig(network_first=True)  # the margin the validation split asks for
+    full = ModelVerifier(model).verify(obs, [(R, t)])  # the default: the full search
+    assert not full.from_network and any(h.origin == "coarse" for h in full.hypotheses)
+    assert 0.3 < full.margin < strict.network_margin
+    first = ModelVerifier(model, loose).verify(obs, [(R, t)])
+    assert first.from_network and first.confident and first.margin < float("inf")
+    assert {h.origin for h in first.hypotheses} <= {"start", "symmetry"}
+    assert metrics.add(first.R, first.t, full.R, full.t, model.points) < 0.002
+    # The box's margin stands at 0.3 but not at 1.0: there the full search runs.
+    again = ModelVerifier(model, strict).verify(obs, [(R, t)])
+    assert not again.from_network and any(h.origin == "coarse" for h in again.hypotheses)
+    # Without twins the network's pose has no other pose to measure its margin against.
+    lone = ModelVerifier(model, replace(loose, twins=0)).verify(obs, [(R, t)])
+    assert not lone.from_network and any(h.origin == "coarse" for h in lone.hypotheses)
+    # Without a start (ICP alone) there is nothing to search from first.
+    assert not ModelVerifier(model, loose).verify(obs, []).from_network
+    # The soup can's turns about its axis score alike: not confident from its pose, so the full
+    # search runs.
+    can = _textured(models, "005_tomato_soup_can")
+    gt, R, t = _truth(frame, "005_tomato_soup_can")
+    obs = Observation.from_frame(frame.rgb, frame.depth, gt.mask_visible, frame.K)
+    v = ModelVerifier(can, loose).verify(obs, [(R, t)])
+    assert not v.from_network and any(h.origin == "coarse" for h in v.hypotheses)

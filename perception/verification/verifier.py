@@ -8,8 +8,10 @@ reported with its score and its margin to the best hypothesis that is a differen
 than `distinct` apart in ADD, or ADD-S for the objects treated as symmetric). A small margin
 means the image does not tell the two apart: the pose is reported as ambiguous.
 
-An object verified in the last frame from the same camera starts from that verification's best
-hypotheses instead, and the full search runs only where the object looks moved (`prior`).
+With `network_first`, the network's pose is searched first, with its twins alone, and the coarse
+starts run only where that search is not confident enough. An object verified in the last frame
+from the same camera starts from that verification's best hypotheses instead, and the full
+search runs only where the object looks moved (`prior`).
 """
 
 from __future__ import annotations
@@ -64,6 +66,17 @@ class VerifierConfig:
     # Otherwise the full search runs: a neighbour picked away uncovers more of the object,
     # which the search may read better, and an ambiguous pose gets the search's fresh chance
     # in every frame.
+    # From the network's pose first (`network_first`, off by default): the search from the given
+    # starts and their twins alone, without the coarse starts; its pose stands where it is
+    # confident with a margin above `network_margin`, measured to another pose (or the object
+    # is treated as symmetric, whose twins are its own pose), and the full search runs
+    # otherwise. Its rivals are the twins alone, so its margin needs more than the full
+    # search's: 1.0 is the smallest whose poses within 2 cm on the validation split have their
+    # 95% Wilson lower bound at 98% (the rule `margin` was chosen by; 100% of 23% spared, where
+    # 0.3 spares 58% at 97.9%, bound 96.3%). Sparing 23% does not pay for the search it adds to
+    # the rest, hence off (docs/verification.md, "From the network's pose").
+    network_first: bool = False
+    network_margin: float = 1.0
     prior_iou: float = 0.95
     prior_depth: float = 0.002
     prior_keep: int = 16
@@ -88,6 +101,7 @@ class Verification:
     hypotheses: list[Hypothesis]  # every hypothesis weighed, best first
     explains: bool = True  # whether the model at this pose explains the mask at all
     from_prior: bool = False  # found from the last frame's hypotheses, without the full search
+    from_network: bool = False  # found from the network's pose alone, without the full search
     observation: Observation | None = None  # what it was verified against
 
 
@@ -238,6 +252,10 @@ class ModelVerifier:
             kept = self._from_prior(obs, starts, prior)
             if kept is not None:
                 return kept
+        if self.cfg.network_first and self.cfg.coarse and starts:
+            kept = self._from_network(obs, starts)
+            if kept is not None:
+                return kept
         return replace(self._settled(obs, self.hypotheses(obs, starts)), observation=obs)
 
     def _screen_points(self, obs: Observation) -> np.ndarray:
@@ -268,6 +286,18 @@ class ModelVerifier:
         if final.score.total < best.score.total:  # the refinement slid off: keep what scored
             final = best
         return self.verdict(final, ranked[1:])
+
+    def _from_network(self, obs: Observation, starts: list) -> Verification | None:
+        """The search from `starts` and their twins alone; None where its pose is not confident
+        or its margin was measured to no other pose (an object without near-symmetries, or
+        whose twins all came back to it), and the object is not treated as symmetric."""
+        with phase("verification from the network"):
+            v = self._settled(obs, self.hypotheses(obs, starts, coarse=False))
+            if not v.confident or v.margin <= self.cfg.network_margin:
+                return None
+            if v.margin == float("inf") and not self.model.symmetric:
+                return None
+            return replace(v, from_network=True, observation=obs)
 
     def _from_prior(self, obs: Observation, starts: list, prior: Verification):
         """The last frame's best hypotheses (its pose and the rivals its margin was measured
