@@ -72,12 +72,14 @@ class Profile:
         return rows + [("other", max(0.0, self.total - sum(self.seconds.values())), 0)]
 
     def table(self) -> str:
-        lines = [f"{'phase':26s} {'seconds':>8s} {'share':>6s} {'calls':>7s} {'ms/call':>8s}"]
-        for name, s, n in self.rows():
+        rows = self.rows()
+        w = max(26, *(len(name) for name, _, _ in rows))
+        lines = [f"{'phase':{w}s} {'seconds':>8s} {'share':>6s} {'calls':>7s} {'ms/call':>8s}"]
+        for name, s, n in rows:
             per = f"{1000 * s / n:8.2f}" if n else f"{'':8s}"
             share = 100 * s / self.total if self.total else 0.0
-            lines.append(f"{name:26s} {s:8.2f} {share:5.1f}% {n or '':>7} {per}")
-        lines.append(f"{'total':26s} {self.total:8.2f}")
+            lines.append(f"{name:{w}s} {s:8.2f} {share:5.1f}% {n or '':>7} {per}")
+        lines.append(f"{'total':{w}s} {self.total:8.2f}")
         return "\n".join(lines)
 
     def as_dict(self) -> dict:
