@@ -58,6 +58,17 @@ class VerifierConfig:
     # or of the mask's points on the model (fitness). A mask on another object than the one
     # named (docs/verification.md) fails it.
     explains: float = 0.5
+    # From the network's pose first (`network_first`, off by default): the search from the given
+    # starts and their twins alone, without the coarse starts; its pose stands where it is
+    # confident with a margin above `network_margin`, measured to another pose (or the object
+    # is treated as symmetric, whose twins are its own pose), and the full search runs
+    # otherwise. Its rivals are the twins alone, so its margin needs more than the full
+    # search's: 1.0 is the smallest whose poses within 2 cm on data/val400's validation split have
+    # their 95% Wilson lower bound at 98% (the rule `margin` was chosen by; 100% of 23% spared,
+    # where 0.3 spares 58% at 97.9%, bound 96.3%). Sparing 23% does not pay for the search it adds
+    # to the rest, hence off (docs/verification.md, "From the network's pose").
+    network_first: bool = False
+    network_margin: float = 1.0
     # From the last frame's verification of the same object (`verify(..., prior=...)`), where
     # that was confident and the object looks the same (its mask overlapping the last one's by
     # `prior_iou`, the depth within `prior_depth` metres, median): the prior's best hypotheses
@@ -66,17 +77,6 @@ class VerifierConfig:
     # Otherwise the full search runs: a neighbour picked away uncovers more of the object,
     # which the search may read better, and an ambiguous pose gets the search's fresh chance
     # in every frame.
-    # From the network's pose first (`network_first`, off by default): the search from the given
-    # starts and their twins alone, without the coarse starts; its pose stands where it is
-    # confident with a margin above `network_margin`, measured to another pose (or the object
-    # is treated as symmetric, whose twins are its own pose), and the full search runs
-    # otherwise. Its rivals are the twins alone, so its margin needs more than the full
-    # search's: 1.0 is the smallest whose poses within 2 cm on the validation split have their
-    # 95% Wilson lower bound at 98% (the rule `margin` was chosen by; 100% of 23% spared, where
-    # 0.3 spares 58% at 97.9%, bound 96.3%). Sparing 23% does not pay for the search it adds to
-    # the rest, hence off (docs/verification.md, "From the network's pose").
-    network_first: bool = False
-    network_margin: float = 1.0
     prior_iou: float = 0.95
     prior_depth: float = 0.002
     prior_keep: int = 16
@@ -289,8 +289,9 @@ class ModelVerifier:
 
     def _from_network(self, obs: Observation, starts: list) -> Verification | None:
         """The search from `starts` and their twins alone; None where its pose is not confident
-        or its margin was measured to no other pose (an object without near-symmetries, or
-        whose twins all came back to it), and the object is not treated as symmetric."""
+        with a margin above `network_margin`, or where the margin was measured to no other pose
+        (an object without near-symmetries, or whose twins all came back to it) and the object
+        is not treated as symmetric."""
         with phase("verification from the network"):
             v = self._settled(obs, self.hypotheses(obs, starts, coarse=False))
             if not v.confident or v.margin <= self.cfg.network_margin:
