@@ -15,6 +15,7 @@ python benchmarks/bench_verification_start.py --data data/proxy --split val [--i
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 from pathlib import Path
@@ -52,14 +53,16 @@ def instances(
         rgb, depth, K = sp.rgb(sid, iid), sp.depth(sid, iid), sp.K(sid, iid)
         insts = [i for i in sp.instances_of(sid, iid) if i.obj_id in models]
         masks = {models[i.obj_id].name: sp.mask_visib(i) for i in insts}
+        t = time.perf_counter()
         poses = est.estimate(rgb, depth, K, masks, 2, verify=False)
+        network_ms = 1000 * (time.perf_counter() - t) / max(1, len(poses))
         for inst in insts:
             m = models[inst.obj_id]
             obs = Observation.from_frame(rgb, depth, masks[m.name], K)
             if m.name not in poses or len(obs.points) < 6:
                 continue
             start = [tuple(poses[m.name][:2])]
-            row = {"object": m.name, "symmetric": bool(m.symmetric)}
+            row = {"object": m.name, "symmetric": bool(m.symmetric), "network_ms": network_ms}
             for name, verifier in searches.items():
                 prepared = verifier.model(m.name)  # its preparation is not the search's time
                 t = time.perf_counter()
@@ -91,6 +94,18 @@ def gates(rows: list[dict], thresholds: list[float]) -> list[dict]:
     return out
 
 
+def _kept(r: dict, margin: float, score: float = -np.inf) -> bool:
+    """Whether `network_first` would keep the network's search's pose at `margin`, and with
+    it scoring at least `score`."""
+    net = r["network"]
+    return (
+        net["confident"]
+        and net["margin"] > margin
+        and (net["margin"] < 1e9 or r["symmetric"])
+        and net["score"] >= score
+    )
+
+
 def network_margins(rows: list[dict], margins: list[float]) -> list[dict]:
     """For each margin: the share of instances whose network-only search would stand under
     `VerifierConfig.network_first` with `network_margin` at it (confident, the margin above it
@@ -98,13 +113,7 @@ def network_margins(rows: list[dict], margins: list[float]) -> list[dict]:
     its 95% Wilson lower bound, and how many are wrong where the full search is right."""
     out = []
     for m in margins:
-        kept = [
-            r
-            for r in rows
-            if r["network"]["confident"]
-            and r["network"]["margin"] > m
-            and (r["network"]["margin"] < 1e9 or r["symmetric"])
-        ]
+        kept = [r for r in rows if _kept(r, m)]
         right = sum(r["network"]["error"] < THRESHOLD for r in kept)
         worse = sum(r["network"]["error"] >= THRESHOLD > r["full"]["error"] for r in kept)
         out.append(
@@ -119,11 +128,48 @@ def network_margins(rows: list[dict], margins: list[float]) -> list[dict]:
     return out
 
 
+def joint_gate(
+    rows: list[dict], margins: list[float], scores: list[float], bound: float = 0.98
+) -> dict:
+    """The margin and score thresholds together that would spare the most full searches with
+    the 95% Wilson lower bound of the kept poses within 2 cm at `bound` or more (the rule the
+    confidence margin was chosen by), chosen on these rows; and the median time an object
+    would take under it (the network's search alone where kept, both searches elsewhere)."""
+    best = None
+    for m in margins:
+        for s in scores:
+            kept = [_kept(r, m, s) for r in rows]
+            n = sum(kept)
+            right = sum(
+                r["network"]["error"] < THRESHOLD for r, k in zip(rows, kept, strict=True) if k
+            )
+            if n and wilson_interval(right, n)[0] >= bound and (best is None or n > best[0]):
+                best = (n, right, m, s, kept)
+    if best is None:
+        return {"spared": 0.0}
+    n, right, m, s, kept = best
+    pairs = list(zip(rows, kept, strict=True))
+    return {
+        "margin": float(m),
+        "score": float(s),
+        "spared": n / len(rows),
+        "within_2cm": right / n,
+        "lower_bound": float(wilson_interval(right, n)[0]),
+        "made_wrong": int(
+            sum(k and r["network"]["error"] >= THRESHOLD > r["full"]["error"] for r, k in pairs)
+        ),
+        "median_ms": float(
+            np.median([r["network"]["ms"] + (0 if k else r["full"]["ms"]) for r, k in pairs])
+        ),
+    }
+
+
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", type=Path, required=True)
+    p.add_argument("--data", type=Path, help="a BOP data set (or --rows)")
     p.add_argument("--split", default="val")
     p.add_argument("--images", type=int, default=40)
+    p.add_argument("--rows", type=Path, help="this script's JSON: its rows again, not rerun")
     p.add_argument("--thresholds", type=float, nargs="+", default=[1.6, 1.8, 2.0, 2.2])
     p.add_argument(
         "--margins", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2]
@@ -132,10 +178,34 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--refiner", type=Path, help="its refiner (default: the shipped one's)")
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/verification_start.json"))
     args = p.parse_args(argv)
-    import torch
+    if (args.data is None) == (args.rows is None):
+        p.error("give --data (run the searches) or --rows (a run's JSON to report again)")
+    if args.rows is not None:
+        if args.rows.resolve() == args.out.resolve():
+            p.error(f"--out {args.out} would overwrite the run it reports: name another --out")
+        run = json.loads(args.rows.read_text())
+        if run.get("benchmark") != "verification_start":
+            p.error(f"{args.rows} is not this script's JSON (no rows to report)")
+        meta = {k: run[k] for k in ("data", "split", "checkpoint", "machine")}
+        rows = run["rows"]
+    else:
+        import torch
 
-    torch.set_num_threads(1)
-    rows = instances(args.data, args.split, args.images, args.checkpoint, args.refiner)
+        torch.set_num_threads(1)
+        rows = instances(args.data, args.split, args.images, args.checkpoint, args.refiner)
+        meta = {
+            "data": str(args.data),
+            "split": args.split,
+            "checkpoint": str(args.checkpoint or "shipped"),
+            "machine": {"cpu": cpu_name(), "cores": os.cpu_count()},
+        }
+    result = report(rows, meta, args.thresholds, args.margins)
+    write_json(args.out, result)
+    return result
+
+
+def report(rows: list[dict], meta: dict, thresholds: list[float], margins: list[float]) -> dict:
+    """The summary of `rows`, printed, as the JSON to write."""
     summary = {
         name: {
             "within_2cm": float(np.mean([r[name]["error"] < THRESHOLD for r in rows])),
@@ -143,24 +213,27 @@ def main(argv: list[str] | None = None) -> dict:
         }
         for name in ("network", "full", "network first")
     }
+    fine = list(np.round(np.arange(0.2, 1.25, 0.05), 2))
     result = {
         "benchmark": "verification_start",
-        "data": str(args.data),
-        "split": args.split,
-        "checkpoint": str(args.checkpoint or "shipped"),
+        **meta,
         "instances": len(rows),
-        "machine": {"cpu": cpu_name(), "cores": os.cpu_count()},
         "searches": summary,
-        "gates": gates(rows, args.thresholds),
-        "network_margins": network_margins(rows, args.margins),
+        "gates": gates(rows, thresholds),
+        "network_margins": network_margins(rows, margins),
+        "joint_gate": joint_gate(rows, fine, list(np.round(np.arange(1.0, 2.55, 0.05), 2))),
         "rows": rows,
     }
-    print(f"{args.data}/{args.split}: {len(rows)} instances, one thread")
+    print(f"{meta['data']}/{meta['split']}: {len(rows)} instances, one thread")
     for name, s in summary.items():
         print(
             f"{name + ' search':22s} within 2 cm {100 * s['within_2cm']:5.1f}%, "
             f"median {s['median_ms']:.1f} ms an object"
         )
+    if all("network_ms" in r for r in rows):  # runs before it was timed lack it
+        network = float(np.median([r["network_ms"] for r in rows]))
+        summary["network"]["pose_network_ms"] = network
+        print(f"the pose network (W-PoseNet and its refiner): median {network:.1f} ms an object")
     spared = np.mean([r["network first"]["from_network"] for r in rows])
     print(f"network first: the full search spared for {100 * spared:.0f}% of the instances")
     for g in result["gates"]:
@@ -174,7 +247,14 @@ def main(argv: list[str] | None = None) -> dict:
             f"{100 * g['within_2cm']:.1f}% of those within 2 cm (lower bound "
             f"{100 * g['lower_bound']:.1f}%), {g['made_wrong']} wrong where the full one was right"
         )
-    write_json(args.out, result)
+    j = result["joint_gate"]
+    if j["spared"] > 0:
+        print(
+            f"best gate on margin and score together (chosen on these rows): margin > "
+            f"{j['margin']:.2f} and score >= {j['score']:.2f} spares {100 * j['spared']:.0f}% "
+            f"({100 * j['within_2cm']:.1f}% within 2 cm, lower bound "
+            f"{100 * j['lower_bound']:.1f}%); median {j['median_ms']:.1f} ms an object under it"
+        )
     return result
 
 

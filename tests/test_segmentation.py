@@ -109,12 +109,14 @@ def tiny_seg(tiny_bop, tmp_path_factory):
                 str(tiny_bop),
                 "--out",
                 str(out),
+                # 150 steps gave a lift of 1.45 on an AMD EPYC, above 1.5 on a Xeon: a short
+                # training's path differs between CPUs. 400 gave 1.8 on the EPYC.
                 "--steps",
-                "150",
+                "400",
                 "--batch",
                 "4",
                 "--eval-every",
-                "150",
+                "400",
                 "--crop",  # object-centred windows: 60 steps on whole frames learn nothing
                 "120",
                 "160",
@@ -150,7 +152,8 @@ def test_a_short_training_beats_chance(tiny_bop, tiny_seg):
     # Calling pixels "object" at random finds object pixels at the rate it calls them (a lift
     # of 1; over ~10^6 pixels its spread is far below 0.5).
     lift = recall / (called_object / total)
-    assert recall > 0.3 and lift > 1.5, (recall, lift)
+    called, present = called_object / total, total_object / total
+    assert recall > 0.3 and lift > 1.5, (recall, lift, called, present)
 
 
 @pytest.mark.slow

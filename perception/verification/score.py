@@ -181,6 +181,19 @@ def _grouped_ncc(group: np.ndarray, a: np.ndarray, b: np.ndarray, n_groups: int)
     return np.where(count > 0, corr.sum(axis=1) / np.maximum(count, 1), 0.0)
 
 
+def _fitness_many(points: np.ndarray, Rs: np.ndarray, ts: np.ndarray, inlier: float, nearest):
+    """Each hypothesis's share of the observed `points` within `inlier` of the model, the
+    points moved into the model's frame and matched by `nearest`: (H,)."""
+    n_obs, H = len(points), len(Rs)
+    if n_obs == 0:
+        return np.zeros(H)
+    # (o - t) R = o R - t R for every hypothesis, as one product: (N, H, 3).
+    q = (points @ Rs.transpose(1, 0, 2).reshape(3, 3 * H)).reshape(n_obs, H, 3)
+    q -= np.einsum("hi,hij->hj", ts, Rs)
+    dist, _ = nearest.query(q.reshape(-1, 3))
+    return (dist.reshape(n_obs, H) < inlier).mean(axis=0)
+
+
 def score_many(
     model: TexturedModel,
     obs: Observation,
@@ -237,15 +250,7 @@ def score_many(
         dx = np.clip(ui[keep] - ox, 0, dw - 1)
         seen_fine = obs.detail.reshape(-1, 3)[dy * dw + dx]
         fine = np.where(enough, _grouped_ncc(he, model.detail[se], seen_fine, H), 0.0)
-    n_obs = len(obs.points)
-    if n_obs:
-        # (o - t) R = o R - t R for every hypothesis, again as one product: (N, H, 3).
-        q = (obs.points @ Rs.transpose(1, 0, 2).reshape(3, 3 * H)).reshape(n_obs, H, 3)
-        q -= np.einsum("hi,hij->hj", ts, Rs)
-        dist, _ = (nearest or model.tree).query(q.reshape(-1, 3))
-        fitness = (dist.reshape(n_obs, H) < cfg.inlier).mean(axis=0)
-    else:
-        fitness = np.zeros(H)
+    fitness = _fitness_many(obs.points, Rs, ts, cfg.inlier, nearest or model.tree)
     total = (
         cfg.colour_weight * colour
         + cfg.fine_weight * fine

@@ -166,29 +166,27 @@ class ModelVerifier:
     ) -> Hypothesis | None:
         """The best-scoring of `rest` that is another pose than `best` (further than `distinct`
         in ADD, or ADD-S for the objects treated as symmetric), None when there is none: what
-        the margin is measured to. ADD-S is never more than ADD, so it is measured only where
-        ADD is far, in order of score and a few at a time, up to the first that is far too."""
-        if not rest:
-            return None
+        the margin is measured to. In order of score, a few at a time, up to the first that is
+        far: most of the best hypotheses are `best` itself polished again. ADD-S is never more
+        than ADD, so it is measured only where ADD is far."""
         order = sorted(range(len(rest)), key=lambda k: -rest[k].score.total)
         pts = self._metric_points
-        Rs = np.stack([rest[k].R for k in order])
-        ts = np.stack([rest[k].t for k in order])
-        moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]  # (H, P, 3)
         placed = pts @ best.R.T + best.t
-        far = np.flatnonzero(
-            np.linalg.norm(moved - placed, axis=2).mean(axis=1) > self.cfg.distinct
-        )
-        if self.model.symmetric and len(far):
-            tree = cKDTree(placed)
-            for at in range(0, len(far), chunk):
-                ks = far[at : at + chunk]
-                dist, _ = tree.query(moved[ks].reshape(-1, 3))
-                beyond = ks[dist.reshape(len(ks), -1).mean(axis=1) > self.cfg.distinct]
-                if len(beyond):
-                    return rest[order[beyond[0]]]
-            return None
-        return rest[order[far[0]]] if len(far) else None
+        tree = None
+        for at in range(0, len(order), chunk):
+            ks = order[at : at + chunk]
+            Rs = np.stack([rest[k].R for k in ks])
+            ts = np.stack([rest[k].t for k in ks])
+            moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]  # (chunk, P, 3)
+            far = np.linalg.norm(moved - placed, axis=2).mean(axis=1) > self.cfg.distinct
+            if self.model.symmetric and far.any():
+                if tree is None:
+                    tree = cKDTree(placed)
+                dist, _ = tree.query(moved[far].reshape(-1, 3))
+                far[far] = dist.reshape(int(far.sum()), -1).mean(axis=1) > self.cfg.distinct
+            if far.any():
+                return rest[ks[int(np.argmax(far))]]
+        return None
 
     def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
         s = score(self.model, obs, R, t, self.cfg.score, self.fast.tree)
