@@ -105,6 +105,7 @@ class PickRecord:
     explains: bool | None = None  # and whether its model explains the mask (confidence needs it)
     from_prior: bool | None = None  # and whether it came from the last frame's verification
     from_network: bool | None = None  # or from the network's pose alone (no full search)
+    widened: bool | None = None  # or by the wider search (the full one's best explained no mask)
     lift: float | None = None  # how far the object rose, metres
     attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
     first_attempt: str = ""  # the outcome of the first attempt
@@ -385,6 +386,7 @@ class Episode:
             record.explains = bool(result.verification[name].explains)
             record.from_prior = bool(result.verification[name].from_prior)
             record.from_network = bool(result.verification[name].from_network)
+            record.widened = bool(result.verification[name].widened)
         grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
         allowed = None

@@ -259,6 +259,29 @@ def test_a_mask_on_another_object_is_not_explained_and_never_confident(table):
     assert right.explains
 
 
+def test_a_pose_that_does_not_explain_its_mask_gets_the_wider_search(table):
+    """Where the best pose does not explain the mask, every coarse start is kept and given more
+    steps, and the better of the two searches stands; where it does, nothing more runs."""
+    frame, models = table
+    model = _textured(models, "003_cracker_box")
+    mug, _, _ = _truth(frame, "025_mug")
+    box, _, _ = _truth(frame, "003_cracker_box")
+    wrong = Observation.from_frame(frame.rgb, frame.depth, mug.mask_visible, frame.K)
+    cfg = VerifierConfig()
+    verifier = ModelVerifier(model, cfg)
+    narrow = ModelVerifier(model, replace(cfg, wide=False)).verify(wrong, [])
+    wide = verifier.verify(wrong, [])
+    assert not narrow.explains and not narrow.widened
+    assert wide.score >= narrow.score and not wide.confident
+    assert wide.widened == (wide.score > narrow.score)
+    coarse = [h for h in verifier.hypotheses(wrong, [], wide=True) if h.origin == "coarse"]
+    assert len(coarse) == cfg.wide_keep > cfg.coarse_keep
+    right = verifier.verify(
+        Observation.from_frame(frame.rgb, frame.depth, box.mask_visible, frame.K), []
+    )
+    assert right.explains and not right.widened
+
+
 def test_poses_polished_on_the_views_together_come_back_to_the_truth(table):
     frame, models = table
     verifier = ModelVerifier(_textured(models, "003_cracker_box"))

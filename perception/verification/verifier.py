@@ -11,7 +11,8 @@ means the image does not tell the two apart: the pose is reported as ambiguous.
 With `network_first`, the network's pose is searched first, with its twins alone, and the coarse
 starts run only where that search is not confident enough. An object verified in the last frame
 from the same camera starts from that verification's best hypotheses instead, and the full
-search runs only where the object looks moved (`prior`).
+search runs only where the object looks moved (`prior`). Where the full search's best pose does
+not explain the mask, it runs again wider (every coarse start, more ICP steps each).
 """
 
 from __future__ import annotations
@@ -69,6 +70,12 @@ class VerifierConfig:
     # to the rest, hence off (docs/verification.md, "From the network's pose").
     network_first: bool = False
     network_margin: float = 1.0
+    # Where the full search's best pose does not explain the mask (`explains`), its starts all
+    # missed the object's basin: the search runs again with every coarse start kept and more
+    # ICP steps each (`wide_keep`, `wide_iterations`), and the better-scoring result stands.
+    wide: bool = True
+    wide_keep: int = 48
+    wide_iterations: int = 8
     # From the last frame's verification of the same object (`verify(..., prior=...)`), where
     # that was confident and the object looks the same (its mask overlapping the last one's by
     # `prior_iou`, the depth within `prior_depth` metres, median): the prior's best hypotheses
@@ -102,6 +109,7 @@ class Verification:
     explains: bool = True  # whether the model at this pose explains the mask at all
     from_prior: bool = False  # found from the last frame's hypotheses, without the full search
     from_network: bool = False  # found from the network's pose alone, without the full search
+    widened: bool = False  # found by the wider search, the full one's best not explaining the mask
     observation: Observation | None = None  # what it was verified against
 
 
@@ -129,12 +137,15 @@ class ModelVerifier:
         Rs, ts, _ = self.fast.refine_many(sub, Rs, ts, self.cfg.polish_iterations)
         return self._scored_many(obs, Rs, ts, origins)
 
-    def _coarse_starts(self, sub: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _coarse_starts(
+        self, sub: np.ndarray, keep: int, iterations: int
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Orientations from two families, each placed so that the model's near side lies at
         the cloud (its centroid pushed back along the viewing ray by the depth the model has
-        in that orientation) and given a few ICP steps; the best fits. The families: the 24
-        cube rotations, and the 24 rotations that map the model's principal axes onto the
-        cloud's (a partial view's axes are rough, but they catch yaws between the cubes')."""
+        in that orientation) and given `iterations` ICP steps; the `keep` best fits. The
+        families: the 24 cube rotations, and the 24 rotations that map the model's principal
+        axes onto the cloud's (a partial view's axes are rough, but they catch yaws between
+        the cubes')."""
         centre = sub.mean(axis=0)
         ray = centre / np.linalg.norm(centre)
         centred = self.model.points - self.model.centroid
@@ -145,8 +156,8 @@ class ModelVerifier:
         depth = np.einsum("mj,bij,i->bm", centred, Rs, ray)
         reach = 0.4 * (depth.max(axis=1) - depth.min(axis=1))
         ts = centre + reach[:, None] * ray - Rs @ self.model.centroid
-        Rs, ts, fitness = self.fast.refine_many(sub, Rs, ts, self.cfg.coarse_iterations)
-        best = np.argsort(-fitness, kind="stable")[: self.cfg.coarse_keep]
+        Rs, ts, fitness = self.fast.refine_many(sub, Rs, ts, iterations)
+        best = np.argsort(-fitness, kind="stable")[:keep]
         return [(Rs[k], ts[k]) for k in best]
 
     def _distances(self, a: Hypothesis, others: list[Hypothesis]) -> np.ndarray:
@@ -216,16 +227,25 @@ class ModelVerifier:
         obs: Observation,
         starts: list[tuple[np.ndarray, np.ndarray]],
         coarse: bool | None = None,
+        wide: bool = False,
     ):
         """Every hypothesis, polished on a subsample and scored, best first; `coarse` (default:
-        the configuration's) adds ICP's coarse starts."""
+        the configuration's) adds ICP's coarse starts, `wide` all of them, given more steps."""
         cfg = self.cfg
         coarse = cfg.coarse if coarse is None else coarse
         sub = self._screen_points(obs)
         seeds = list(starts)
         origins = ["start"] * len(seeds)
         if coarse or not starts:
-            found = self._coarse_starts(sub[: cfg.coarse_points])
+            keep, steps = (
+                (cfg.wide_keep, cfg.wide_iterations)
+                if wide
+                else (
+                    cfg.coarse_keep,
+                    cfg.coarse_iterations,
+                )
+            )
+            found = self._coarse_starts(sub[: cfg.coarse_points], keep, steps)
             seeds, origins = seeds + found, origins + ["coarse"] * len(found)
         ranked = self._polish_all(obs, sub, seeds, origins)
         ranked.sort(key=lambda h: h.score.total, reverse=True)
@@ -254,7 +274,13 @@ class ModelVerifier:
             kept = self._from_network(obs, starts)
             if kept is not None:
                 return kept
-        return replace(self._settled(obs, self.hypotheses(obs, starts)), observation=obs)
+        v = self._settled(obs, self.hypotheses(obs, starts))
+        if self.cfg.wide and self.cfg.coarse and not v.explains:
+            with phase("verification, wider search"):
+                wider = self._settled(obs, self.hypotheses(obs, starts, wide=True))
+            if wider.score > v.score:
+                v = replace(wider, widened=True)
+        return replace(v, observation=obs)
 
     def _screen_points(self, obs: Observation) -> np.ndarray:
         """The observed points hypotheses are polished and screened on: a seeded subsample."""
