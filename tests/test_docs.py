@@ -42,6 +42,7 @@ def test_every_relative_link_and_image_exists_in_the_repository(page):
     missing = []
     for target in _links(page):
         path = (page.parent / target.split("#")[0]).resolve()
-        if not path.exists() or (tracked is not None and path.is_file() and path not in tracked):
+        # A folder is no page: a link to one shows a listing at best, nothing in a viewer.
+        if not path.is_file() or (tracked is not None and path not in tracked):
             missing.append(target)
     assert not missing, f"{page.relative_to(ROOT)} links to what the repository lacks: {missing}"
