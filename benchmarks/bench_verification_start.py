@@ -106,26 +106,25 @@ def _kept(r: dict, margin: float, score: float = -np.inf) -> bool:
     )
 
 
+def _tally(rows: list[dict], kept: list[bool]) -> dict:
+    """What keeping the network's search's pose where `kept` would give: the share of full
+    searches spared, the share of the kept poses within 2 cm and its 95% Wilson lower bound, and
+    how many of them are wrong where the full search is right."""
+    chosen = [r for r, k in zip(rows, kept, strict=True) if k]
+    n, right = len(chosen), sum(r["network"]["error"] < THRESHOLD for r in chosen)
+    return {
+        "spared": n / len(rows),
+        "within_2cm": right / n if n else float("nan"),
+        "lower_bound": float(wilson_interval(right, n)[0]) if n else float("nan"),
+        "made_wrong": sum(r["network"]["error"] >= THRESHOLD > r["full"]["error"] for r in chosen),
+    }
+
+
 def network_margins(rows: list[dict], margins: list[float]) -> list[dict]:
-    """For each margin: the share of instances whose network-only search would stand under
+    """For each margin, `_tally` of the instances whose network-only search would stand under
     `VerifierConfig.network_first` with `network_margin` at it (confident, the margin above it
-    and measured to another pose, or the object symmetric), how many of those lie within 2 cm,
-    its 95% Wilson lower bound, and how many are wrong where the full search is right."""
-    out = []
-    for m in margins:
-        kept = [r for r in rows if _kept(r, m)]
-        right = sum(r["network"]["error"] < THRESHOLD for r in kept)
-        worse = sum(r["network"]["error"] >= THRESHOLD > r["full"]["error"] for r in kept)
-        out.append(
-            {
-                "margin": m,
-                "spared": len(kept) / len(rows),
-                "within_2cm": right / len(kept) if kept else float("nan"),
-                "lower_bound": wilson_interval(right, len(kept))[0] if kept else float("nan"),
-                "made_wrong": worse,
-            }
-        )
-    return out
+    and measured to another pose, or the object symmetric)."""
+    return [{"margin": m, **_tally(rows, [_kept(r, m) for r in rows])} for m in margins]
 
 
 def joint_gate(
@@ -135,33 +134,20 @@ def joint_gate(
     the 95% Wilson lower bound of the kept poses within 2 cm at `bound` or more (the rule the
     confidence margin was chosen by), chosen on these rows; and the median time an object
     would take under it (the network's search alone where kept, both searches elsewhere)."""
-    best = None
+    best, best_kept = {"spared": 0.0}, None
     for m in margins:
         for s in scores:
             kept = [_kept(r, m, s) for r in rows]
-            n = sum(kept)
-            right = sum(
-                r["network"]["error"] < THRESHOLD for r, k in zip(rows, kept, strict=True) if k
-            )
-            if n and wilson_interval(right, n)[0] >= bound and (best is None or n > best[0]):
-                best = (n, right, m, s, kept)
-    if best is None:
-        return {"spared": 0.0}
-    n, right, m, s, kept = best
-    pairs = list(zip(rows, kept, strict=True))
-    return {
-        "margin": float(m),
-        "score": float(s),
-        "spared": n / len(rows),
-        "within_2cm": right / n,
-        "lower_bound": float(wilson_interval(right, n)[0]),
-        "made_wrong": int(
-            sum(k and r["network"]["error"] >= THRESHOLD > r["full"]["error"] for r, k in pairs)
-        ),
-        "median_ms": float(
-            np.median([r["network"]["ms"] + (0 if k else r["full"]["ms"]) for r, k in pairs])
-        ),
-    }
+            tally = _tally(rows, kept)
+            if tally["lower_bound"] >= bound and tally["spared"] > best["spared"]:
+                best, best_kept = {"margin": float(m), "score": float(s), **tally}, kept
+    if best_kept is not None:
+        ms = [
+            r["network"]["ms"] + (0 if k else r["full"]["ms"])
+            for r, k in zip(rows, best_kept, strict=True)
+        ]
+        best["median_ms"] = float(np.median(ms))
+    return best
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -213,7 +199,8 @@ def report(rows: list[dict], meta: dict, thresholds: list[float], margins: list[
         }
         for name in ("network", "full", "network first")
     }
-    fine = list(np.round(np.arange(0.2, 1.25, 0.05), 2))
+    gate_margins = list(np.round(np.arange(0.2, 1.25, 0.05), 2))
+    gate_scores = list(np.round(np.arange(1.0, 2.55, 0.05), 2))
     result = {
         "benchmark": "verification_start",
         **meta,
@@ -221,7 +208,7 @@ def report(rows: list[dict], meta: dict, thresholds: list[float], margins: list[
         "searches": summary,
         "gates": gates(rows, thresholds),
         "network_margins": network_margins(rows, margins),
-        "joint_gate": joint_gate(rows, fine, list(np.round(np.arange(1.0, 2.55, 0.05), 2))),
+        "joint_gate": joint_gate(rows, gate_margins, gate_scores),
         "rows": rows,
     }
     print(f"{meta['data']}/{meta['split']}: {len(rows)} instances, one thread")

@@ -85,8 +85,9 @@ class Profile:
     def as_dict(self) -> dict:
         phases = {n: {"seconds": s, "calls": c} for n, s, c in self.rows()}
         for n, entry in phases.items():
-            if self.median_ms(n) is not None:
-                entry["median_ms_inclusive"] = self.median_ms(n)
+            median = self.median_ms(n)
+            if median is not None:
+                entry["median_ms_inclusive"] = median
             if self.items.get(n):
                 entry["items"] = self.items[n]
         return {"total_s": self.total, "phases": phases}

@@ -65,6 +65,18 @@ def test_auc_of_a_hand_built_error_list():
     assert metrics.share_below(errors, 0.02) == pytest.approx(0.2)
 
 
+def test_add_many_is_add_against_each_pose():
+    rng = np.random.default_rng(3)
+    R, t = _rand_pose(rng)
+    others = [_rand_pose(rng) for _ in range(7)] + [(R, t)]
+    Rs, ts = np.stack([o[0] for o in others]), np.stack([o[1] for o in others])
+    many = metrics.add_many(R, t, Rs, ts, PTS)
+    one_by_one = [metrics.add(R, t, R2, t2, PTS) for R2, t2 in others]
+    np.testing.assert_allclose(many, one_by_one, rtol=1e-12, atol=1e-15)
+    assert many[-1] == 0.0
+    assert (many >= metrics.adds_many(R, t, Rs, ts, PTS)).all()  # ADD-S is never more
+
+
 def test_adds_many_is_adds_against_each_pose():
     rng = np.random.default_rng(2)
     R, t = _rand_pose(rng)

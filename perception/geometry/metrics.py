@@ -34,11 +34,22 @@ def adds(R_est, t_est, R_gt, t_gt, pts: np.ndarray) -> float:
     return float(dist.mean())
 
 
+def _placed_many(Rs: np.ndarray, ts: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """`pts` under each of H poses: (H, N, 3)."""
+    return pts[None] @ np.transpose(Rs, (0, 2, 1)) + np.asarray(ts)[:, None]
+
+
+def add_many(R_est, t_est, Rs_gt, ts_gt, pts: np.ndarray) -> np.ndarray:
+    """`add` of one estimate against each of H poses (H, 3, 3), (H, 3) -> (H,)."""
+    diff = _placed_many(Rs_gt, ts_gt, pts) - transform(pts, R_est, t_est)
+    return np.linalg.norm(diff, axis=2).mean(axis=1)
+
+
 def adds_many(R_est, t_est, Rs_gt, ts_gt, pts: np.ndarray) -> np.ndarray:
     """`adds` of one estimate against each of H poses (H, 3, 3), (H, 3) -> (H,): the same
     numbers, the estimate's closest-point tree built once."""
     tree = cKDTree(transform(pts, R_est, t_est))
-    gt = pts[None] @ np.transpose(Rs_gt, (0, 2, 1)) + np.asarray(ts_gt)[:, None]
+    gt = _placed_many(Rs_gt, ts_gt, pts)
     dist, _ = tree.query(gt.reshape(-1, 3), k=1)
     return dist.reshape(len(gt), -1).mean(axis=1)
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from perception.geometry import metrics
 from perception.geometry.icp import PointToPlaneIcp, cube_rotations
@@ -164,13 +163,9 @@ class ModelVerifier:
         """ADD (ADD-S for the objects treated as symmetric) from `a` to each of `others`."""
         if not others:
             return np.zeros(0)
-        pts = self._metric_points
-        Rs = np.stack([h.R for h in others])
-        ts = np.stack([h.t for h in others])
-        if self.model.symmetric:
-            return metrics.adds_many(a.R, a.t, Rs, ts, pts)
-        moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]
-        return np.linalg.norm(moved - (pts @ a.R.T + a.t), axis=2).mean(axis=1)
+        many = metrics.adds_many if self.model.symmetric else metrics.add_many
+        Rs, ts = np.stack([h.R for h in others]), np.stack([h.t for h in others])
+        return many(a.R, a.t, Rs, ts, self._metric_points)
 
     def _best_rival(
         self, best: Hypothesis, rest: list[Hypothesis], chunk: int = 8
@@ -180,23 +175,18 @@ class ModelVerifier:
         the margin is measured to. In order of score, a few at a time, up to the first that is
         far: most of the best hypotheses are `best` itself polished again. ADD-S is never more
         than ADD, so it is measured only where ADD is far."""
-        order = sorted(range(len(rest)), key=lambda k: -rest[k].score.total)
+        ranked = sorted(rest, key=lambda h: -h.score.total)
         pts = self._metric_points
-        placed = pts @ best.R.T + best.t
-        tree = None
-        for at in range(0, len(order), chunk):
-            ks = order[at : at + chunk]
-            Rs = np.stack([rest[k].R for k in ks])
-            ts = np.stack([rest[k].t for k in ks])
-            moved = pts @ Rs.transpose(0, 2, 1) + ts[:, None]  # (chunk, P, 3)
-            far = np.linalg.norm(moved - placed, axis=2).mean(axis=1) > self.cfg.distinct
+        for at in range(0, len(ranked), chunk):
+            hs = ranked[at : at + chunk]
+            Rs, ts = np.stack([h.R for h in hs]), np.stack([h.t for h in hs])
+            far = metrics.add_many(best.R, best.t, Rs, ts, pts) > self.cfg.distinct
             if self.model.symmetric and far.any():
-                if tree is None:
-                    tree = cKDTree(placed)
-                dist, _ = tree.query(moved[far].reshape(-1, 3))
-                far[far] = dist.reshape(int(far.sum()), -1).mean(axis=1) > self.cfg.distinct
+                far[far] = (
+                    metrics.adds_many(best.R, best.t, Rs[far], ts[far], pts) > self.cfg.distinct
+                )
             if far.any():
-                return rest[ks[int(np.argmax(far))]]
+                return hs[int(np.argmax(far))]
         return None
 
     def _scored(self, obs: Observation, R, t, origin: str) -> Hypothesis:
@@ -237,14 +227,9 @@ class ModelVerifier:
         seeds = list(starts)
         origins = ["start"] * len(seeds)
         if coarse or not starts:
-            keep, steps = (
-                (cfg.wide_keep, cfg.wide_iterations)
-                if wide
-                else (
-                    cfg.coarse_keep,
-                    cfg.coarse_iterations,
-                )
-            )
+            keep, steps = cfg.coarse_keep, cfg.coarse_iterations
+            if wide:
+                keep, steps = cfg.wide_keep, cfg.wide_iterations
             found = self._coarse_starts(sub[: cfg.coarse_points], keep, steps)
             seeds, origins = seeds + found, origins + ["coarse"] * len(found)
         ranked = self._polish_all(obs, sub, seeds, origins)
