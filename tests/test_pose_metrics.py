@@ -65,24 +65,17 @@ def test_auc_of_a_hand_built_error_list():
     assert metrics.share_below(errors, 0.02) == pytest.approx(0.2)
 
 
-def test_add_many_is_add_against_each_pose():
-    rng = np.random.default_rng(3)
-    R, t = _rand_pose(rng)
-    others = [_rand_pose(rng) for _ in range(7)] + [(R, t)]
-    Rs, ts = np.stack([o[0] for o in others]), np.stack([o[1] for o in others])
-    many = metrics.add_many(R, t, Rs, ts, PTS)
-    one_by_one = [metrics.add(R, t, R2, t2, PTS) for R2, t2 in others]
-    np.testing.assert_allclose(many, one_by_one, rtol=1e-12, atol=1e-15)
-    assert many[-1] == 0.0
-    assert (many >= metrics.adds_many(R, t, Rs, ts, PTS)).all()  # ADD-S is never more
-
-
-def test_adds_many_is_adds_against_each_pose():
+@pytest.mark.parametrize(
+    "many, one", [(metrics.add_many, metrics.add), (metrics.adds_many, metrics.adds)]
+)
+def test_the_many_pose_errors_are_the_error_against_each_pose(many, one):
     rng = np.random.default_rng(2)
     R, t = _rand_pose(rng)
     others = [_rand_pose(rng) for _ in range(7)] + [(R, t)]
     Rs, ts = np.stack([o[0] for o in others]), np.stack([o[1] for o in others])
-    many = metrics.adds_many(R, t, Rs, ts, PTS)
-    one_by_one = [metrics.adds(R, t, R2, t2, PTS) for R2, t2 in others]
-    np.testing.assert_allclose(many, one_by_one, rtol=1e-12, atol=1e-15)
-    assert many[-1] == 0.0
+    errors = many(R, t, Rs, ts, PTS)
+    one_by_one = [one(R, t, R2, t2, PTS) for R2, t2 in others]
+    np.testing.assert_allclose(errors, one_by_one, rtol=1e-12, atol=1e-15)
+    assert errors[-1] == 0.0
+    # ADD-S is never more than ADD.
+    assert (metrics.add_many(R, t, Rs, ts, PTS) >= metrics.adds_many(R, t, Rs, ts, PTS)).all()
