@@ -1,7 +1,7 @@
 """Render randomised scenes into a BOP-format dataset, on every core, resuming where it stopped.
 
     python -m perception.generate --scene ycb_table --frames N --out DIR --seed S [--split train] \
-        [--workers W | --ray [ADDRESS]]
+        [--placement drop|upright|pile|packed] [--n-objects N] [--workers W | --ray [ADDRESS]]
 
 Frame k is its own scene, built from a seed derived from (S, k), so an interrupted run resumes
 exactly (`perception.data.generation`). With `--ray` the frames are rendered by Ray tasks (a local
@@ -29,6 +29,21 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="train", help="train, val or test (any name)")
     cluster.add_arguments(p, "the rendering", "tasks")
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
+    p.add_argument(
+        "--placement",
+        default="drop",
+        choices=("drop", "upright", "pile", "packed"),
+        help="where the objects start: scattered (drop), standing apart (upright), heaped from a "
+        "lifted box (pile), standing at touching distance (packed); default drop",
+    )
+    p.add_argument(
+        "--n-objects",
+        type=int,
+        default=None,
+        metavar="N",
+        help="objects in every frame (default: drawn, 3-8 apart and 8-12 in clutter, or the "
+        "placement's default with --no-randomize)",
+    )
     p.add_argument(
         "--random-textures",
         type=float,
@@ -64,7 +79,15 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--random-textures is a chance: give a number from 0 to 1")
     cluster.check_arguments(p, args.workers, args.ray)
     worker_init()
-    from scenes import SceneError
+    from scenes import SCENES, SceneError
+    from scenes.placements import check_placement
+
+    if args.scene not in SCENES:
+        p.error(f"--scene {args.scene!r} is not a scene; choose one of {', '.join(SCENES)}")
+    try:
+        check_placement(args.placement, args.n_objects)
+    except SceneError as exc:
+        p.error(str(exc))
 
     cfg = GenerationConfig(
         out=args.out,
@@ -77,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         models=args.models,
         textures=args.random_textures,
         ray=args.ray,
+        placement=args.placement,
+        n_objects=args.n_objects,
     )
     try:
         summary = generate(cfg)

@@ -20,6 +20,8 @@ class ObjectGroundTruth:
     bbox_visible: tuple[int, int, int, int]  # x, y, width, height; (-1,) * 4 when unseen
     px_count_all: int | None = None  # unoccluded mask size, when computed
     visib_fract: float | None = None  # px_count_visible / px_count_all
+    # the share of the surface it shows alone that others hide (scenes.visibility), when computed
+    invisib_surface: float | None = None
 
 
 @dataclass(frozen=True)

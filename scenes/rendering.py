@@ -112,8 +112,11 @@ class FrameRenderer:
         depth, seg = self.depth_and_segmentation()
         return rgb, depth, seg
 
-    def render_isolated(self, data: mujoco.MjData, instances: list[int]) -> dict[int, np.ndarray]:
-        """Each instance's unoccluded mask: the scene drawn with that instance's geoms alone."""
+    def render_isolated(
+        self, data: mujoco.MjData, instances: list[int]
+    ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Each instance's unoccluded mask and depth: the scene drawn with that instance's geoms
+        alone (one depth pass each, its segmentation read from the same pass)."""
         self.update(data)
         scene = self._renderer.scene
         geoms = [scene.geoms[i] for i in range(scene.ngeom)]
@@ -127,18 +130,18 @@ class FrameRenderer:
         # Hidden geoms are moved far behind the camera, outside the view frustum.
         cam = scene.camera[0]
         behind = np.asarray(cam.pos) - 1e3 * np.asarray(cam.forward)
-        masks = {}
-        self._renderer.enable_segmentation_rendering()
+        alone = {}
         try:
             for inst in instances:
                 for k, (g, own) in enumerate(zip(geoms, owner, strict=True)):
                     g.pos[:] = saved[k] if own == inst else behind
-                masks[inst] = self._instances(self._renderer.render()) == inst
+                depth, seg = self.depth_and_segmentation()
+                mask = seg == inst
+                alone[inst] = (mask, np.where(mask, depth, 0.0).astype(np.float32))
         finally:
             for k, g in enumerate(geoms):
                 g.pos[:] = saved[k]
-            self._renderer.disable_segmentation_rendering()
-        return masks
+        return alone
 
     def close(self) -> None:
         self._renderer.close()

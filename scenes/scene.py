@@ -15,6 +15,7 @@ from scenes.objects.mjcf import ObjectNames
 from scenes.objects.model import ObjectModel
 from scenes.profiling import timed
 from scenes.rendering import FrameRenderer
+from scenes.visibility import invisible_surface
 
 
 @dataclass(frozen=True)
@@ -123,12 +124,13 @@ class Scene:
         (default: the scene's fixed camera; `other_cameras` names the rest).
 
         `noise` corrupts the depth image (needs `rng`); ground truth is unaffected.
-        `amodal` also renders each object alone for its unoccluded mask and
-        visible fraction (one extra segmentation pass per object).
+        `amodal` also renders each object alone for its unoccluded mask, its visible
+        fraction and its invisible surface percentage (one extra pass per object).
         """
         mujoco.mj_forward(self.model, self.data)
         renderer, intrinsics = self.renderer_for(camera), self.intrinsics_of(camera)
         rgb, depth, seg = renderer.render(self.data)
+        clean = depth
         if noise is not None:
             if rng is None:
                 raise ValueError(
@@ -145,7 +147,14 @@ class Scene:
             mask = seg == o.obj_id
             m2w = self.object_pose(o.name)
             count = int(mask.sum())
-            n_all = int(full[o.obj_id].sum()) if amodal else None
+            n_all = int(full[o.obj_id][0].sum()) if amodal else None
+            hidden = (
+                invisible_surface(
+                    o.model.points, world_to_cam @ m2w, clean, full[o.obj_id][1], intrinsics
+                )
+                if amodal
+                else None
+            )
             gts.append(
                 ObjectGroundTruth(
                     name=o.name,
@@ -157,6 +166,7 @@ class Scene:
                     bbox_visible=bbox_of(mask),
                     px_count_all=n_all,
                     visib_fract=(count / n_all if n_all else 0.0) if amodal else None,
+                    invisib_surface=hidden,
                 )
             )
         return Frame(

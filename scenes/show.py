@@ -15,6 +15,7 @@ import numpy as np
 
 from scenes.errors import SceneError
 from scenes.outputs import refuse_overwrite
+from scenes.placements import PLACEMENTS
 
 OUTPUTS = (
     "rgb.png",
@@ -30,7 +31,13 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m scenes.show", description=__doc__.splitlines()[0])
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-objects", type=int, default=5)
+    p.add_argument(
+        "--n-objects",
+        type=int,
+        default=None,
+        help="objects on the table (default: 5 for drop and upright, 10 for pile and packed; "
+        "at most 12 in clutter)",
+    )
     p.add_argument("--robot", default="embedded", help="embedded or menagerie")
     p.add_argument(
         "--models",
@@ -38,7 +45,13 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="folder of object models in the YCB-Video layout (default: embedded)",
     )
-    p.add_argument("--placement", default="drop", choices=("drop", "upright"))
+    p.add_argument(
+        "--placement",
+        default="drop",
+        choices=PLACEMENTS,
+        help="drop: scattered apart; upright: standing apart; pile: heaped from a lifted box; "
+        "packed: standing at touching distance",
+    )
     p.add_argument("--noise", action="store_true", help="apply the depth noise model")
     p.add_argument("--randomize", action="store_true", help="randomise lighting, table, camera")
     p.add_argument("--out", type=Path, required=True, help="folder for the PNGs")
@@ -106,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                 "model_to_camera": o.model_to_camera.tolist(),
                 "px_count_visible": o.px_count_visible,
                 "visib_fract": o.visib_fract,
+                "invisib_surface": o.invisib_surface,
                 "bbox_visible": list(o.bbox_visible),
             }
             for o in frame.objects
@@ -119,8 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         dist = np.linalg.norm(o.model_to_camera[:3, 3])
         print(
             f"{o.name:24s} {o.obj_id:3d} {x:7.3f} {y:7.3f} {z:7.3f} {dist:6.3f} "
-            f"{100 * (o.visib_fract or 0):7.1f}%"
+            f"{100 * (o.visib_fract or 0):7.1f}% {100 * (o.invisib_surface or 0):6.1f}%"
         )
+    print("visible: the share of its unoccluded mask seen; hidden: of the surface it shows alone")
     print(f"wrote {', '.join(OUTPUTS)} to {args.out}")
     return 0
 

@@ -21,13 +21,13 @@ from scenes.camera import CameraIntrinsics, mujoco_camera_quat
 from scenes.errors import SceneError
 from scenes.frame import Frame
 from scenes.objects.object_set import ObjectSet
+from scenes.placements import Placement
 from scenes.randomization import Randomization
 from scenes.scene import Scene
 from scenes.ycb_table import (
     CAMERA_NAME,
     KEY_LIGHT,
     TABLE_TOP,
-    Placement,
     YcbTableConfig,
     camera_pose,
     compile_scene,

@@ -14,11 +14,13 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from scenes import placements
 from scenes.camera import CameraIntrinsics, add_camera, look_at
 from scenes.errors import SceneError
-from scenes.objects.mjcf import add_object
+from scenes.objects.mjcf import COLLISION_GROUP, add_object
 from scenes.objects.object_set import ObjectSet
 from scenes.objects.random_texture import random_texture
+from scenes.placements import PileBox, PileDrop, Placement, Region
 from scenes.randomization import Randomization
 from scenes.robot import build_robot_spec, hand_camera, names
 from scenes.scene import Scene, SceneObject
@@ -39,7 +41,7 @@ TIMESTEP = 0.002
 
 @dataclass(frozen=True)
 class YcbTableConfig:
-    n_objects: int = 5
+    n_objects: int | None = None  # None: the placement's default (5 apart, 10 in clutter)
     objects: tuple[str, ...] | None = None  # these exactly, instead of a random draw
     robot: str = "embedded"
     hand: str = "franka"  # "franka" (the parallel-jaw hand) or "suction" (a vacuum cup)
@@ -52,8 +54,11 @@ class YcbTableConfig:
     max_attempts: int = 8  # fresh draws before the scene is declared impossible
     max_penetration: float = 0.003  # metres
     # "drop": random orientations; "upright": each object standing in its model frame's upright
-    # pose (z up, as the YCB-Video models are built) with a random yaw, as in YCB-Video's scenes
+    # pose (z up, as the YCB-Video models are built) with a random yaw, as in YCB-Video's scenes;
+    # "pile": dropped into a box that is then lifted away; "packed": upright, touching
+    # (scenes.placements)
     placement: str = "drop"
+    pile_box: PileBox = field(default_factory=PileBox)
 
 
 # --- the static world --------------------------------------------------------------
@@ -199,13 +204,6 @@ def camera_pose(rng: np.random.Generator, rand: Randomization) -> np.ndarray:
 # --- objects -------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Placement:
-    name: str
-    pos: np.ndarray
-    quat: np.ndarray  # w, x, y, z
-
-
 def _choose_objects(
     object_set: ObjectSet, config: YcbTableConfig, rng: np.random.Generator
 ) -> list[str]:
@@ -216,7 +214,7 @@ def _choose_objects(
         if len(set(chosen)) != len(chosen):
             raise SceneError(f"each object appears at most once in a scene, got {chosen}")
         return chosen
-    n = config.n_objects
+    n = placements.check_placement(config.placement, config.n_objects)
     if config.randomization.object_count is not None:
         lo, hi = config.randomization.object_count
         # A smaller object set than the range's top (five scanned objects) caps the draw; the
@@ -230,13 +228,13 @@ def _choose_objects(
     return [str(s) for s in rng.choice(object_set.names, size=n, replace=False)]
 
 
-PLACEMENTS = ("drop", "upright")
-
-
-def _orientation(rng: np.random.Generator, placement: str) -> Rotation:
-    if placement == "upright":
-        return Rotation.from_euler("z", rng.uniform(0.0, 2 * np.pi))
-    return Rotation.random(random_state=rng)
+def workspace(clutter: float = 0.0) -> Region:
+    """Where `drop` and `upright` scatter object centres: the workspace, shrunk towards its
+    centre by the randomisation's clutter (1: half its size)."""
+    shrink = 1.0 - 0.5 * clutter
+    c = np.array([np.mean(WORKSPACE_X), np.mean(WORKSPACE_Y)])
+    h = np.array([np.ptp(WORKSPACE_X), np.ptp(WORKSPACE_Y)]) / 2 * shrink
+    return Region((c[0] - h[0], c[0] + h[0]), (c[1] - h[1], c[1] + h[1]))
 
 
 def drop_poses(
@@ -248,30 +246,21 @@ def drop_poses(
     orientation=None,
 ) -> list[Placement] | None:
     """Orientations (random, or upright with a random yaw; or `orientation(name, rng)` when
-    given) over non-overlapping footprints, lowest point 5 mm above the table."""
-    shrink = 1.0 - 0.5 * clutter  # clutter packs the drop region towards its centre
-    cx, cy = np.mean(WORKSPACE_X), np.mean(WORKSPACE_Y)
-    hx, hy = np.ptp(WORKSPACE_X) / 2 * shrink, np.ptp(WORKSPACE_Y) / 2 * shrink
-    boxes: list[tuple[np.ndarray, np.ndarray]] = []
-    placements = []
-    for name in chosen:
-        hull = np.vstack(object_set.get(name).collision)
-        for _ in range(200):
-            rot = orientation(name, rng) if orientation else _orientation(rng, placement)
-            pts = rot.apply(hull)
-            xy = np.array([rng.uniform(cx - hx, cx + hx), rng.uniform(cy - hy, cy + hy)])
-            lo = pts.min(axis=0)
-            z = TABLE_TOP + 0.005 - lo[2]
-            world = pts + np.array([*xy, z])
-            bmin, bmax = world.min(axis=0), world.max(axis=0)
-            if all(np.any(bmax[:2] < b0[:2]) or np.any(bmin[:2] > b1[:2]) for b0, b1 in boxes):
-                boxes.append((bmin, bmax))
-                q = rot.as_quat()  # x, y, z, w
-                placements.append(Placement(name, np.array([*xy, z]), np.array([q[3], *q[:3]])))
-                break
-        else:
-            return None
-    return placements
+    given) over non-overlapping footprints on the workspace, lowest point 5 mm above the table."""
+    return placements.scattered(
+        object_set, chosen, rng, workspace(clutter), TABLE_TOP, placement, orientation
+    )
+
+
+def clutter_poses(
+    object_set: ObjectSet, chosen: list[str], rng: np.random.Generator, config: YcbTableConfig
+) -> tuple[list[Placement] | list[PileDrop], np.ndarray]:
+    """The pile's drops or the packed group's starting poses, and the centre they gather around
+    (drawn near the workspace's)."""
+    centre = workspace().centre + rng.uniform(-1, 1, 2) * config.pile_box.centre_jitter
+    if config.placement == "pile":
+        return placements.heaped(object_set, chosen, rng, centre, config.pile_box), centre
+    return placements.packed(object_set, chosen, rng, centre, TABLE_TOP), centre
 
 
 # --- build, settle, check --------------------------------------------------------------
@@ -282,7 +271,10 @@ def compile_scene(
     config: YcbTableConfig,
     placements: list[Placement],
     rng: np.random.Generator,
+    box_centre: np.ndarray | None = None,
 ) -> tuple[mujoco.MjModel, list[SceneObject], np.ndarray]:
+    """The scene's model with the objects at `placements` (and, with `box_centre`, the pile's
+    box around them); the objects, and the robot base's world position."""
     rand = config.randomization
     # The robot's spec is the root: attaching it under a prefix would rename its
     # joints and actuators away from the Menagerie's names.
@@ -304,11 +296,109 @@ def compile_scene(
             model = dataclasses.replace(model, texture=random_texture(tex_rng, model.texture))
         obj_names = add_object(spec, model, p.pos, p.quat)
         objects.append(SceneObject(model=model, names=obj_names, obj_id=model.info.id))
+    if box_centre is not None:
+        _add_pile_box(spec, box_centre, config.pile_box)
     try:
         compiled = spec.compile()
     except ValueError as exc:
         raise SceneError(f"the scene does not compile: {exc}") from exc
     return compiled, objects, base
+
+
+PILE_BOX = "pile_box"  # the mocap body of the pile's walls: a stable name
+
+
+def _add_pile_box(spec: mujoco.MjSpec, centre: np.ndarray, box: PileBox) -> None:
+    """Four walls on a mocap body around `centre`, never drawn (the collision group), lifted
+    away once the heap inside is still (`_lift_pile_box`)."""
+    body = spec.worldbody.add_body(name=PILE_BOX, pos=[centre[0], centre[1], TABLE_TOP], mocap=True)
+    half, t, h = box.half_width, box.wall_thickness / 2, box.wall_height / 2
+    for i, (dx, dy) in enumerate(((1, 0), (-1, 0), (0, 1), (0, -1))):
+        size = [t, half + 2 * t, h] if dx else [half + 2 * t, t, h]
+        body.add_geom(
+            name=f"{PILE_BOX}_wall{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=size,
+            pos=[dx * (half + t), dy * (half + t), h + 0.001],
+            group=COLLISION_GROUP,
+            rgba=[0.5, 0.5, 0.5, 0.3],
+        )
+
+
+def _parked(k: int) -> np.ndarray:
+    """Where the k-th object waits for its drop: high above the floor, far from the table."""
+    return np.array([-3.0, -2.0 + 0.5 * k, 5.0])
+
+
+def _drop_into_box(
+    model, data, objects: list[SceneObject], drops: list[PileDrop], box: PileBox
+) -> None:
+    """Drop the objects into the box one at a time (as VGN builds its piles), each from the
+    drawn spot where the heap below it is lowest, just above the heap there; the ones still
+    waiting are held where they are parked."""
+    qadr = [model.jnt_qposadr[model.joint(o.names.joint).id] for o in objects]
+    vadr = [model.jnt_dofadr[model.joint(o.names.joint).id] for o in objects]
+    # The surface points, not the hulls' corners: a wide box's top has its corners outside a
+    # small object's footprint.
+    surfaces = [o.model.points for o in objects]
+
+    def hold(waiting: range) -> None:
+        for k in waiting:
+            data.qpos[qadr[k] : qadr[k] + 7] = [*_parked(k), 1.0, 0.0, 0.0, 0.0]
+            data.qvel[vadr[k] : vadr[k] + 6] = 0.0
+
+    hold(range(len(objects)))
+    mujoco.mj_forward(model, data)
+    steps = max(1, int(box.drop_interval / model.opt.timestep))
+    for k, drop in enumerate(drops):
+        body = [data.body(o.names.body) for o in objects[:k]]
+        heap = np.vstack(
+            [p @ b.xmat.reshape(3, 3).T + b.xpos for p, b in zip(surfaces, body, strict=False)]
+            or [np.zeros((0, 3))]
+        )
+
+        def height_at(centre: np.ndarray, drop=drop, heap=heap) -> float:
+            """The heap's top under the object's footprint (1 cm wider) centred at `centre`."""
+            near = np.all(np.abs(heap[:, :2] - centre) <= drop.footprint + 0.01, axis=1)
+            return float(heap[near, 2].max()) if near.any() else TABLE_TOP
+
+        centres = drop.spots + _footprint_offset(objects[k], drop)
+        heights = [height_at(c) for c in centres]
+        best = int(np.argmin(heights))
+        x, y = drop.spots[best]
+        data.qpos[qadr[k] : qadr[k] + 3] = [
+            x,
+            y,
+            heights[best] + box.drop_height + drop.origin_height,
+        ]
+        data.qpos[qadr[k] + 3 : qadr[k] + 7] = drop.quat
+        data.qvel[vadr[k] : vadr[k] + 6] = 0.0
+        for _ in range(0, steps, 10):
+            mujoco.mj_step(model, data, nstep=10)
+            hold(range(k + 1, len(objects)))
+
+
+def _footprint_offset(obj: SceneObject, drop: PileDrop) -> np.ndarray:
+    """From the model origin to its rotated footprint's centre, x-y."""
+    rot = Rotation.from_quat([*drop.quat[1:], drop.quat[0]])
+    pts = rot.apply(np.vstack(obj.model.collision))[:, :2]
+    return (pts.max(axis=0) + pts.min(axis=0)) / 2
+
+
+def _lift_pile_box(model, data, box: PileBox) -> None:
+    """Raise the box off the heap at `box.lift_speed`, then take its walls out of the world:
+    parked far above it, colliding with nothing."""
+    mocap = model.body_mocapid[model.body(PILE_BOX).id]
+    top = data.mocap_pos[mocap, 2] + box.wall_height + 0.05
+    rise = box.lift_speed * model.opt.timestep * 10
+    while data.mocap_pos[mocap, 2] < top:
+        data.mocap_pos[mocap, 2] += rise
+        mujoco.mj_step(model, data, nstep=10)
+    walls = model.geom_bodyid == model.body(PILE_BOX).id
+    model.geom_contype[walls] = 0
+    model.geom_conaffinity[walls] = 0
+    data.mocap_pos[mocap, 2] = TABLE_TOP + 10.0
+    mujoco.mj_forward(model, data)
 
 
 def set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -392,25 +482,37 @@ def build_ycb_table(
     seed: int = 0, object_set: ObjectSet | None = None, config: YcbTableConfig = YcbTableConfig()
 ) -> Scene:
     object_set = object_set or ObjectSet.embedded()
-    if config.placement not in PLACEMENTS:
-        raise SceneError(
-            f"unknown placement {config.placement!r}; choose one of {', '.join(PLACEMENTS)}"
-        )
+    placements.check_placement(config.placement, config.n_objects)
     rng = np.random.default_rng(seed)
     problems: list[str] = []
     for _attempt in range(config.max_attempts):
         chosen = _choose_objects(object_set, config, rng)
-        placements = drop_poses(
-            object_set, chosen, rng, config.randomization.clutter, config.placement
-        )
-        if placements is None:
+        centre = None
+        if config.placement in placements.CLUTTER:
+            poses, centre = clutter_poses(object_set, chosen, rng, config)
+        else:
+            poses = drop_poses(
+                object_set, chosen, rng, config.randomization.clutter, config.placement
+            )
+        if poses is None:
             problems = [f"{len(chosen)} objects ({', '.join(chosen)}) do not fit on the workspace"]
             continue
-        model, objects, base = compile_scene(object_set, config, placements, rng)
+        box = centre if config.placement == "pile" else None
+        start = (
+            [Placement(d.name, _parked(k), np.array([1.0, 0, 0, 0])) for k, d in enumerate(poses)]
+            if box is not None
+            else poses
+        )
+        model, objects, base = compile_scene(object_set, config, start, rng, box)
         data = mujoco.MjData(model)
         set_home(model, data)
         mujoco.mj_forward(model, data)
+        if box is not None:
+            _drop_into_box(model, data, objects, poses, config.pile_box)
         settle_time = _settle(model, data, objects, config)
+        if box is not None:
+            _lift_pile_box(model, data, config.pile_box)
+            settle_time = _settle(model, data, objects, config)
         data.time = 0.0
         scene = Scene(
             name="ycb_table",

@@ -200,6 +200,6 @@ def test_an_unknown_placement_is_named():
     from scenes import SceneError, build_scene
 
     with pytest.raises(
-        SceneError, match="unknown placement 'stacked'; choose one of drop, upright"
+        SceneError, match="unknown placement 'stacked'; choose one of drop, upright, pile, packed"
     ):
         build_scene("ycb_table", seed=0, placement="stacked")

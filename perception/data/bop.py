@@ -205,6 +205,8 @@ def encode_frame(im_id: int, frame: Frame) -> tuple[dict[str, bytes], dict]:
                 "px_count_visib": o.px_count_visible,
                 "px_count_all": o.px_count_all if o.px_count_all is not None else -1,
                 "visib_fract": o.visib_fract if o.visib_fract is not None else -1.0,
+                # not BOP's: the occlusion figure's invisible surface share (scenes.visibility)
+                "invisib_surface": (o.invisib_surface if o.invisib_surface is not None else -1.0),
             }
         )
     K = frame.K
@@ -243,6 +245,7 @@ class BopInstance:
     bbox_visib: tuple[int, int, int, int]
     px_count_visib: int
     visib_fract: float
+    invisib_surface: float = -1.0  # -1: not recorded (data sets written before it)
 
 
 class BopSplit:
@@ -282,6 +285,7 @@ class BopSplit:
                             bbox_visib=tuple(int(v) for v in info.get("bbox_visib", (-1,) * 4)),
                             px_count_visib=int(info.get("px_count_visib", -1)),
                             visib_fract=float(info.get("visib_fract", -1.0)),
+                            invisib_surface=float(info.get("invisib_surface", -1.0)),
                         )
                     )
 

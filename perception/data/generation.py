@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 FRAMES_PER_SCENE = 100
+CLUTTER_OBJECTS = (8, 12)  # a randomised pile's or packed group's object count, drawn
 RECORDS = ".records"  # per-frame entries, hidden beside the images
 
 
@@ -41,6 +42,10 @@ class GenerationConfig:
     progress: bool = True
     textures: float = 0.0  # the chance that an object wears a random appearance
     ray: str | None = None  # render on Ray: a cluster's address, or scenes.cluster.LOCAL
+    # where the objects start (scenes.placements): "pile" and "packed" are clutter, 8-12 objects
+    # a frame where `n_objects` is None (randomised), else that many
+    placement: str = "drop"
+    n_objects: int | None = None
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -60,15 +65,22 @@ def frame_seed(seed: int, index: int) -> int:
 def _render_one(job: tuple) -> tuple[int, dict[str, bytes], dict]:
     """Frame `index` of the split, encoded: (index, its files, its scene entries). Rendering and
     writing are apart so that a frame rendered on another machine is written here."""
-    scene, seed, index, randomize, models, textures = job
+    scene, seed, index, randomize, models, textures, placement, n_objects = job
     from perception.data import bop
     from scenes import Randomization, build_scene
+    from scenes.placements import CLUTTER
 
     rand = Randomization.full() if randomize else Randomization()
     rand = dataclasses.replace(rand, textures=textures)
+    if n_objects is not None:
+        rand = dataclasses.replace(rand, object_count=None)
+    elif placement in CLUTTER and randomize:
+        rand = dataclasses.replace(rand, object_count=CLUTTER_OBJECTS)
     # Without the hand camera, whose housing the fixed camera would see: a seed's frames stay
     # the ones it made before the camera was mounted.
     options = {"randomization": rand, "hand_camera": False}
+    if placement != "drop" or n_objects is not None:  # a drop split's frames stay as they were
+        options |= {"placement": placement, "n_objects": n_objects}
     with build_scene(scene, seed=frame_seed(seed, index), models=models, **options) as s:
         frame = s.render(amodal=True)
     files, entry = bop.encode_frame(index % FRAMES_PER_SCENE, frame)
@@ -88,12 +100,22 @@ def _save(out: Path, split: str, rendered: tuple[int, dict[str, bytes], dict]) -
     bop.atomic_write_json(folder / RECORDS / f"{im_id:06d}.json", entry)
 
 
-def _settings(
-    scene: str, seed: int, split: str, randomize: bool, models: Path | None, textures: float = 0.0
-) -> dict:
-    """What a split was generated with: a resumed run must match it exactly (random textures
-    are named only when used, so that splits made before them still resume)."""
-    extra = {"textures": textures} if textures else {}
+def _settings(cfg: GenerationConfig) -> dict:
+    """What a split was generated with: a resumed run must match it exactly (random textures,
+    a placement other than drop and a fixed object count are named only when used, so that
+    splits made before them still resume)."""
+    scene, seed, split, randomize, models = (
+        cfg.scene,
+        cfg.seed,
+        cfg.split,
+        cfg.randomize,
+        cfg.models,
+    )
+    extra = {"textures": cfg.textures} if cfg.textures else {}
+    if cfg.placement != "drop":
+        extra["placement"] = cfg.placement
+    if cfg.n_objects is not None:
+        extra["n_objects"] = cfg.n_objects
     return extra | {
         "scene": scene,
         "seed": seed,
@@ -132,7 +154,19 @@ def generate(cfg: GenerationConfig) -> dict:
         _prepare(out, cfg)
         todo = sorted(set(range(cfg.frames)) - _done(out, cfg.split, cfg.frames))
         models = str(cfg.models) if cfg.models else None
-        jobs = [(cfg.scene, cfg.seed, i, cfg.randomize, models, cfg.textures) for i in todo]
+        jobs = [
+            (
+                cfg.scene,
+                cfg.seed,
+                i,
+                cfg.randomize,
+                models,
+                cfg.textures,
+                cfg.placement,
+                cfg.n_objects,
+            )
+            for i in todo
+        ]
         written = _render_all(render(jobs), len(jobs), cfg, start) if jobs else []
     _merge(out, cfg.split, cfg.frames)
     elapsed = time.perf_counter() - start
@@ -153,7 +187,7 @@ def _prepare(out: Path, cfg: GenerationConfig) -> None:
     from perception.data import bop
     from scenes import ObjectSet
 
-    settings = _settings(cfg.scene, cfg.seed, cfg.split, cfg.randomize, cfg.models, cfg.textures)
+    settings = _settings(cfg)
     marker = out / f"generation_{cfg.split}.json"
     previous = json.loads(marker.read_text()) if marker.exists() else None
     if previous is not None and {k: previous.get(k) for k in settings} != settings:
