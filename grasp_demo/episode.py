@@ -16,8 +16,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from grasp_demo import ambiguity, second_look
+from grasp_demo import ambiguity, pick_order, second_look
 from grasp_demo.ambiguity import AmbiguityConfig
+from grasp_demo.clutter_removal import remove_clutter
 from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig, collision_geoms
 from grasp_demo.grasps import GraspSet
 from grasp_demo.hands import HANDS, make_hand
@@ -25,16 +26,18 @@ from grasp_demo.live_viewer import LiveViewer
 from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
 from grasp_demo.recording import Recorder, RecordingOptions
+from grasp_demo.records import EpisodeResult, PickRecord, TableView
 from grasp_demo.resources import Resources
 from grasp_demo.second_look import MEAN_MARGIN, SecondLookConfig
 from perception.geometry import metrics
 from perception.verification import multiview
 from perception.verification.score import Observation
 from scenes import build_scene
+from scenes.placements import CLUTTER
 from scenes.profiling import phase
 from scenes.robot import names
 from scenes.scene import Scene
-from scenes.ycb_table import TABLE_GEOM
+from scenes.ycb_table import TABLE_GEOM, TABLE_X, TABLE_Y
 
 DROP_POSITION = np.array([0.25, -0.68, 1.05])  # beside the table: a dropped object leaves the scene
 
@@ -44,7 +47,9 @@ class EpisodeConfig:
     scene: str = "ycb_table"
     seed: int = 0
     n_objects: int = 5
-    placement: str = "drop"  # drop | upright (the scene's objects; perception is unchanged)
+    # drop | upright | pile | packed (scenes.placements); pile and packed are cleared by the
+    # clutter-removal protocol (grasp_demo.clutter_removal)
+    placement: str = "drop"
     target: str = "all"  # an object's name, or "all"
     pose_source: str = "oracle"
     masks: str = "oracle"
@@ -89,61 +94,6 @@ class EpisodeConfig:
             # hold no margin: they are another evaluation's.
             plain["look_margin"] = MEAN_MARGIN if self.look.margin is None else self.look.margin
         return plain
-
-
-@dataclass
-class PickRecord:
-    object: str
-    outcome: str  # success | failed | no grasp | not perceived
-    reason: str
-    pose_error: float | None = None  # ADD(S) of the estimated pose, metres
-    translation_error: float | None = None
-    rotation_error_deg: float | None = None
-    score: float | None = None  # verified pose sources: the pose's verification score
-    margin: float | None = None  # and its margin to the best other pose (None: no other)
-    confident: bool | None = None  # verified pose sources: False when the pose is ambiguous
-    explains: bool | None = None  # and whether its model explains the mask (confidence needs it)
-    from_prior: bool | None = None  # and whether it came from the last frame's verification
-    from_network: bool | None = None  # or from the network's pose alone (no full search)
-    widened: bool | None = None  # or by the wider search (the full one's best explained no mask)
-    lift: float | None = None  # how far the object rose, metres
-    attempts: int = 1  # grasps tried on this object (a failure is followed by the next plan)
-    first_attempt: str = ""  # the outcome of the first attempt
-    grasp: int | None = None  # the executed candidate's index in the object's GraspSet
-    twist: float | None = None  # the weight's torque about the hand's weakest axis there, N m
-    earlier: list[str] = field(default_factory=list)  # the outcomes of the attempts before
-    rivals: int = 0  # an ambiguous pose: the other hypotheses every grasp had to suit
-    # The second look, where one was taken: the rivals before it, the view's disagreement, its
-    # wall time; "" where none was needed, else why none was taken or what it found.
-    look: str = ""
-    rivals_before_look: int = 0
-    views: int = 1  # the views its pose was verified against: the fixed camera's and the looks'
-    look_seconds: float = 0.0
-    seconds: float = 0.0  # wall time of this pick: perception, planning and motion
-    sim_seconds: float = 0.0
-    hand: str = "franka"  # the hand of the last attempt
-
-
-@dataclass
-class EpisodeResult:
-    config: dict
-    picks: list[PickRecord]
-    seconds: float
-    on_table: list[str] = field(default_factory=list)  # the objects on the table at the start
-
-    @property
-    def cleared(self) -> int:
-        """Objects on the table at the start that were picked (lifted and held)."""
-        return sum(p.outcome == "success" for p in self.picks)
-
-    def summary(self) -> dict:
-        return {
-            "config": self.config,
-            "seconds": self.seconds,
-            "on_table": self.on_table,
-            "cleared": self.cleared,
-            "picks": [asdict(p) for p in self.picks],
-        }
 
 
 def parse_hands(hand: str) -> list[str]:
@@ -193,6 +143,8 @@ class Episode:
         (an evaluation's worker); without them the episode loads its own."""
         self.cfg = config
         self.hands = parse_hands(config.hand)
+        # pile and packed: cleared by the clutter-removal protocol, from what the camera sees
+        self.clutter = config.placement in CLUTTER and config.target == "all"
         if scene is not None and scene.hand != self.hands[0]:
             raise ValueError(f"the scene carries the {scene.hand} hand, not {self.hands[0]}")
         self.scene = scene or build_scene(
@@ -322,15 +274,19 @@ class Episode:
         found, unseen = self.masks(frame)
         self._masks = found
         in_scene = {o.name for o in self.scene.objects}
+        c2w = frame.camera_to_world
+        world = {
+            k: observed_points(frame, v) @ c2w[:3, :3].T + c2w[:3, 3] for k, v in found.items()
+        }
+        if self.clutter:  # what is on the table, as the camera sees it: no simulator state
+            table = (self.scene.table_top_z, TABLE_X, TABLE_Y)
+            on = {k for k, pts in world.items() if pick_order.on_the_table(pts, *table)}
+        else:
+            on = {k for k in found if k in in_scene and self._in_workspace(k)}
         # A learned mask may name an object that is not on the table (a false detection): it is
         # no pick target, but what it covers is still something for the hand to avoid.
-        masks = {k: v for k, v in found.items() if k in in_scene and self._in_workspace(k)}
-        c2w = frame.camera_to_world
-        observed = {
-            k: observed_points(frame, v) @ c2w[:3, :3].T + c2w[:3, 3]
-            for k, v in found.items()
-            if k in masks or k not in in_scene
-        }
+        masks = {k: v for k, v in found.items() if k in in_scene and k in on}
+        observed = {k: pts for k, pts in world.items() if k in masks or k not in in_scene}
         for k, pts in observed.items():
             self.recorder.observed(k, pts)
         return observed, self.pose_source.estimate(frame, masks), unseen
@@ -360,17 +316,26 @@ class Episode:
         record.translation_error = metrics.translation_error(est[:3, 3], true[:3, 3])
         record.rotation_error_deg = metrics.rotation_error_deg(est[:3, :3], true[:3, :3])
 
-    def pick(self, name: str, exclude: frozenset[int] = frozenset()) -> PickRecord:
-        """One attempt: perceive, plan (leaving out the candidates in `exclude`), execute."""
-        start, sim0 = time.perf_counter(), self.scene.data.time
-        obj = self.scene.object(name)
+    def view(self) -> TableView:
+        """Render the fixed camera and perceive every object in it (recorded)."""
         self.recorder.set_time(self.scene.data.time)
         frame = self.scene.render()
         self.recorder.camera(frame)
         observed, result, unseen = self._perceive(frame)
+        self.recorder.estimates(result.poses, result.verification, frame.camera_to_world)
+        return TableView(frame, observed, result, unseen)
+
+    def pick(
+        self, name: str, exclude: frozenset[int] = frozenset(), view: TableView | None = None
+    ) -> PickRecord:
+        """One attempt: perceive (or take `view`, perceived since the last motion), plan
+        (leaving out the candidates in `exclude`), execute."""
+        start, sim0 = time.perf_counter(), self.scene.data.time
+        obj = self.scene.object(name)
+        view = view or self.view()
+        frame, observed, result, unseen = view.frame, view.observed, view.result, view.unseen
         true = self.scene.object_pose(name)
         est = result.poses.get(name)
-        self.recorder.estimates(result.poses, result.verification, frame.camera_to_world)
         why = result.skipped.get(name) or unseen.get(name) or "not found in the image"
         record = PickRecord(name, "not perceived", why)
         if est is None:
@@ -538,6 +503,7 @@ class Episode:
         m, d, name = self.scene.model, self.scene.data, record.object
         self._current = name
         z_rest = self._rest_z = d.body(obj.names.body).xpos[2]
+        others = {o.name: d.body(o.names.body).xpos[2] for o in self.scene.objects if o is not obj}
         phase = "to the pre-grasp"
         try:
             self.ctl.avoid(self._obstacle_geoms(exclude=None))
@@ -559,7 +525,19 @@ class Episode:
             self.ctl.hold(self.cfg.hold_time)
             record.lift = float(d.body(obj.names.body).xpos[2] - z_rest)
             held = self.hand.holds(m, d, obj.names.body)
-            if record.lift >= self.cfg.success_height and held:
+            # in clutter, a neighbour carried up with the target (half the success height):
+            # the pick failed, whatever the target did
+            along = [
+                k
+                for k, z in others.items()
+                if self.clutter
+                and d.body(self.scene.object(k).names.body).xpos[2] - z
+                > self.cfg.success_height / 2
+            ]
+            if along:
+                record.outcome = "failed"
+                record.reason = f"lifted two objects (with {', '.join(along)})"
+            elif record.lift >= self.cfg.success_height and held:
                 record.outcome, record.reason = "success", f"lifted {record.lift * 100:.1f} cm"
             else:
                 record.outcome = "failed"
@@ -627,6 +605,13 @@ class Episode:
 
     def run(self) -> EpisodeResult:
         start = time.perf_counter()
+        if self.clutter:
+            picks, stopped = remove_clutter(self)
+            on_table = [p.object for p in picks]
+            result = EpisodeResult(
+                self.cfg.plain(), picks, time.perf_counter() - start, on_table, stopped
+            )
+            return self._close(result)
         on_table = [n for n in self._order() if self._in_workspace(n)]
         records: dict[str, PickRecord] = {}
         for k, hand in enumerate(self.hands):
@@ -647,6 +632,9 @@ class Episode:
                 records[name] = _after(records.get(name), record)
         picks = [records[n] for n in on_table]
         result = EpisodeResult(self.cfg.plain(), picks, time.perf_counter() - start, on_table)
+        return self._close(result)
+
+    def _close(self, result: EpisodeResult) -> EpisodeResult:
         self.recorder.summary(result.summary())
         self.recorder.close()
         if self.viewer is not None:

@@ -2,11 +2,14 @@
 
     python -m grasp_demo.evaluate --scene ycb_table --episodes N --seed S \\
         --pose-source oracle [icp wposenet] [--masks learned|instances|oracle] [--models DIR] \\
-        [--placement drop|upright] [--hand franka|suction|franka+suction] [--max-attempts 3] \\
+        [--placement drop|upright|pile|packed] [--n-objects N] \\
+        [--hand franka|suction|franka+suction] [--max-attempts 3] \\
         [--workers 2 | --ray [ADDRESS]] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
-PNG plot (`grasp_demo.evaluation`). Each episode is appended to OUT/episodes.jsonl as it ends:
+PNG plot (`grasp_demo.evaluation`). Pile and packed scenes are cleared by the clutter-removal
+protocol (`grasp_demo.clutter_removal`); the report adds what the picks knocked off and why
+each hand stopped. Each episode is appended to OUT/episodes.jsonl as it ends:
 the same command after a stop resumes where it stopped (`--force` starts over). With `--ray`
 the episodes run on Ray actors: a local cluster, or the one at ADDRESS (docs/cluster.md).
 """
@@ -22,6 +25,7 @@ from grasp_demo import pose_sources, second_look
 from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import POSE_SOURCES
+from grasp_demo.run import add_placement_arguments, n_objects
 from perception.segmentation.mask_source import MASK_SOURCES
 from scenes import cluster
 from scenes.outputs import refuse_overwrite
@@ -34,7 +38,6 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-objects", type=int, default=5)
     p.add_argument("--pose-source", nargs="+", default=["oracle"], choices=POSE_SOURCES)
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
@@ -50,7 +53,7 @@ def parser() -> argparse.ArgumentParser:
         "(instances: for textures it was not trained on), or the renderer's (oracle)",
     )
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
-    p.add_argument("--placement", default="drop", choices=("drop", "upright"))
+    add_placement_arguments(p)
     p.add_argument("--max-attempts", type=int, default=3, help="grasps tried per object")
     cluster.add_arguments(p, "the episodes", "actors")
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
@@ -64,7 +67,7 @@ def parser() -> argparse.ArgumentParser:
 def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Impossible input is refused before any worker starts (pose sources by their choices)."""
     for name in ("episodes", "n_objects", "max_attempts"):
-        if getattr(args, name) < 1:
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     second_look.check_arguments(p, args.second_look, args.look_margin, args.looks)
     cluster.check_arguments(p, args.workers, args.ray)
@@ -85,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             pose_sources=tuple(args.pose_source),
             scene=args.scene,
-            n_objects=args.n_objects,
+            n_objects=n_objects(args),
             placement=args.placement,
             robot=args.robot,
             hand=args.hand,

@@ -244,7 +244,7 @@ def aggregate(episodes: list[dict]) -> dict:
                 if p["outcome"] != "success":
                     reasons[_why(p)] += 1
         every = [p for ep in eps for p in ep["picks"]]
-        out[source] = {
+        out[source] = _clutter_rows(eps, every) | {
             "episodes": len(eps),
             "per_object": {o: _object_row(ps, errors[o]) for o, ps in sorted(per_obj.items())},
             "overall": _object_row(every, [e for v in errors.values() for e in v]),
@@ -266,6 +266,23 @@ def aggregate(episodes: list[dict]) -> dict:
             ),
         }
     return out
+
+
+def _clutter_rows(eps: list[dict], every: list[dict]) -> dict:
+    """Clutter removal's own rows, where episodes record why they stopped: the objects knocked
+    off the table and pushed out of reach (over those placed; each counted against the pick
+    that moved it), and how often each hand stopped for each reason."""
+    if not any(e.get("stopped") for e in eps):
+        return {}
+    placed = sum(len(e["picks"]) for e in eps)
+    stops: Counter = Counter()
+    for e in eps:
+        stops.update(e.get("stopped", []))
+    return {
+        "knocked_off": _rate(sum(len(p.get("knocked_off", [])) for p in every), placed),
+        "out_of_reach": _rate(sum(len(p.get("out_of_reach", [])) for p in every), placed),
+        "stopped": dict(stops.most_common()),
+    }
 
 
 def _moved_the_arm(pick: dict) -> bool:
@@ -432,6 +449,29 @@ def _paired(paired: list[dict]) -> list[str]:
     return lines
 
 
+def _clutter_table(results: dict) -> list[str]:
+    """The clutter-removal protocol's table: what the picks moved, and why each hand stopped."""
+    rows = [s for s in results if "stopped" in results[s]]
+    if not rows:
+        return []
+    lines = [
+        "",
+        "Clutter removal: objects knocked off the table and pushed out of the arm's reach by a "
+        "pick (over those placed, counted against the pick), and why each hand stopped (per "
+        "episode):",
+        "",
+        "| pose source | knocked off | out of reach | stopped |",
+        "|---|---|---|---|",
+    ]
+    for s in rows:
+        r = results[s]
+        why = "; ".join(f"{k}: {v}" for k, v in r["stopped"].items())
+        lines.append(
+            f"| {s} | {_interval(r['knocked_off'])} | {_interval(r['out_of_reach'])} | {why} |"
+        )
+    return lines
+
+
 def markdown(results: dict, title: str, paired: list[dict] | None = None) -> str:
     sources = list(results)
     lines = [
@@ -454,6 +494,7 @@ def markdown(results: dict, title: str, paired: list[dict] | None = None) -> str
             f"{o['no_grasp']} | {o['not_perceived']} | "
             f"{o['left_the_table']} | {r['episodes']} | {r['seconds_per_episode']:.1f} |"
         )
+    lines += _clutter_table(results)
     verified = [src for src in sources if results[src]["ambiguous_when_planned"]["n"]]
     if verified:
         lines += [
@@ -541,8 +582,11 @@ def write_report(episodes: list[dict], command: str, out: Path) -> str:
     results = aggregate(episodes)
     first = episodes[0]["config"]
     seeds = sorted({e["config"]["seed"] for e in episodes})
+    placement = first.get("placement", "drop")
     title = (
-        f"Grasping on {first['scene']}, {len(seeds)} episodes from seed {seeds[0]}, "
+        f"Grasping on {first['scene']}"
+        + (f" ({placement}, {first['n_objects']} objects)" if placement != "drop" else "")
+        + f", {len(seeds)} episodes from seed {seeds[0]}, "
         f"robot {first['robot']}, hand {first.get('hand', 'franka')}, masks {first['masks']}"
     )
     out.mkdir(parents=True, exist_ok=True)

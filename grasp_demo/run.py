@@ -4,9 +4,12 @@ python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--pose-source wposenet+verify|icp+verify|wposenet+icp|wposenet|icp|oracle]
     [--masks learned|instances|oracle] [--robot embedded|menagerie]
     [--hand franka|suction|franka+suction]
-    [--placement drop|upright] [--models DIR]
+    [--placement drop|upright|pile|packed] [--n-objects N] [--models DIR]
     [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer] [--profile]
 
+Pile and packed scenes are cleared by the clutter-removal protocol (grasp_demo.clutter_removal):
+the camera decides which object goes next, until the table looks clear, two grasps in a row
+fail, or nothing seen has a plan; the table lists the objects in the order they were taken.
 The recording goes to recordings/<scene>_seed<S>.rrd unless --save names another file;
 --spawn and --connect stream it to a rerun viewer as well (rerun's own script options).
 --viewer opens MuJoCo's passive viewer (needs a display). --profile prints where the wall time
@@ -26,6 +29,29 @@ from grasp_demo import pose_sources, second_look
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.recording import sinks
+from scenes.placements import DEFAULT_OBJECTS, PLACEMENTS
+
+
+def add_placement_arguments(p: argparse.ArgumentParser) -> None:
+    """--placement and --n-objects, as grasp_demo.run and grasp_demo.evaluate take them."""
+    p.add_argument(
+        "--placement",
+        default="drop",
+        choices=PLACEMENTS,
+        help="drop: scattered apart (default); upright: standing apart; pile: heaped from a "
+        "lifted box; packed: standing at touching distance (both cleared as clutter)",
+    )
+    p.add_argument(
+        "--n-objects",
+        type=int,
+        default=None,
+        help="objects on the table (default: 5 apart, 10 in clutter; at most 12 in clutter)",
+    )
+
+
+def n_objects(args: argparse.Namespace) -> int:
+    """--n-objects, or the placement's default."""
+    return DEFAULT_OBJECTS[args.placement] if args.n_objects is None else args.n_objects
 
 
 def parser() -> argparse.ArgumentParser:
@@ -34,8 +60,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-objects", type=int, default=5)
-    p.add_argument("--placement", default="drop", choices=("drop", "upright"))
+    add_placement_arguments(p)
     p.add_argument("--target", default="all", help="an object's name, or all (each in turn)")
     p.add_argument(
         "--pose-source",
@@ -140,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = EpisodeConfig(
         scene=args.scene,
         seed=args.seed,
-        n_objects=args.n_objects,
+        n_objects=n_objects(args),
         placement=args.placement,
         target=args.target,
         pose_source=args.pose_source,
@@ -169,13 +194,17 @@ def main(argv: list[str] | None = None) -> int:
         f"robot {args.robot}, hand {args.hand}"
     )
     print(f"{'object':24s} {'outcome':12s} {'pose err':>9s} {'time':>6s}  detail")
-    for p in result.picks:
+    # clutter removal: in the order taken, the objects never taken after them
+    order = sorted(result.picks, key=lambda p: (p.turn is None, p.turn or 0))
+    for p in order if result.stopped else result.picks:
         err = f"{p.pose_error * 1000:6.1f} mm" if p.pose_error is not None else " " * 9
         by = f"{p.hand}: " if "+" in args.hand else ""  # which hand, after a tool change
-        print(f"{p.object:24s} {p.outcome:12s} {err} {p.seconds:5.1f}s  {by}{p.reason}")
+        knocked = f"; knocked off {', '.join(p.knocked_off)}" if p.knocked_off else ""
+        print(f"{p.object:24s} {p.outcome:12s} {err} {p.seconds:5.1f}s  {by}{p.reason}{knocked}")
     ok = sum(p.outcome == "success" for p in result.picks)
     print(
         f"{ok} of {len(result.picks)} picked in {result.seconds:.1f} s"
+        + (f"; stopped: {'; '.join(result.stopped)}" if result.stopped else "")
         + (f"; recording: {record.save}" if record.save else "")
     )
     summary = result.summary()

@@ -52,6 +52,9 @@ class YcbTableConfig:
     settle_speed: float = 0.01  # m/s and rad/s under which an object counts as at rest
     still_moving: float = 0.03  # faster than this after settle_max_time: the scene is redrawn
     max_attempts: int = 8  # fresh draws before the scene is declared impossible
+    # the same for pile and packed, where about half the draws roll an object out of reach or
+    # leave one still moving: 24 fail together about once in ten million seeds
+    clutter_attempts: int = 24
     max_penetration: float = 0.003  # metres
     # "drop": random orientations; "upright": each object standing in its model frame's upright
     # pose (z up, as the YCB-Video models are built) with a random yaw, as in YCB-Video's scenes;
@@ -485,10 +488,12 @@ def build_ycb_table(
     placements.check_placement(config.placement, config.n_objects)
     rng = np.random.default_rng(seed)
     problems: list[str] = []
-    for _attempt in range(config.max_attempts):
+    clutter = config.placement in placements.CLUTTER
+    attempts = config.clutter_attempts if clutter else config.max_attempts
+    for _attempt in range(attempts):
         chosen = _choose_objects(object_set, config, rng)
         centre = None
-        if config.placement in placements.CLUTTER:
+        if clutter:
             poses, centre = clutter_poses(object_set, chosen, rng, config)
         else:
             poses = drop_poses(
@@ -538,6 +543,6 @@ def build_ycb_table(
             )
             return scene
     raise SceneError(
-        f"no valid ycb_table scene for seed {seed} in {config.max_attempts} attempts; last: "
+        f"no valid ycb_table scene for seed {seed} in {attempts} attempts; last: "
         f"{'; '.join(problems)}. Use fewer objects or less clutter"
     )

@@ -1,0 +1,94 @@
+"""Which object to take next from clutter, decided from what the camera sees: the detections'
+points and the estimated poses, never the simulator's state.
+
+A person clearing a heap takes first what nothing rests on, then what is surely seen, then
+what lies highest: lifting an object from under another drags it along, and an ambiguous pose
+is more likely to miss.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class PickOrderConfig:
+    footprint: float = 0.01  # metres: another object's point this near in x-y lies over it
+    clearance: float = 0.01  # metres: ... and this far above its surface there
+    burden_points: int = 30  # observed points of others over it that make it burdened
+    on_table: float = 0.02  # metres: a detection whose points lie this far below the top is off
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One detected object as the camera sees it."""
+
+    name: str
+    top: float  # the highest of its observed points, world z
+    burdened: bool  # another object's observed points lie on it
+    confident: bool | None  # verified sources: the pose's confidence; None without verification
+
+    def key(self) -> tuple:
+        return (self.burdened, self.confident is False, -self.top)
+
+
+def on_the_table(
+    points: np.ndarray,
+    table_top: float,
+    table_x: tuple[float, float],
+    table_y: tuple[float, float],
+    config: PickOrderConfig = PickOrderConfig(),
+) -> bool:
+    """Whether a detection's observed world points lie on the table (their median over its
+    top, inside its edges): a fallen object seen on the floor is no target."""
+    if len(points) == 0:
+        return False
+    x, y, z = np.median(points, axis=0)
+    inside = table_x[0] < x < table_x[1] and table_y[0] < y < table_y[1]
+    return bool(inside and z > table_top - config.on_table)
+
+
+def burdened(
+    model_points: np.ndarray, others: np.ndarray, config: PickOrderConfig = PickOrderConfig()
+) -> bool:
+    """Whether `others` (world points seen of the other objects) lie on an object whose
+    surface at its estimated pose is `model_points`: near it in x-y and above it there."""
+    if len(others) == 0 or len(model_points) == 0:
+        return False
+    tree = cKDTree(model_points[:, :2])
+    near = tree.query_ball_point(others[:, :2], config.footprint)
+    over = 0
+    for p, idx in zip(others, near, strict=True):
+        if idx and p[2] > model_points[idx, 2].max() + config.clearance:
+            over += 1
+            if over >= config.burden_points:
+                return True
+    return False
+
+
+def rank(
+    observed: dict[str, np.ndarray],
+    surfaces: dict[str, np.ndarray],
+    confident: dict[str, bool],
+    config: PickOrderConfig = PickOrderConfig(),
+) -> list[Candidate]:
+    """The objects with an estimated surface (`surfaces`: model points at the estimated pose,
+    world), best first: nothing on it, then confident, then the highest. `observed` holds
+    every detection's world points, those of objects without a pose included."""
+    out = []
+    for name, surface in surfaces.items():
+        seen = observed.get(name, surface)
+        others = [p for k, p in observed.items() if k != name]
+        rest = np.vstack(others) if others else np.zeros((0, 3))
+        out.append(
+            Candidate(
+                name=name,
+                top=float(seen[:, 2].max()),
+                burdened=burdened(surface, rest, config),
+                confident=confident.get(name),
+            )
+        )
+    return sorted(out, key=Candidate.key)
