@@ -9,21 +9,37 @@ of the arm's reach (counted against that pick), and whether an attempt succeeded
 from __future__ import annotations
 
 from collections import defaultdict
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from grasp_demo import pick_order
-from grasp_demo.records import PickRecord
+from grasp_demo.records import PickRecord, TableView
+from scenes.scene import Scene
 from scenes.ycb_table import REACH, TABLE_X, TABLE_Y
 
-if TYPE_CHECKING:
-    from grasp_demo.episode import Episode
+
+class Episode(Protocol):
+    """What the protocol asks of an episode (grasp_demo.episode.Episode)."""
+
+    scene: Scene
+    cfg: object  # an EpisodeConfig: max_attempts is read
+    hands: list[str]
+
+    def view(self) -> TableView: ...
+
+    def pick(
+        self, name: str, exclude: frozenset[int] = frozenset(), view: TableView | None = None
+    ) -> PickRecord: ...
+
+    def change_hand(self, hand: str) -> None: ...
+
 
 CLEAR = "the table looks clear"
 TWO_FAILED = "two failed grasps in a row"
 NO_PLAN = "no object seen has a plan"
 LEFT = "left the table"
+NOT_ATTEMPTED = "not attempted"  # seen, but the episode stopped before its turn
 
 
 def _state(episode: Episode) -> dict[str, str]:
@@ -66,8 +82,8 @@ def _plan_failure(records: dict, record: PickRecord) -> None:
         records[record.object] = record
 
 
-def _clear_with(episode: Episode, hand: str, records: dict, turn: list[int]) -> str:
-    """One hand's turn at the table; why it stopped."""
+def _clear_with(episode: Episode, hand: str, records: dict, turn: list[int], seen: set[str]) -> str:
+    """One hand's turn at the table; why it stopped. `seen` gathers the objects it saw."""
     failures = 0
     tried: dict[str, set[int]] = defaultdict(set)
     attempts: dict[str, int] = defaultdict(int)
@@ -75,7 +91,9 @@ def _clear_with(episode: Episode, hand: str, records: dict, turn: list[int]) -> 
     models = {o.name: o.model.points for o in episode.scene.objects}
     while True:
         view = episode.view()
-        if not set(view.result.poses) | (set(view.observed) & known):
+        now = set(view.result.poses) | (set(view.observed) & known)
+        seen |= now
+        if not now:
             return CLEAR
         open_ = {
             k: models[k] @ T[:3, :3].T + T[:3, 3]
@@ -132,15 +150,19 @@ def remove_clutter(episode: Episode) -> tuple[list[PickRecord], list[str]]:
     """Every object's record in the order they were placed, and why each hand stopped."""
     placed = [o.name for o in episode.scene.objects]
     records: dict[str, PickRecord] = {}
-    stopped, turn = [], [0]
+    stopped, turn, seen = [], [0], set()
     for k, hand in enumerate(episode.hands):
         if k:
             done = ("success", LEFT)
             if all(records.get(n) is not None and records[n].outcome in done for n in placed):
                 break
             episode.change_hand(hand)
-        stopped.append(f"{hand}: {_clear_with(episode, hand, records, turn)}")
+        stopped.append(f"{hand}: {_clear_with(episode, hand, records, turn, seen)}")
     for n in placed:
-        if n not in records:
+        if n in records:
+            continue
+        if n in seen:
+            records[n] = PickRecord(n, NOT_ATTEMPTED, f"seen, but {stopped[-1]} first")
+        else:
             records[n] = PickRecord(n, "not perceived", "never seen on the table")
     return [records[n] for n in placed], stopped

@@ -93,11 +93,17 @@ class CropCache:
     """Pre-decoded crops and points of every usable instance of a split, memory-mapped."""
 
     FILES = ("rgb", "points", "choose", "count", "obj_id", "pose", "visib_fract")
+    # caches written before it lack it: each instance's invisible surface then reads -1
+    OPTIONAL = ("invisib_surface",)
 
     def __init__(self, folder: Path):
         self.folder = Path(folder)
         self.meta = json.loads((self.folder / "meta.json").read_text())
         self.arrays = {k: np.load(self.folder / f"{k}.npy", mmap_mode="r") for k in self.FILES}
+        for k in self.OPTIONAL:
+            path = self.folder / f"{k}.npy"
+            n = len(self.arrays["count"])
+            self.arrays[k] = np.load(path, mmap_mode="r") if path.exists() else np.full(n, -1.0)
 
     def __len__(self) -> int:
         return len(self.arrays["count"])
@@ -110,7 +116,7 @@ class CropCache:
         tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
-        for name in cls.FILES:
+        for name in cls.FILES + tuple(k for k in cls.OPTIONAL if k in arrays):
             np.save(tmp / f"{name}.npy", arrays[name])
         (tmp / "meta.json").write_text(json.dumps({**meta, "instances": len(arrays["count"])}))
         if folder.exists():
@@ -210,6 +216,7 @@ def _decode(
         "obj_id": np.zeros(n, np.int32),
         "pose": np.zeros((n, 3, 4), np.float64),
         "visib_fract": np.zeros(n, np.float32),
+        "invisib_surface": np.zeros(n, np.float32),
     }
     rng = np.random.default_rng(0)
     k = 0
@@ -236,6 +243,7 @@ def _decode(
             big["rgb"][k], big["points"][k, :m], big["choose"][k, :m] = crop, pts, choose
             small["count"][k], small["obj_id"][k] = m, inst.obj_id
             small["visib_fract"][k] = inst.visib_fract
+            small["invisib_surface"][k] = inst.invisib_surface
             small["pose"][k] = np.hstack([inst.R, inst.t[:, None]])
             k += 1
     for a in big.values():

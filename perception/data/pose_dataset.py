@@ -172,6 +172,7 @@ class PoseDataset(Dataset):
             "obj_id": torch.tensor(obj_id),
             "symmetric": torch.tensor(model.symmetric),
             "visib_fract": torch.tensor(float(a["visib_fract"][k])),
+            "invisib_surface": torch.tensor(float(a["invisib_surface"][k])),
         }
 
 

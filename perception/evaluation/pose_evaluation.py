@@ -179,6 +179,7 @@ def _error_rows(records: list, meta: list[dict], ds: PoseDataset) -> list[dict]:
                 "re": metrics.rotation_error_deg(R, info["R"]),
                 "te": metrics.translation_error(t, info["t"]),
                 "visib_fract": info["visib_fract"],
+                "invisib_surface": info["invisib_surface"],
             }
         )
     return rows
@@ -190,6 +191,7 @@ def _instance_meta(batch: dict, j: int) -> dict:
         "R": batch["R"][j].numpy().astype(np.float64),
         "t": batch["t"][j].numpy().astype(np.float64),
         "visib_fract": float(batch["visib_fract"][j]),
+        "invisib_surface": float(batch["invisib_surface"][j]),
     }
 
 
@@ -326,22 +328,56 @@ def summarize(run: dict) -> dict:
     return out
 
 
+def hidden_percent(row: dict) -> float:
+    """An instance's invisible surface percentage: the recorded one (scenes.visibility), or,
+    for data sets written before it, the share of its unoccluded mask hidden."""
+    hidden = row.get("invisib_surface", -1.0)
+    return 100 * (hidden if hidden is not None and hidden >= 0 else 1 - row["visib_fract"])
+
+
 def occlusion_curve(rows: list[dict], step: int = 10) -> list:
-    """ADD(S) < 2 cm accuracy per bin of invisible surface percentage (1 - visib_fract)."""
+    """ADD(S) < 2 cm accuracy and ADD(S) AUC per bin of invisible surface percentage
+    (`hidden_percent`), as the paper's occlusion figure."""
     bins = np.arange(0, 101, step)
-    hidden = np.array([100 * (1 - r["visib_fract"]) for r in rows])
-    ok = np.array([r["add_s"] < 0.02 for r in rows])
+    hidden = np.array([hidden_percent(r) for r in rows])
+    errors = np.array([r["add_s"] for r in rows])
     out = []
     for lo, hi in zip(bins[:-1], bins[1:], strict=True):
-        sel = (hidden >= lo) & (hidden < hi)
+        sel = (hidden >= lo) & ((hidden < hi) | (hi == 100))
         out.append(
             {
                 "bin": f"{lo}-{hi}",
                 "n": int(sel.sum()),
-                "accuracy": 100 * float(ok[sel].mean()) if sel.any() else None,
+                "accuracy": 100 * float((errors[sel] < 0.02).mean()) if sel.any() else None,
+                "auc": 100 * metrics.auc(errors[sel]) if sel.any() else None,
             }
         )
     return out
+
+
+def occlusion_lines(summary: dict) -> list[str]:
+    """The occlusion curves as a table (markdown): ADD(S) < 2 cm and AUC per bin."""
+    curves = summary.get("occlusion")
+    if not curves:
+        return []
+    methods = list(curves)
+    bins = [c["bin"] for c in curves[methods[0]]]
+    lines = [
+        "",
+        "By invisible surface percentage (the share of the surface an object shows alone that "
+        "others hide): ADD(S) < 2 cm (%) / ADD(S) AUC per bin, instances in brackets.",
+        "",
+        "| invisible surface (%) | " + " | ".join(methods) + " |",
+        "|---|" + "---:|" * len(methods),
+    ]
+    for k, b in enumerate(bins):
+        cells = []
+        for m in methods:
+            c = curves[m][k]
+            cells.append("-" if c["accuracy"] is None else f"{c['accuracy']:.1f} / {c['auc']:.1f}")
+        n = curves[methods[0]][k]["n"]
+        lines.append(f"| {b} ({n}) | " + " | ".join(cells) + " |")
+    return lines
 
 
 def markdown(summary: dict, title: str) -> str:
@@ -391,6 +427,7 @@ def markdown(summary: dict, title: str) -> str:
                 f"{mo['add_s_under_10pct_diameter']:.1f} | {rot} | {ms} |"
             )
     lines += confidence_lines(summary)
+    lines += occlusion_lines(summary)
     return "\n".join(lines) + "\n"
 
 
@@ -465,20 +502,24 @@ def per_object_plot(summary: dict, path: Path, title: str = "") -> None:
 
 
 def occlusion_plot(run: dict, path: Path, title: str = "") -> None:
-    """ADD(S) < 2 cm against the invisible surface percentage, a line per method."""
+    """ADD(S) < 2 cm and ADD(S) AUC against the invisible surface percentage, a line per
+    method, as the paper's occlusion figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for m in run["methods"]:
-        curve = occlusion_curve(run["errors"][m])
-        xs = [int(c["bin"].split("-")[0]) + 5 for c in curve if c["accuracy"] is not None]
-        ys = [c["accuracy"] for c in curve if c["accuracy"] is not None]
-        ax.plot(xs, ys, "o-", label=m)
-    ax.set(xlabel="invisible surface (%)", ylabel="ADD(S) < 2 cm (%)", ylim=(0, 100), title=title)
-    ax.legend(fontsize=8)
+        curve = [c for c in occlusion_curve(run["errors"][m]) if c["accuracy"] is not None]
+        xs = [int(c["bin"].split("-")[0]) + 5 for c in curve]
+        axes[0].plot(xs, [c["accuracy"] for c in curve], "o-", label=m)
+        axes[1].plot(xs, [c["auc"] for c in curve], "o-", label=m)
+    for ax, what in zip(axes, ("ADD(S) < 2 cm (%)", "ADD(S) AUC (%)"), strict=True):
+        ax.set(xlabel="invisible surface (%)", ylabel=what, ylim=(0, 100), xlim=(0, 100))
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

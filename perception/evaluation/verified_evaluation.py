@@ -69,6 +69,7 @@ def _row(obj_id: int, model, R, t, inst, v=None) -> dict:
         "obj_id": obj_id,
         **err,
         "visib_fract": inst.visib_fract,
+        "invisib_surface": inst.invisib_surface,
         "confident": bool(v.confident) if v is not None else False,
         "margin": float(v.margin) if v is not None else None,
         "score": float(v.score) if v is not None else None,

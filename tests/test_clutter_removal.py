@@ -1,0 +1,66 @@
+"""The clutter-removal protocol in physics: its three stop rules, and a knocked-off object
+counted against the pick that knocked it."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from grasp_demo import clutter_removal
+from grasp_demo.episode import Episode, EpisodeConfig
+from grasp_demo.records import PickRecord
+from scenes import build_scene
+
+ORACLE = {"pose_source": "oracle", "masks": "oracle", "placement": "pile"}
+
+
+def _episode(objects, seed=0, **options) -> Episode:
+    cfg = EpisodeConfig(**ORACLE, n_objects=len(objects), **options)
+    scene = build_scene("ycb_table", seed=seed, objects=objects, placement="pile")
+    return Episode(cfg, scene=scene)
+
+
+def test_a_small_pile_is_cleared_until_the_table_looks_clear():
+    result = _episode(("005_tomato_soup_can", "061_foam_brick")).run()
+    assert result.stopped == ["franka: " + clutter_removal.CLEAR]
+    assert [p.outcome for p in result.picks] == ["success", "success"]
+    assert sorted(p.turn for p in result.picks) == [1, 2]
+
+
+def test_two_failed_grasps_in_a_row_end_the_episode():
+    """A lift the hand cannot make (2 m) fails every attempt, in physics: the second ends it."""
+    ep = _episode(("005_tomato_soup_can", "061_foam_brick", "010_potted_meat_can"))
+    ep.cfg = dataclasses.replace(ep.cfg, success_height=2.0)
+    result = ep.run()
+    assert result.stopped == ["franka: " + clutter_removal.TWO_FAILED]
+    attempts = sum(p.attempts for p in result.picks if p.outcome == "failed")
+    assert attempts == 2
+    assert all("lifted only" in p.reason for p in result.picks if p.outcome == "failed")
+    # the others were seen, and waited for a turn that did not come
+    assert {p.outcome for p in result.picks} == {"failed", clutter_removal.NOT_ATTEMPTED}
+
+
+def test_a_pile_without_a_plan_ends_at_once():
+    """The hand has no grasp on either (the can is wider than its opening, the block too)."""
+    result = _episode(("002_master_chef_can", "036_wood_block")).run()
+    assert result.stopped == ["franka: " + clutter_removal.NO_PLAN]
+    assert {p.outcome for p in result.picks} == {"no grasp"}
+    assert all(p.turn is None for p in result.picks)
+
+
+def test_a_knocked_off_object_counts_against_its_pick():
+    ep = _episode(("005_tomato_soup_can", "061_foam_brick"))
+    before = clutter_removal._state(ep)
+    assert set(before.values()) == {"reach"}
+    # the brick lands on the floor beside the table, as a pick that knocked it would leave it
+    joint = ep.scene.data.joint(ep.scene.object("061_foam_brick").names.joint)
+    joint.qpos[:3] = [0.3, -0.8, 0.05]
+    mujoco.mj_forward(ep.scene.model, ep.scene.data)
+    record = PickRecord("005_tomato_soup_can", "success", "lifted 15.0 cm", hand="franka")
+    records: dict = {}
+    clutter_removal._score_displacement(ep, record, before, records)
+    assert record.knocked_off == ["061_foam_brick"]
+    assert records["061_foam_brick"].outcome == clutter_removal.LEFT
+    assert "by the pick of 005_tomato_soup_can" in records["061_foam_brick"].reason
+    assert clutter_removal._state(ep)["061_foam_brick"] == "off"
+    np.testing.assert_allclose(ep.scene.object_pose("061_foam_brick")[:3, 3], [0.3, -0.8, 0.05])
