@@ -1,6 +1,7 @@
 """The clutter-removal protocol (as VGN's and GIGA's): look, take the object the camera says
 should go next (`pick_order`), and again, until the table looks clear, two grasps in a row
-have failed, or no object seen has a plan; with a tool change, the next hand then goes on.
+have failed, or no object seen has a plan; with tool changes, the other hand then goes on, in
+turn, for as long as a round of every hand lifts something.
 
 Only the scoring reads the simulator: which objects a pick knocked off the table or pushed out
 of the arm's reach (counted against that pick), and whether an attempt succeeded.
@@ -33,6 +34,8 @@ class Episode(Protocol):
     ) -> PickRecord: ...
 
     def change_hand(self, hand: str) -> None: ...
+
+    def put_in_bin(self, name: str) -> None: ...
 
 
 CLEAR = "the table looks clear"
@@ -120,6 +123,8 @@ def _clear_with(episode: Episode, hand: str, records: dict, turn: list[int], see
         record.turn = turn[0]
         _score_displacement(episode, record, before, records)
         name = record.object
+        if record.outcome == "success":
+            episode.put_in_bin(name)
         records[name] = _merge(records.get(name), record)
         attempts[name] += 1
         if record.outcome == "failed":
@@ -147,17 +152,30 @@ def _score_displacement(episode: Episode, record: PickRecord, before: dict, reco
 
 
 def remove_clutter(episode: Episode) -> tuple[list[PickRecord], list[str]]:
-    """Every object's record in the order they were placed, and why each hand stopped."""
+    """Every object's record in the order they were placed, and why each hand stopped. With
+    several hands, the tools change in turn (franka, suction, franka, ...) for as long as a
+    round of every hand lifts something: what one hand left may open up once the other has
+    taken its neighbours."""
     placed = [o.name for o in episode.scene.objects]
     records: dict[str, PickRecord] = {}
     stopped, turn, seen = [], [0], set()
-    for k, hand in enumerate(episode.hands):
+    idle = 0  # consecutive hand turns that lifted nothing
+    k = 0
+    while idle < len(episode.hands):
+        hand = episode.hands[k % len(episode.hands)]
         if k:
             done = ("success", LEFT)
             if all(records.get(n) is not None and records[n].outcome in done for n in placed):
                 break
             episode.change_hand(hand)
-        stopped.append(f"{hand}: {_clear_with(episode, hand, records, turn, seen)}")
+        before = sum(r.outcome == "success" for r in records.values())
+        why = _clear_with(episode, hand, records, turn, seen)
+        stopped.append(f"{hand}: {why}")
+        lifted = sum(r.outcome == "success" for r in records.values()) - before
+        idle = 0 if lifted else idle + 1
+        if why == CLEAR:
+            break
+        k += 1
     for n in placed:
         if n in records:
             continue

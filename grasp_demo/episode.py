@@ -40,6 +40,7 @@ from scenes.scene import Scene
 from scenes.ycb_table import TABLE_GEOM, TABLE_X, TABLE_Y
 
 DROP_POSITION = np.array([0.25, -0.68, 1.05])  # beside the table: a dropped object leaves the scene
+BIN_DEPTH = -3.0  # metres: the bin of clutter removal lies under the floor, out of every view
 
 
 @dataclass(frozen=True)
@@ -176,6 +177,7 @@ class Episode:
             self.masks = resources.masks(*masks)
         self.home = self.ctl.tcp_pose()
         self._current: str | None = None
+        self._binned: list[str] = []  # clutter removal: the objects picked, out of the world
         self._rest_z = 0.0  # the current target's height at rest, for the recorded lift
         self.recorder.world(m, d, {o.name: (o.obj_id, o.model) for o in self.scene.objects})
         self.recorder.set_time(d.time)
@@ -218,12 +220,36 @@ class Episode:
         old = self.scene
         self.scene = old.with_hand(hand)
         old.close()
+        for k, name in enumerate(self._binned):  # the new model's bodies float and collide again
+            self._park(name, k)
         self._attach(hand)
         self._prefetch_grasps()
         self.recorder.robot_change(self.scene.model)
         if self.viewer is not None:
             self.viewer.close()
             self.viewer = LiveViewer(self.scene.model, self.scene.data)
+
+    def put_in_bin(self, name: str) -> None:
+        """A picked object goes into the bin: out of the world, as clutter removal puts what it
+        took where it cannot fall back onto the table (the drop beside the table may land on
+        its edge)."""
+        self._binned.append(name)
+        self._park(name, len(self._binned) - 1)
+
+    def _park(self, name: str, k: int) -> None:
+        """`name` held under the floor (which hides it from every camera), colliding with
+        nothing, its weight carried, at the k-th spot."""
+        m, d = self.scene.model, self.scene.data
+        obj = self.scene.object(name)
+        body = m.body(obj.names.body).id
+        geoms = m.geom_bodyid == body
+        m.geom_contype[geoms] = 0
+        m.geom_conaffinity[geoms] = 0
+        m.body_gravcomp[body] = 1.0
+        joint = d.joint(obj.names.joint)
+        joint.qpos[:] = [-2.0, -2.0 + 0.5 * k, BIN_DEPTH, 1.0, 0.0, 0.0, 0.0]
+        joint.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
 
     def _on_tick(self, data: mujoco.MjData) -> None:
         if self.viewer is not None:

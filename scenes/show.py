@@ -127,7 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     (args.out / "ground_truth.json").write_text(json.dumps(gt, indent=1))
     print(f"{args.scene} seed {args.seed}: {len(frame.objects)} objects, robot {args.robot}")
-    print(f"{'object':24s} {'id':>3s} {'x':>7s} {'y':>7s} {'z':>7s} {'dist':>6s} {'visible':>8s}")
+    print(
+        f"{'object':24s} {'id':>3s} {'x':>7s} {'y':>7s} {'z':>7s} {'dist':>6s} {'visible':>8s} "
+        f"{'hidden':>7s}"
+    )
     for o in frame.objects:
         x, y, z = o.model_to_world[:3, 3]
         dist = np.linalg.norm(o.model_to_camera[:3, 3])

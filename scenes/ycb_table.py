@@ -7,6 +7,7 @@ at the workspace from across the table, 0.8 to 1.2 m from every object.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -397,11 +398,16 @@ def _lift_pile_box(model, data, box: PileBox) -> None:
     while data.mocap_pos[mocap, 2] < top:
         data.mocap_pos[mocap, 2] += rise
         mujoco.mj_step(model, data, nstep=10)
+    _take_away_pile_box(model, data)
+    mujoco.mj_forward(model, data)
+
+
+def _take_away_pile_box(model, data) -> None:
+    """The box's walls out of the world: parked far above it, colliding with nothing."""
     walls = model.geom_bodyid == model.body(PILE_BOX).id
     model.geom_contype[walls] = 0
     model.geom_conaffinity[walls] = 0
-    data.mocap_pos[mocap, 2] = TABLE_TOP + 10.0
-    mujoco.mj_forward(model, data)
+    data.mocap_pos[model.body_mocapid[model.body(PILE_BOX).id], 2] = TABLE_TOP + 10.0
 
 
 def set_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
@@ -481,6 +487,50 @@ def _problems(
     return found
 
 
+def _scene(seed: int, config: YcbTableConfig, model, data, objects, base, settle_time) -> Scene:
+    return Scene(
+        name="ycb_table",
+        seed=seed,
+        robot=config.robot,
+        hand=config.hand,
+        model=model,
+        data=data,
+        objects=objects,
+        camera=CAMERA_NAME,
+        intrinsics=config.intrinsics,
+        table_top_z=TABLE_TOP,
+        robot_base=base,
+        settle_time=settle_time,
+        other_cameras=(
+            {names.HAND_CAMERA: hand_camera.DEFAULT.intrinsics} if config.hand_camera else {}
+        ),
+    )
+
+
+def _rebuilder(seed, object_set, config, start, drawn, box, settle_time):
+    """The scene's world compiled again with another hand: the same objects, textures,
+    lighting and camera (`compile_scene` drawing from the generator as it was), the pile's box
+    already gone; `Scene.with_hand` then carries the state over. Not built anew from the seed:
+    with another hand at home, a draw that one hand's links would touch may pass, and the world
+    would not be the one the episode saw."""
+
+    def rebuild(hand: str) -> Scene:
+        cfg = dataclasses.replace(config, hand=hand)
+        rng = np.random.default_rng()
+        rng.bit_generator.state = copy.deepcopy(drawn)
+        model, objects, base = compile_scene(object_set, cfg, start, rng, box)
+        data = mujoco.MjData(model)
+        set_home(model, data)
+        if box is not None:
+            _take_away_pile_box(model, data)
+        mujoco.mj_forward(model, data)
+        scene = _scene(seed, cfg, model, data, objects, base, settle_time)
+        scene.rebuild = rebuild
+        return scene
+
+    return rebuild
+
+
 def build_ycb_table(
     seed: int = 0, object_set: ObjectSet | None = None, config: YcbTableConfig = YcbTableConfig()
 ) -> Scene:
@@ -508,6 +558,7 @@ def build_ycb_table(
             if box is not None
             else poses
         )
+        drawn = copy.deepcopy(rng.bit_generator.state)  # what compile_scene draws from
         model, objects, base = compile_scene(object_set, config, start, rng, box)
         data = mujoco.MjData(model)
         set_home(model, data)
@@ -519,28 +570,10 @@ def build_ycb_table(
             _lift_pile_box(model, data, config.pile_box)
             settle_time = _settle(model, data, objects, config)
         data.time = 0.0
-        scene = Scene(
-            name="ycb_table",
-            seed=seed,
-            robot=config.robot,
-            hand=config.hand,
-            model=model,
-            data=data,
-            objects=objects,
-            camera=CAMERA_NAME,
-            intrinsics=config.intrinsics,
-            table_top_z=TABLE_TOP,
-            robot_base=base,
-            settle_time=settle_time,
-            other_cameras=(
-                {names.HAND_CAMERA: hand_camera.DEFAULT.intrinsics} if config.hand_camera else {}
-            ),
-        )
+        scene = _scene(seed, config, model, data, objects, base, settle_time)
         problems = _problems(model, data, objects, config, scene.camera_pose())
         if not problems:
-            scene.rebuild = lambda hand: build_ycb_table(
-                seed, object_set, dataclasses.replace(config, hand=hand)
-            )
+            scene.rebuild = _rebuilder(seed, object_set, config, start, drawn, box, settle_time)
             return scene
     raise SceneError(
         f"no valid ycb_table scene for seed {seed} in {attempts} attempts; last: "

@@ -125,3 +125,18 @@ def test_piles_are_heaps():
         with build_scene("ycb_table", seed=seed, placement="pile") as s:
             fractions += [o.visib_fract for o in s.render(amodal=True).objects]
     assert np.mean(np.array(fractions) < 0.6) >= 0.2, sorted(fractions)
+
+
+def test_a_tool_change_keeps_the_pile_the_episode_saw():
+    """The suction cup's world is the franka's, object for object and pose for pose, though a
+    draw that one hand's links touch at home would pass with the other."""
+    for seed in (8000, 8002):
+        with build_scene("ycb_table", seed=seed, placement="pile") as s:
+            other = s.with_hand("suction")
+            assert other.hand == "suction"
+            assert [o.name for o in other.objects] == [o.name for o in s.objects]
+            # (the settled scene's poses lag its state by the last step: 1e-4 of still objects)
+            np.testing.assert_allclose(_poses(other), _poses(s), atol=1e-4)
+            box = other.model.body(PILE_BOX).id
+            assert not other.model.geom_contype[other.model.geom_bodyid == box].any()
+            other.close()
