@@ -161,7 +161,7 @@ def remove_clutter(episode: Episode) -> tuple[list[PickRecord], list[str]]:
     stopped, turn, seen = [], [0], set()
     idle = 0  # consecutive hand turns that lifted nothing
     k = 0
-    while idle < len(episode.hands):
+    while idle < len(episode.hands) and (len(episode.hands) > 1 or k == 0):
         hand = episode.hands[k % len(episode.hands)]
         if k:
             done = ("success", LEFT)

@@ -348,7 +348,7 @@ class Episode:
         frame = self.scene.render()
         self.recorder.camera(frame)
         observed, result, unseen = self._perceive(frame)
-        self.recorder.estimates(result.poses, result.verification, frame.camera_to_world)
+        self.recorder.estimates(result.poses, result.verification, frame)
         return TableView(frame, observed, result, unseen)
 
     def pick(

@@ -64,3 +64,34 @@ def test_a_knocked_off_object_counts_against_its_pick():
     assert "by the pick of 005_tomato_soup_can" in records["061_foam_brick"].reason
     assert clutter_removal._state(ep)["061_foam_brick"] == "off"
     np.testing.assert_allclose(ep.scene.object_pose("061_foam_brick")[:3, 3], [0.3, -0.8, 0.05])
+
+
+def test_the_recording_shows_each_removal_in_order_and_what_was_hidden(tmp_path):
+    path = tmp_path / "pile.rrd"
+    objects = ("005_tomato_soup_can", "061_foam_brick")
+    ep = _episode(objects, record=path)
+    ep.run()
+    from grasp_demo.recording import read_recording
+
+    rec = read_recording(path)
+    for name in objects:
+        for part in ("seen", "hidden"):
+            assert f"/world/estimates/{name}/{part}" in rec.entities, (name, part)
+    turns = sorted((p["turn"], p["object"]) for p in rec.summary["picks"])
+    assert [t for t, _ in turns] == [1, 2]
+    assert rec.summary["stopped"] == ["franka: " + clutter_removal.CLEAR]
+
+
+def test_an_estimate_is_split_into_what_the_camera_saw_and_what_it_did_not():
+    from grasp_demo.recording.recorder import seen_and_hidden
+
+    with build_scene("ycb_table", seed=3, placement="pile") as s:
+        frame = s.render(amodal=True)
+        for gt in frame.objects:
+            model = s.object(gt.name).model
+            seen, hidden = seen_and_hidden(model.points, gt.model_to_world, frame)
+            assert len(seen) + len(hidden) > 0
+            if gt.visib_fract == 0.0:  # buried: nothing of it is seen
+                assert len(seen) == 0, gt.name
+            if gt.invisib_surface == 0.0 and gt.visib_fract > 0.99:  # on top: its face is seen
+                assert len(seen) > 0.2 * (len(seen) + len(hidden)), gt.name

@@ -40,8 +40,11 @@ from scenes.geom_meshes import GeomMesh, body_meshes
 from scenes.objects.model import ObjectModel
 from scenes.profiling import timed
 from scenes.robot import names
+from scenes.visibility import seen_points
 
 RED, GREY, GOLD, BLUE = (230, 50, 40), (150, 150, 150), (250, 190, 20), (90, 140, 230)
+SEEN, HIDDEN = (60, 200, 90), (120, 90, 200)  # an estimate's surface the camera saw, and did not
+SURFACE_SHOWN = 800  # surface points per estimate
 TEXTURE_SIDE = 512  # textures are logged at most this large: a 5-object recording stays small
 WIREFRAME_EDGES = 1500  # the estimate's wireframe: at most this many edges,
 WIREFRAME_ANGLE = 10.0  # those where the faces meet at more than this many degrees,
@@ -58,6 +61,17 @@ ROBOT_BODIES = names.LINKS + (
     names.SUCTION_CUP,
     names.HAND_CAMERA_BODY,
 )
+
+
+def seen_and_hidden(
+    points: np.ndarray, model_to_world: np.ndarray, frame: Frame
+) -> tuple[np.ndarray, np.ndarray]:
+    """Up to SURFACE_SHOWN of a model's points (model frame), split by the paper's depth test
+    (`scenes.visibility.seen_points`) at the pose `model_to_world` in `frame`."""
+    pts = points[:: max(1, len(points) // SURFACE_SHOWN)]
+    m2c = np.linalg.inv(frame.camera_to_world) @ model_to_world
+    seen = seen_points(pts @ m2c[:3, :3].T + m2c[:3, 3], frame.depth, frame.intrinsics)
+    return pts[seen], pts[~seen]
 
 
 def _robot_bodies(model: mujoco.MjModel) -> list[str]:
@@ -264,8 +278,9 @@ class Recorder:
             self.rec.log(f"world/observed/{name}", rr.Points3D(shown, colors=[GREY], radii=0.001))
 
     @timed("recording")
-    def estimates(self, poses: dict, verification: dict, camera_to_world: np.ndarray) -> None:
-        """One perception's estimates (and hypotheses, where verified); those of an earlier
+    def estimates(self, poses: dict, verification: dict, frame: Frame) -> None:
+        """One perception's estimates (and hypotheses, where verified), each with the part of
+        its surface the camera saw and the part hidden (`seen_and_hidden`); those of an earlier
         perception that this one has none for are cleared."""
         if not self.enabled:
             return
@@ -275,7 +290,19 @@ class Recorder:
         self._estimated = set(poses)
         for name, pose in poses.items():
             self.estimate(name, pose)
-            self.hypotheses(name, verification.get(name), camera_to_world)
+            self.surface(name, pose, frame)
+            self.hypotheses(name, verification.get(name), frame.camera_to_world)
+
+    def surface(self, name: str, estimated: np.ndarray, frame: Frame) -> None:
+        """The estimate's surface points (model frame, under the estimate's transform): those
+        the depth image shows within 2 cm (seen) and those it does not (hidden: behind a
+        neighbour, or on the far side), so that what the pose rests on can be told apart."""
+        if not self.enabled or name not in self._models:
+            return
+        seen, hidden = seen_and_hidden(self._models[name].points, estimated, frame)
+        path = f"world/estimates/{name}"
+        self.rec.log(f"{path}/seen", rr.Points3D(seen, colors=[SEEN], radii=0.0015))
+        self.rec.log(f"{path}/hidden", rr.Points3D(hidden, colors=[HIDDEN], radii=0.001))
 
     def estimate(self, name: str, estimated: np.ndarray) -> None:
         """The model at the estimated pose as a red wireframe beside the textured true one."""
@@ -387,15 +414,22 @@ def summary_markdown(summary: dict) -> str:
     def num(value, scale=1.0, fmt=".1f"):
         return "" if value is None else f"{value * scale:{fmt}}"
 
-    for p in summary["picks"]:
+    picks = summary["picks"]
+    if summary.get("stopped"):  # clutter removal: in the order taken, the rest after them
+        picks = sorted(picks, key=lambda p: (p.get("turn") is None, p.get("turn") or 0))
+    for p in picks:
         confident = {True: "yes", False: "ambiguous", None: ""}[p.get("confident")]
         lines.append(
             f"| {p['object']} | {p['outcome']} | {num(p.get('pose_error'), 1000)}"
             f" | {num(p.get('rotation_error_deg'))} | {num(p.get('score'), fmt='.2f')}"
-            f" | {confident} | {p['seconds']:.1f} | {_by_hand(summary, p)}{p['reason']} |"
+            f" | {confident} | {p['seconds']:.1f} | {_by_hand(summary, p)}{p['reason']}"
+            + (f"; knocked off {', '.join(p['knocked_off'])}" if p.get("knocked_off") else "")
+            + " |"
         )
     picked = sum(p["outcome"] == "success" for p in summary["picks"])
     lines.append(f"\n{picked} of {len(summary['picks'])} picked in {summary['seconds']:.1f} s")
+    if summary.get("stopped"):
+        lines.append("\nstopped: " + "; ".join(summary["stopped"]))
     return "\n".join(lines)
 
 
