@@ -22,6 +22,7 @@ import numpy as np
 from grasp_demo.hands import HANDS, make_hand
 from grasp_demo.planner import GraspPlanner, Obstacle
 from scenes import build_scene
+from scenes.arguments import seed
 from scenes.outputs import refuse_overwrite
 from scenes.scene import Scene
 
@@ -217,7 +218,7 @@ def plot(s: dict, path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m grasp_demo.coverage", description=__doc__)
     p.add_argument("--scenes", type=int, default=50)
-    p.add_argument("--seed", type=int, default=3000)
+    p.add_argument("--seed", type=seed, default=3000)
     p.add_argument("--n-objects", type=int, default=5)
     p.add_argument("--hands", nargs="+", default=["franka", "suction"], choices=list(HANDS))
     p.add_argument("--placement", default="drop", choices=("drop", "upright"))

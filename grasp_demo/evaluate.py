@@ -28,6 +28,7 @@ from grasp_demo.pose_sources import POSE_SOURCES
 from grasp_demo.run import add_placement_arguments, n_objects
 from perception.segmentation.mask_source import MASK_SOURCES
 from scenes import cluster
+from scenes.arguments import seed
 from scenes.outputs import refuse_overwrite
 
 
@@ -37,7 +38,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--pose-source", nargs="+", default=["oracle"], choices=POSE_SOURCES)
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)

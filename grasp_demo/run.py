@@ -29,6 +29,7 @@ from grasp_demo import pose_sources, second_look
 from grasp_demo.hands import HAND_CHOICES
 from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.recording import sinks
+from scenes.arguments import seed
 from scenes.placements import DEFAULT_OBJECTS, PLACEMENTS
 
 
@@ -59,7 +60,7 @@ def parser() -> argparse.ArgumentParser:
         prog="python -m grasp_demo.run", description=__doc__.splitlines()[0]
     )
     p.add_argument("--scene", default="ycb_table")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     add_placement_arguments(p)
     p.add_argument("--target", default="all", help="an object's name, or all (each in turn)")
     p.add_argument(

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from perception.training.ablation import DEFAULT_OBJECTS, AblationConfig, run_ablation
+from scenes.arguments import seed
 
 
 def parser() -> argparse.ArgumentParser:
@@ -29,7 +30,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--objects", type=int, nargs="+", default=list(DEFAULT_OBJECTS))
     p.add_argument("--parallel", type=int, default=os.cpu_count() or 1, help="runs at once")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
     g = p.add_argument_group("the recipe every variant shares (default: the shipped one)")
     g.add_argument("--split", default="train", help="training split(s), e.g. train+views")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from perception.training.ablation import DEFAULT_OBJECTS
 from perception.training.experiments import BY_NAME, EXPERIMENTS, ExperimentConfig, report, run
+from scenes.arguments import seed
 
 
 def parser() -> argparse.ArgumentParser:
@@ -29,7 +30,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=2000, help="optimisation steps per experiment")
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--objects", type=int, nargs="+", default=list(DEFAULT_OBJECTS))
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--bf16", action="store_true")
     p.add_argument("--threads", type=int, default=1, help="CPU threads per run")
     p.add_argument("--crop", type=int, default=96, help="every experiment's crop (unless its own)")

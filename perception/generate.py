@@ -16,6 +16,7 @@ from pathlib import Path
 
 from perception.data.generation import GenerationConfig, GenerationMismatch, generate, worker_init
 from scenes import cluster
+from scenes.arguments import seed
 
 
 def parser() -> argparse.ArgumentParser:
@@ -25,7 +26,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--frames", type=int, required=True)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--split", default="train", help="train, val or test (any name)")
     cluster.add_arguments(p, "the rendering", "tasks")
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from perception.data.generation import worker_init
 from perception.data.views import ViewsConfig, ViewsMismatch, generate_views
+from scenes.arguments import seed
 
 
 def parser() -> argparse.ArgumentParser:
@@ -24,7 +25,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, required=True, help="BOP data root")
     p.add_argument("--views", type=int, required=True)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--split", default="views")
     p.add_argument("--views-per-chunk", type=int, default=100)
     p.add_argument(

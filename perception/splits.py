@@ -16,6 +16,7 @@ from pathlib import Path
 from perception.data.generation import GenerationMismatch, worker_init
 from perception.data.splits import DEFAULT_SEED, STANDARD, render_splits, split_configs
 from perception.generate import report
+from scenes.arguments import seed
 
 
 def parser() -> argparse.ArgumentParser:
@@ -23,7 +24,7 @@ def parser() -> argparse.ArgumentParser:
         prog="python -m perception.splits", description=__doc__.splitlines()[0]
     )
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="base seed")
+    p.add_argument("--seed", type=seed, default=DEFAULT_SEED, help="base seed")
     p.add_argument("--scene", default="ycb_table")
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")

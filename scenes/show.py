@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from scenes.arguments import seed
 from scenes.errors import SceneError
 from scenes.outputs import refuse_overwrite
 from scenes.placements import PLACEMENTS
@@ -30,7 +31,7 @@ OUTPUTS = (
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m scenes.show", description=__doc__.splitlines()[0])
     p.add_argument("--scene", default="ycb_table")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument(
         "--n-objects",
         type=int,

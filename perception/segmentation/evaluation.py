@@ -177,6 +177,10 @@ def evaluate(cfg: SegEvalConfig) -> dict:
         },
         "ms_per_frame": 1000 * float(np.median(tally.times)),
     }
+    out["by_visible_fraction"] = by_visible_fraction(tally.per_instance)
+    out["masks"]["mean_over_objects_half_visible"] = (
+        float(np.mean(list(visible_m.values()))) if visible_m else None
+    )
     if tally.poses:
         poses = tally.poses
         out["pose_under_2cm"] = {
@@ -185,6 +189,29 @@ def evaluate(cfg: SegEvalConfig) -> dict:
             "instances": len(poses),
             "estimator": "ICP (coarse start), ADD-S",
         }
+    return out
+
+
+def by_visible_fraction(per_instance: list[dict], step: float = 0.1) -> list[dict]:
+    """Instance IoU of the class maps and of the post-processed masks, mean per bin of BOP's
+    visible fraction (the share of an object's unoccluded mask seen)."""
+    vis = np.array([r["visib_fract"] for r in per_instance])
+    out = []
+    for lo in np.arange(0.0, 1.0, step):
+        hi = lo + step
+        sel = [
+            r
+            for r, v in zip(per_instance, vis, strict=True)
+            if lo <= v < hi or (hi > 0.999 and v >= 1.0)
+        ]
+        out.append(
+            {
+                "bin": f"{lo:.1f}-{hi:.1f}",
+                "n": len(sel),
+                "iou": float(np.mean([r["iou"] for r in sel])) if sel else None,
+                "iou_masks": float(np.mean([r["iou_masks"] for r in sel])) if sel else None,
+            }
+        )
     return out
 
 
@@ -225,6 +252,20 @@ def markdown(r: dict, title: str) -> str:
         lines.append(
             f"| {name} | {pct(v)} | {pct(vis)} | {pct(m['per_class_iou'][name])} | {pct(vis_m)} |"
         )
+    if "by_visible_fraction" in r:
+        half = m.get("mean_over_objects_half_visible")
+        lines += [
+            "",
+            "Instance IoU by visible fraction (BOP's visib_fract), mean per bin; of the masks, "
+            "the mean over objects more than half visible: "
+            + ("-" if half is None else f"**{100 * half:.1f}%**")
+            + ".",
+            "",
+            "| visible fraction | instances | IoU (%) | masks: IoU (%) |",
+            "|---|---:|---:|---:|",
+        ]
+        for b in r["by_visible_fraction"]:
+            lines.append(f"| {b['bin']} | {b['n']} | {pct(b['iou'])} | {pct(b['iou_masks'])} |")
     if "pose_under_2cm" in r:
         p = r["pose_under_2cm"]
         lines += [

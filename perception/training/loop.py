@@ -24,6 +24,7 @@ from perception.errors import PerceptionError
 from perception.nn import checkpoint
 from perception.training import distributed
 from perception.training.run_log import RunLog
+from scenes.arguments import seed
 
 
 class TrainingError(PerceptionError):
@@ -73,7 +74,7 @@ def add_arguments(
         help="steps between writes of last.pt besides the evaluations' (0: at evaluations only)",
     )
     p.add_argument("--log-every", type=int, default=25)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
     p.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
     p.add_argument(
