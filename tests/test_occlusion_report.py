@@ -17,7 +17,7 @@ def _row(hidden: float, error: float, visib: float = 0.5) -> dict:
 
 
 def test_instances_fall_in_the_bin_of_their_invisible_surface():
-    rows = [_row(0.05, 0.01), _row(0.05, 0.05), _row(0.35, 0.001), _row(1.0, 0.2)]
+    rows = [_row(0.05, 0.01), _row(0.05, None), _row(0.35, 0.001), _row(1.0, float("inf"))]
     curve = occlusion_curve(rows)
     assert [c["n"] for c in curve] == [2, 0, 0, 1, 0, 0, 0, 0, 0, 1]
     assert curve[0]["accuracy"] == 50.0 and curve[3]["accuracy"] == 100.0

@@ -340,7 +340,8 @@ def occlusion_curve(rows: list[dict], step: int = 10) -> list:
     (`hidden_percent`), as the paper's occlusion figure."""
     bins = np.arange(0, 101, step)
     hidden = np.array([hidden_percent(r) for r in rows])
-    errors = np.array([r["add_s"] for r in rows])
+    # a failure's error is infinite (None once written to JSON)
+    errors = np.array([np.inf if r["add_s"] is None else r["add_s"] for r in rows], float)
     out = []
     for lo, hi in zip(bins[:-1], bins[1:], strict=True):
         sel = (hidden >= lo) & ((hidden < hi) | (hi == 100))
