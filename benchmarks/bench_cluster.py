@@ -21,8 +21,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from report import cpu_name, write_json  # noqa: E402
 
-from grasp_demo.episode_worker import episodes_as_they_finish  # noqa: E402
-from grasp_demo.evaluation import EvaluationConfig  # noqa: E402
+from grasp_demo.episodes.worker import episodes_as_they_finish  # noqa: E402
+from grasp_demo.evaluation.grasp_success import EvaluationConfig  # noqa: E402
 from perception.data.generation import GenerationConfig, generate  # noqa: E402
 from scenes import cluster  # noqa: E402
 

@@ -22,8 +22,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
-from grasp_demo.episode import Episode, EpisodeConfig  # noqa: E402
-from grasp_demo.resources import Resources  # noqa: E402
+from grasp_demo.episodes.episode import Episode, EpisodeConfig  # noqa: E402
+from grasp_demo.episodes.resources import Resources  # noqa: E402
 
 ROWS = (("drop", 5), ("pile", 10), ("packed", 10))
 

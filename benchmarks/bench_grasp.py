@@ -25,8 +25,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
-from grasp_demo.controller import ControllerConfig  # noqa: E402
-from grasp_demo.episode import Episode, EpisodeConfig  # noqa: E402
+from grasp_demo.control.controller import ControllerConfig  # noqa: E402
+from grasp_demo.episodes.episode import Episode, EpisodeConfig  # noqa: E402
 
 
 def _stats(values: list[float]) -> dict:
@@ -96,8 +96,8 @@ def physics(args: argparse.Namespace, hand: str, seconds: float = 20.0) -> tuple
 def candidate_seconds() -> dict:
     """Seconds to compute each embedded object's grasp candidates (the hand's and the cup's),
     without the disk cache: what a fresh machine's first episodes wait for."""
-    from grasp_demo.grasps import compute_grasps
-    from grasp_demo.suction_grasps import compute_suction_grasps
+    from grasp_demo.planning.grasps import compute_grasps
+    from grasp_demo.planning.suction_grasps import compute_suction_grasps
     from scenes import ObjectSet
 
     objects = ObjectSet.embedded()

@@ -25,7 +25,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from report import cpu_name, write_json  # noqa: E402
 
-from grasp_demo.evaluation import wilson_interval  # noqa: E402
+from grasp_demo.evaluation.grasp_success import wilson_interval  # noqa: E402
 from perception.data.bop import BopSplit, read_models  # noqa: E402
 from perception.estimator import PoseEstimator  # noqa: E402
 from perception.geometry import metrics  # noqa: E402

@@ -7,9 +7,9 @@
         [--workers 2 | --ray [ADDRESS]] [--out DIR]
 
 Episode k uses scene seed S + k for every pose source. Writes grasp_results.md, .json and a
-PNG plot (`grasp_demo.evaluation`). Pile and packed scenes are cleared by the clutter-removal
-protocol (`grasp_demo.clutter_removal`); the report adds what the picks knocked off and why
-each hand stopped. Each episode is appended to OUT/episodes.jsonl as it ends:
+PNG plot (`grasp_demo.evaluation.grasp_success`). Pile and packed scenes are cleared by the
+clutter-removal protocol (`grasp_demo.episodes.clutter_removal`); the report adds what the picks
+knocked off and why each hand stopped. Each episode is appended to OUT/episodes.jsonl as it ends:
 the same command after a stop resumes where it stopped (`--force` starts over). With `--ray`
 the episodes run on Ray actors: a local cluster, or the one at ADDRESS (docs/cluster.md).
 """
@@ -21,11 +21,17 @@ import json
 import sys
 from pathlib import Path
 
-from grasp_demo import pose_sources, second_look
-from grasp_demo.evaluation import JOURNAL, OUTPUTS, EvaluationConfig, run_episodes, write_report
+from grasp_demo.episodes import pose_sources, second_look
+from grasp_demo.episodes.placement_arguments import add_placement_arguments, n_objects
+from grasp_demo.episodes.pose_sources import POSE_SOURCES
+from grasp_demo.evaluation.grasp_success import (
+    JOURNAL,
+    OUTPUTS,
+    EvaluationConfig,
+    run_episodes,
+    write_report,
+)
 from grasp_demo.hands import HAND_CHOICES
-from grasp_demo.pose_sources import POSE_SOURCES
-from grasp_demo.run import add_placement_arguments, n_objects
 from perception.segmentation.mask_source import MASK_SOURCES
 from scenes import cluster
 from scenes.arguments import seed
@@ -89,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             pose_sources=tuple(args.pose_source),
             scene=args.scene,
-            n_objects=n_objects(args),
+            n_objects=n_objects(args.placement, args.n_objects),
             placement=args.placement,
             robot=args.robot,
             hand=args.hand,

@@ -7,9 +7,10 @@ python -m grasp_demo.run --scene ycb_table [--seed S] [--target NAME|all]
     [--placement drop|upright|pile|packed] [--n-objects N] [--models DIR]
     [--save FILE.rrd] [--spawn | --connect [--url URL]] [--no-record] [--viewer] [--profile]
 
-Pile and packed scenes are cleared by the clutter-removal protocol (grasp_demo.clutter_removal):
-the camera decides which object goes next, until the table looks clear, two grasps in a row
-fail, or nothing seen has a plan; the table lists the objects in the order they were taken.
+Pile and packed scenes are cleared by the clutter-removal protocol
+(grasp_demo.episodes.clutter_removal): the camera decides which object goes next, until the
+table looks clear, two grasps in a row fail, or nothing seen has a plan; the table lists the
+objects in the order they were taken.
 The recording goes to recordings/<scene>_seed<S>.rrd unless --save names another file;
 --spawn and --connect stream it to a rerun viewer as well (rerun's own script options).
 --viewer opens MuJoCo's passive viewer (needs a display). --profile prints where the wall time
@@ -25,34 +26,12 @@ import sys
 from contextlib import nullcontext
 from pathlib import Path
 
-from grasp_demo import pose_sources, second_look
+from grasp_demo.episodes import pose_sources, second_look
+from grasp_demo.episodes.placement_arguments import add_placement_arguments, n_objects
+from grasp_demo.episodes.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.hands import HAND_CHOICES
-from grasp_demo.pose_sources import DEFAULT_POSE_SOURCE, MASK_SOURCES, POSE_SOURCES
 from grasp_demo.recording import sinks
 from scenes.arguments import seed
-from scenes.placements import DEFAULT_OBJECTS, PLACEMENTS
-
-
-def add_placement_arguments(p: argparse.ArgumentParser) -> None:
-    """--placement and --n-objects, as grasp_demo.run and grasp_demo.evaluate take them."""
-    p.add_argument(
-        "--placement",
-        default="drop",
-        choices=PLACEMENTS,
-        help="drop: scattered apart (default); upright: standing apart; pile: heaped from a "
-        "lifted box; packed: standing at touching distance (both cleared as clutter)",
-    )
-    p.add_argument(
-        "--n-objects",
-        type=int,
-        default=None,
-        help="objects on the table (default: 5 apart, 10 in clutter; at most 12 in clutter)",
-    )
-
-
-def n_objects(args: argparse.Namespace) -> int:
-    """--n-objects, or the placement's default."""
-    return DEFAULT_OBJECTS[args.placement] if args.n_objects is None else args.n_objects
 
 
 def parser() -> argparse.ArgumentParser:
@@ -147,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     p = parser()
     args = p.parse_args(argv)
     second_look.check_arguments(p, args.second_look, args.look_margin, args.looks)
-    from grasp_demo.episode import Episode, EpisodeConfig
+    from grasp_demo.episodes.episode import Episode, EpisodeConfig
     from perception.nn.checkpoint import CheckpointError
     from scenes import SceneError
     from scenes.profiling import profiling
@@ -166,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = EpisodeConfig(
         scene=args.scene,
         seed=args.seed,
-        n_objects=n_objects(args),
+        n_objects=n_objects(args.placement, args.n_objects),
         placement=args.placement,
         target=args.target,
         pose_source=args.pose_source,

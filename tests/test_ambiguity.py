@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from grasp_demo.ambiguity import AmbiguityConfig, rivals, robust
-from grasp_demo.grasps import cached_grasps
+from grasp_demo.planning.ambiguity import AmbiguityConfig, rivals, robust
+from grasp_demo.planning.grasps import cached_grasps
 from perception.verification.score import Score
 from perception.verification.verifier import Hypothesis, Verification
 from scenes import ObjectSet
@@ -83,7 +83,7 @@ def _robust_by_loop(grasps, pose, others, cfg, axisymmetric):
 def test_robust_keeps_exactly_the_grasps_its_definition_keeps():
     from scipy.spatial.transform import Rotation
 
-    from grasp_demo.grasps import GraspSet
+    from grasp_demo.planning.grasps import GraspSet
 
     rng = np.random.default_rng(0)
     poses = np.tile(np.eye(4), (400, 1, 1))

@@ -6,9 +6,9 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from grasp_demo import clutter_removal
-from grasp_demo.episode import Episode, EpisodeConfig
-from grasp_demo.records import PickRecord
+from grasp_demo.episodes import clutter_removal
+from grasp_demo.episodes.episode import Episode, EpisodeConfig
+from grasp_demo.episodes.records import PickRecord
 from scenes import build_scene
 
 ORACLE = {"pose_source": "oracle", "masks": "oracle", "placement": "pile"}

@@ -1,6 +1,7 @@
 import json
 
-from grasp_demo import coverage
+from grasp_demo import coverage as command
+from grasp_demo.evaluation import coverage
 
 
 def test_reasons_fall_into_three_kinds():
@@ -40,9 +41,9 @@ def test_the_report_counts_either_hand(tmp_path):
 def test_the_command_writes_its_report(tmp_path):
     out = tmp_path / "cov"
     assert (
-        coverage.main(["--scenes", "1", "--seed", "5", "--n-objects", "2", "--out", str(out)]) == 0
+        command.main(["--scenes", "1", "--seed", "5", "--n-objects", "2", "--out", str(out)]) == 0
     )
     data = json.loads((out / "coverage.json").read_text())
     assert set(data["summary"]) == {"franka", "suction", "either"}
     assert data["summary"]["either"]["n"] >= 1
-    assert coverage.main(["--scenes", "1", "--out", str(out)]) == 2  # nothing is overwritten
+    assert command.main(["--scenes", "1", "--out", str(out)]) == 2  # nothing is overwritten

@@ -2,8 +2,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from grasp_demo.episode import Episode, EpisodeConfig
-from grasp_demo.pose_sources import PoseResult
+from grasp_demo.episodes.episode import Episode, EpisodeConfig
+from grasp_demo.episodes.pose_sources import PoseResult
 from grasp_demo.recording import read_recording
 from scenes import build_scene
 
@@ -177,7 +177,7 @@ def test_unknown_target_is_named():
 
 
 def test_evaluation_statistics():
-    from grasp_demo.evaluation import aggregate, markdown, wilson_interval
+    from grasp_demo.evaluation.grasp_success import aggregate, markdown, wilson_interval
 
     lo, hi = wilson_interval(19, 20)
     assert lo == pytest.approx(0.7639, abs=1e-3) and hi == pytest.approx(0.9911, abs=1e-3)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from grasp_demo import evaluate
-from grasp_demo.evaluation import JOURNAL, EvaluationConfig, run_episodes
+from grasp_demo.evaluation.grasp_success import JOURNAL, EvaluationConfig, run_episodes
 
 pytestmark = pytest.mark.slow
 ray = pytest.importorskip("ray")

@@ -7,7 +7,8 @@ import sys
 import pytest
 
 from grasp_demo import evaluate
-from grasp_demo.evaluation import (
+from grasp_demo.episodes.second_look import MEAN_MARGIN
+from grasp_demo.evaluation.grasp_success import (
     JOURNAL,
     EvaluationConfig,
     confidence_after_look,
@@ -19,7 +20,6 @@ from grasp_demo.evaluation import (
     smallest_margin,
     views_of,
 )
-from grasp_demo.second_look import MEAN_MARGIN
 from perception.verification.multiview import mean_margin
 
 pytestmark = pytest.mark.slow

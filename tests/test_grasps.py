@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from grasp_demo.grasps import (
+from grasp_demo.planning.grasps import (
     GraspConfig,
     cached_grasps,
     cells,

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from grasp_demo.episode import Episode, EpisodeConfig, parse_hands
+from grasp_demo.episodes.episode import Episode, EpisodeConfig, parse_hands
 from grasp_demo.hands import FrankaHand, SuctionHand, make_hand
-from grasp_demo.planner import candidates_in_world
+from grasp_demo.planning.planner import candidates_in_world
 from grasp_demo.recording import read_recording
 from scenes.objects.object_set import ObjectSet
 from scenes.robot import names
@@ -38,7 +38,7 @@ def test_a_can_lying_on_its_side_is_picked_by_the_cup_on_its_curved_side(lying_c
 def test_the_seal_check_fails_where_there_is_nothing_to_seal_on(flat_box_scene):
     scene = flat_box_scene("suction")
     ep = Episode(EpisodeConfig(target=CRACKER, hand="suction"), scene=scene)
-    from grasp_demo.controller import ControlFailure
+    from grasp_demo.control.controller import ControlFailure
 
     with pytest.raises(ControlFailure, match="no seal"):
         ep.hand.take(ep.ctl, scene.objects[0].names.body)  # at home, high above the box

@@ -97,7 +97,7 @@ def test_a_users_own_models_are_segmented_without_retraining(tmp_path):
 
 
 def test_w_posenet_refuses_objects_it_was_not_trained_on_and_names_the_way_out(tmp_path):
-    from grasp_demo.pose_sources import PoseSource
+    from grasp_demo.episodes.pose_sources import PoseSource
     from scenes import build_scene
 
     root, _ = _own_models(tmp_path)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from grasp_demo.pick_order import Candidate, burdened, on_the_table, rank
+from grasp_demo.planning.pick_order import Candidate, burdened, on_the_table, rank
 
 
 def _slab(x: float, y: float, z: float, size: float = 0.06, n: int = 400) -> np.ndarray:

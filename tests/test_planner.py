@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from grasp_demo.hands import FrankaHand
-from grasp_demo.planner import PlannerConfig, candidates_in_world, check_pose, like_tried
+from grasp_demo.planning.planner import PlannerConfig, candidates_in_world, check_pose, like_tried
 from scenes.objects.object_set import ObjectSet
 
 
@@ -22,7 +22,7 @@ def test_a_mirror_image_pose_is_refused_with_the_reason():
 
 @pytest.mark.parametrize("hand", ["franka", "suction"])
 def test_a_pre_grasp_that_puts_the_wrist_on_the_table_is_not_planned(hand):
-    from grasp_demo.planner import GraspPlanner
+    from grasp_demo.planning.planner import GraspPlanner
     from scenes import build_scene
 
     scene = build_scene("ycb_table", seed=1, objects=("061_foam_brick",), hand=hand)
@@ -46,7 +46,7 @@ def test_the_cup_plans_on_an_upright_bowls_inside_bottom_a_few_millimetres_above
     resting_scene,
 ):
     from grasp_demo.hands import SuctionHand
-    from grasp_demo.planner import GraspPlanner
+    from grasp_demo.planning.planner import GraspPlanner
 
     scene = resting_scene("suction", "024_bowl", [1.0, 0, 0, 0])  # standing on its foot
     pose = scene.object_pose("024_bowl")
@@ -97,8 +97,8 @@ def test_after_a_failure_the_candidates_like_it_are_not_tried_again():
 
 
 def test_the_arm_keeps_clear_of_an_object_where_its_estimate_puts_it():
-    from grasp_demo.controller import hand_collision_geoms
-    from grasp_demo.planner import GraspPlanner
+    from grasp_demo.control.controller import hand_collision_geoms
+    from grasp_demo.planning.planner import GraspPlanner
     from scenes import build_scene
 
     scene = build_scene("ycb_table", seed=1, objects=("061_foam_brick",), hand="franka")
@@ -118,9 +118,9 @@ def test_the_arm_keeps_clear_of_an_object_where_its_estimate_puts_it():
 
 @pytest.mark.slow
 def test_a_grasp_that_puts_the_wrist_on_the_object_itself_is_not_planned(resting_scene):
-    from grasp_demo.controller import WRIST_BODIES, collision_geoms
-    from grasp_demo.episode import Episode, EpisodeConfig
-    from grasp_demo.planner import GraspPlanner
+    from grasp_demo.control.controller import WRIST_BODIES, collision_geoms
+    from grasp_demo.episodes.episode import Episode, EpisodeConfig
+    from grasp_demo.planning.planner import GraspPlanner
 
     # The drill lying on its side, handle towards the arm (as on held-out table 3037): the
     # best-ranked grasp on its handle brings link 7 down onto the drill's body, where the arm

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from grasp_demo.pose_sources import PoseSource
+from grasp_demo.episodes.pose_sources import PoseSource
 from perception.segmentation.mask_source import oracle_masks
 from scenes import build_scene
 

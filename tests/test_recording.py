@@ -7,7 +7,7 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from grasp_demo.episode import Episode, EpisodeConfig
+from grasp_demo.episodes.episode import Episode, EpisodeConfig
 from grasp_demo.recording import read_recording
 from grasp_demo.recording.layout import VIEW_NAMES
 from grasp_demo.recording.reader import component

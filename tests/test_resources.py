@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from grasp_demo.episode import Episode, EpisodeConfig
-from grasp_demo.resources import Resources
+from grasp_demo.episodes.episode import Episode, EpisodeConfig
+from grasp_demo.episodes.resources import Resources
 
 pytestmark = pytest.mark.slow
 

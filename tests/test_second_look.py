@@ -3,9 +3,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from grasp_demo import ambiguity, second_look
-from grasp_demo.episode import Episode, EpisodeConfig
-from grasp_demo.second_look import SecondLookConfig, candidate_views, disagreement
+from grasp_demo.episodes import second_look
+from grasp_demo.episodes.episode import Episode, EpisodeConfig
+from grasp_demo.episodes.second_look import SecondLookConfig, candidate_views, disagreement
+from grasp_demo.planning import ambiguity
 from perception.verification.models import textured
 from scenes import ObjectSet
 from scenes.robot import names

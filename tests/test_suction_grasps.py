@@ -1,6 +1,6 @@
 import numpy as np
 
-from grasp_demo.suction_grasps import compute_suction_grasps, cup_collides
+from grasp_demo.planning.suction_grasps import compute_suction_grasps, cup_collides
 from scenes.objects.object_set import ObjectSet
 
 

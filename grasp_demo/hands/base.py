@@ -8,8 +8,8 @@ import abc
 import mujoco
 import numpy as np
 
-from grasp_demo.controller import ArmController
-from grasp_demo.grasps import GraspSet
+from grasp_demo.control.controller import ArmController
+from grasp_demo.planning.grasps import GraspSet
 from scenes.objects.model import ObjectModel
 
 GRAVITY = 9.81  # m/s^2

@@ -1,13 +1,14 @@
-"""The Franka hand: a parallel-jaw gripper whose antipodal grasps come from `grasp_demo.grasps`."""
+"""The Franka hand: a parallel-jaw gripper whose antipodal grasps come from
+`grasp_demo.planning.grasps`."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 
-from grasp_demo.controller import ArmController, ControlFailure
-from grasp_demo.grasps import GraspConfig, GraspSet, cached_grasps, hand_collides
+from grasp_demo.control.controller import ArmController, ControlFailure
 from grasp_demo.hands.base import Hand, gravity_twist, touching
+from grasp_demo.planning.grasps import GraspConfig, GraspSet, cached_grasps, hand_collides
 from scenes.objects.model import ObjectModel
 from scenes.robot import names
 

@@ -1,5 +1,6 @@
-"""The vacuum cup (`scenes.robot.suction_cup`): suction points from `grasp_demo.suction_grasps`,
-a load check against the cup's pull, and a seal check before the lift."""
+"""The vacuum cup (`scenes.robot.suction_cup`): suction points from
+`grasp_demo.planning.suction_grasps`, a load check against the cup's pull, and a seal check
+before the lift."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from grasp_demo.controller import ArmController, ControlFailure
-from grasp_demo.grasps import GraspSet
+from grasp_demo.control.controller import ArmController, ControlFailure
 from grasp_demo.hands.base import GRAVITY, Hand, centre_of_mass
-from grasp_demo.suction_grasps import SuctionConfig, cached_suction_grasps, cup_collides
+from grasp_demo.planning.grasps import GraspSet
+from grasp_demo.planning.suction_grasps import SuctionConfig, cached_suction_grasps, cup_collides
 from scenes.objects.model import ObjectModel
 from scenes.robot import names
 from scenes.robot.suction_cup import DEFAULT as CUP

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from grasp_demo.pose_sources import Masks, PoseSource
+from grasp_demo.episodes.pose_sources import Masks, PoseSource
 
 if TYPE_CHECKING:
     from scenes.scene import Scene

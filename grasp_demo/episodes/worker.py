@@ -10,7 +10,7 @@ import os
 import time
 from collections.abc import Iterator
 
-from grasp_demo.episode import EpisodeConfig
+from grasp_demo.episodes.episode import EpisodeConfig
 
 
 class EpisodeWorker:
@@ -22,13 +22,13 @@ class EpisodeWorker:
         import torch
 
         torch.set_num_threads(1)  # one core a worker: threads would oversubscribe the machine
-        from grasp_demo.resources import Resources
+        from grasp_demo.episodes.resources import Resources
 
         self.resources = Resources()
 
     def run(self, cfg: EpisodeConfig) -> dict:
         """The episode's summary, with its wall time."""
-        from grasp_demo.episode import Episode
+        from grasp_demo.episodes.episode import Episode
 
         start = time.perf_counter()
         summary = Episode(cfg, resources=self.resources).run().summary()

@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from grasp_demo.pose_sources import PoseResult
+from grasp_demo.episodes.pose_sources import PoseResult
 from scenes.frame import Frame
 
 

@@ -96,10 +96,10 @@ class PoseSource:
         verifier=None,
         frame_priors: bool = True,
     ):
-        """`estimator` and `verifier`: ones already loaded (`grasp_demo.resources`), used instead
-        of loading the checkpoint and preparing the scene's models again. `frame_priors`: a
-        verified source starts each object's verification from its last one from the same
-        camera, and searches in full only where the object looks moved."""
+        """`estimator` and `verifier`: ones already loaded (`grasp_demo.episodes.resources`),
+        used instead of loading the checkpoint and preparing the scene's models again.
+        `frame_priors`: a verified source starts each object's verification from its last one
+        from the same camera, and searches in full only where the object looks moved."""
         if kind not in POSE_SOURCES:
             raise ValueError(
                 f"unknown pose source {kind!r}; choose one of {', '.join(POSE_SOURCES)}"

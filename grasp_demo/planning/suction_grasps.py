@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from grasp_demo.grasps import GraspSet, memoised
+from grasp_demo.planning.grasps import GraspSet, memoised
 from scenes.objects.model import ObjectModel
 from scenes.profiling import timed
 from scenes.robot.suction_cup import DEFAULT as CUP

@@ -14,14 +14,14 @@ from typing import Protocol
 
 import numpy as np
 
-from grasp_demo import pick_order
-from grasp_demo.records import PickRecord, TableView
+from grasp_demo.episodes.records import PickRecord, TableView
+from grasp_demo.planning import pick_order
 from scenes.scene import Scene
 from scenes.ycb_table import REACH, TABLE_X, TABLE_Y
 
 
 class Episode(Protocol):
-    """What the protocol asks of an episode (grasp_demo.episode.Episode)."""
+    """What the protocol asks of an episode (grasp_demo.episodes.episode.Episode)."""
 
     scene: Scene
     cfg: object  # an EpisodeConfig: max_attempts is read

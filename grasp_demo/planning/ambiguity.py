@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from grasp_demo.grasps import GraspSet
+from grasp_demo.planning.grasps import GraspSet
 from scenes.profiling import timed
 
 

@@ -16,19 +16,25 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from grasp_demo import ambiguity, pick_order, second_look
-from grasp_demo.ambiguity import AmbiguityConfig
-from grasp_demo.clutter_removal import remove_clutter
-from grasp_demo.controller import ArmController, ControlFailure, ControllerConfig, collision_geoms
-from grasp_demo.grasps import GraspSet
+from grasp_demo.control.controller import (
+    ArmController,
+    ControlFailure,
+    ControllerConfig,
+    collision_geoms,
+)
+from grasp_demo.control.live_viewer import LiveViewer
+from grasp_demo.episodes import second_look
+from grasp_demo.episodes.clutter_removal import remove_clutter
+from grasp_demo.episodes.pose_sources import Masks, PoseResult, PoseSource, observed_points
+from grasp_demo.episodes.records import EpisodeResult, PickRecord, TableView
+from grasp_demo.episodes.resources import Resources
+from grasp_demo.episodes.second_look import MEAN_MARGIN, SecondLookConfig
 from grasp_demo.hands import HANDS, make_hand
-from grasp_demo.live_viewer import LiveViewer
-from grasp_demo.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
-from grasp_demo.pose_sources import Masks, PoseResult, PoseSource, observed_points
+from grasp_demo.planning import ambiguity, pick_order
+from grasp_demo.planning.ambiguity import AmbiguityConfig
+from grasp_demo.planning.grasps import GraspSet
+from grasp_demo.planning.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.recording import Recorder, RecordingOptions
-from grasp_demo.records import EpisodeResult, PickRecord, TableView
-from grasp_demo.resources import Resources
-from grasp_demo.second_look import MEAN_MARGIN, SecondLookConfig
 from perception.geometry import metrics
 from perception.verification import multiview
 from perception.verification.score import Observation
@@ -49,7 +55,7 @@ class EpisodeConfig:
     seed: int = 0
     n_objects: int = 5
     # drop | upright | pile | packed (scenes.placements); pile and packed are cleared by the
-    # clutter-removal protocol (grasp_demo.clutter_removal)
+    # clutter-removal protocol (grasp_demo.episodes.clutter_removal)
     placement: str = "drop"
     target: str = "all"  # an object's name, or "all"
     pose_source: str = "oracle"
@@ -70,7 +76,8 @@ class EpisodeConfig:
     hold_time: float = 2.0
     max_attempts: int = 3  # per object: after a failed attempt, perceive again, try the next plan
     # Where a target's verified pose is ambiguous, look again with the hand camera from the view
-    # that tells the rival poses apart, and verify against both views (grasp_demo.second_look).
+    # that tells the rival poses apart, and verify against both views
+    # (grasp_demo.episodes.second_look).
     second_look: bool = False
     # A verified pose source starts each object's verification from its last one (the same
     # camera), searching in full only where the object looks moved (perception's `priors`).

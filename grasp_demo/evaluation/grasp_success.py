@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_demo.episode import EpisodeConfig
-from grasp_demo.episode_worker import episodes_as_they_finish
-from grasp_demo.second_look import MEAN_MARGIN, SecondLookConfig
+from grasp_demo.episodes.episode import EpisodeConfig
+from grasp_demo.episodes.second_look import MEAN_MARGIN, SecondLookConfig
+from grasp_demo.episodes.worker import episodes_as_they_finish
 from perception.verification.multiview import mean_margin
 from perception.verification.verifier import VerifierConfig
 

@@ -12,9 +12,9 @@ import mink
 import mujoco
 import numpy as np
 
-from grasp_demo.controller import WRIST_BODIES, collision_geoms, hand_collision_geoms
-from grasp_demo.grasps import GraspSet
+from grasp_demo.control.controller import WRIST_BODIES, collision_geoms, hand_collision_geoms
 from grasp_demo.hands import FrankaHand, Hand
+from grasp_demo.planning.grasps import GraspSet
 from scenes.objects.model import ObjectModel
 from scenes.profiling import phase, timed
 from scenes.robot import names

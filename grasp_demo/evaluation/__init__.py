@@ -1,0 +1,1 @@
+"""Grasping measured: success over many seeded episodes, and the hands' grasp coverage."""
