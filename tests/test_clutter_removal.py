@@ -95,3 +95,28 @@ def test_an_estimate_is_split_into_what_the_camera_saw_and_what_it_did_not():
                 assert len(seen) == 0, gt.name
             if gt.invisib_surface == 0.0 and gt.visib_fract > 0.99:  # on top: its face is seen
                 assert len(seen) > 0.2 * (len(seen) + len(hidden)), gt.name
+
+
+class _Misnamed:
+    """The renderer's masks, but the first object's region named after the second once that
+    one is in the bin: the two clamps' mix-up the segmentation network makes in piles."""
+
+    def __init__(self, inner, episode, seen: str, named: str):
+        self.inner, self.episode, self.seen, self.named = inner, episode, seen, named
+        self.kind = inner.kind
+
+    def __call__(self, frame):
+        found, unseen = self.inner(frame)
+        if self.named in self.episode._binned and self.seen in found:
+            found[self.named] = found.pop(self.seen)
+        return found, unseen
+
+
+def test_an_object_in_the_bin_is_no_target_when_a_neighbour_is_taken_for_it():
+    ep = _episode(("051_large_clamp", "052_extra_large_clamp"))
+    ep.masks = _Misnamed(ep.masks, ep, "051_large_clamp", "052_extra_large_clamp")
+    ep.put_in_bin("052_extra_large_clamp")
+    view = ep.view()
+    assert "052_extra_large_clamp" not in view.result.poses  # no target ...
+    assert "052_extra_large_clamp" in view.observed  # ... but what it covers is in the way
+    assert "051_large_clamp" not in view.observed  # (its own name was taken from it)

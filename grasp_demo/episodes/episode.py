@@ -316,10 +316,16 @@ class Episode:
             on = {k for k, pts in world.items() if pick_order.on_the_table(pts, *table)}
         else:
             on = {k for k in found if k in in_scene and self._in_workspace(k)}
-        # A learned mask may name an object that is not on the table (a false detection): it is
-        # no pick target, but what it covers is still something for the hand to avoid.
+        # A learned mask may name an object that is not on the table (a false detection, or in
+        # clutter one this episode already put in the bin: a neighbour taken for it): it is no
+        # pick target, but what it covers is still something for the hand to avoid.
         masks = {k: v for k, v in found.items() if k in in_scene and k in on}
-        observed = {k: pts for k, pts in world.items() if k in masks or k not in in_scene}
+        masks = {k: v for k, v in masks.items() if k not in self._binned}
+        observed = {
+            k: pts
+            for k, pts in world.items()
+            if k in masks or k not in in_scene or (k in self._binned and k in on)
+        }
         for k, pts in observed.items():
             self.recorder.observed(k, pts)
         return observed, self.pose_source.estimate(frame, masks), unseen
