@@ -136,6 +136,7 @@ class PileDrop:
     spots: np.ndarray  # (S, 2)
     origin_height: float
     footprint: np.ndarray  # (2,) half-extent in x-y of the rotated object
+    centre: np.ndarray  # (2,) from the model origin to the rotated footprint's centre, x-y
 
 
 def heaped(
@@ -160,7 +161,9 @@ def heaped(
         xy = centre + rng.uniform(-room, room, (spots, 2)) - (hi[:2] + lo[:2]) / 2
         q = rot.as_quat()
         quat = np.array([q[3], *q[:3]])
-        drops.append(PileDrop(name, quat, xy, float(-lo[2]), (hi[:2] - lo[:2]) / 2))
+        drops.append(
+            PileDrop(name, quat, xy, float(-lo[2]), (hi[:2] - lo[:2]) / 2, (hi[:2] + lo[:2]) / 2)
+        )
     return drops
 
 

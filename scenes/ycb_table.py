@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from scenes import placements
 from scenes.camera import CameraIntrinsics, add_camera, look_at
@@ -366,7 +365,7 @@ def _drop_into_box(
             near = np.all(np.abs(heap[:, :2] - centre) <= drop.footprint + 0.01, axis=1)
             return float(heap[near, 2].max()) if near.any() else TABLE_TOP
 
-        centres = drop.spots + _footprint_offset(objects[k], drop)
+        centres = drop.spots + drop.centre
         heights = [height_at(c) for c in centres]
         best = int(np.argmin(heights))
         x, y = drop.spots[best]
@@ -380,13 +379,6 @@ def _drop_into_box(
         for _ in range(0, steps, 10):
             mujoco.mj_step(model, data, nstep=10)
             hold(range(k + 1, len(objects)))
-
-
-def _footprint_offset(obj: SceneObject, drop: PileDrop) -> np.ndarray:
-    """From the model origin to its rotated footprint's centre, x-y."""
-    rot = Rotation.from_quat([*drop.quat[1:], drop.quat[0]])
-    pts = rot.apply(np.vstack(obj.model.collision))[:, :2]
-    return (pts.max(axis=0) + pts.min(axis=0)) / 2
 
 
 def _lift_pile_box(model, data, box: PileBox) -> None:
