@@ -1,12 +1,12 @@
 """Train the shipped networks with the final recipe: the data, then each stage, resuming.
 
     python -m perception.recipe --data data/vsynth --runs RUNS [--only STAGE ...] [--print]
-        [--weights DIR] [-- --threads 1 ...]
+        [--weights DIR] [--precision auto|bf16|fp32] [-- --threads 1 ...]
 
 Stages, in order: data, colour, wposenet, densefusion, wposenet_refiner, densefusion_refiner,
-ablation. A long training stage runs in parts of 3,000 steps (colour 2, each network 10: a
-first round of 4 on one schedule to step 12000, then a second of 6 to 30000); at each part's end
-its weights are exported in half precision to DIR/STAGE.pt (default perception/weights/recipe,
+ablation. A long training stage runs in parts of 3,000 steps (colour 2, each network 14: a
+first round of 4 on one schedule to step 12000, a second of 6 to 30000, then a third of 4 to
+42000 on random appearances and clutter); at each part's end its weights are exported in half precision to DIR/STAGE.pt (default perception/weights/recipe,
 in the checkout: commit them, with DIR/parts.jsonl, the parts' cost), and the next part
 starts from them where RUNS no longer holds the run, on another machine say. Every command
 resumes where it stopped, so rerunning this command after a stop loses at most 100 steps
@@ -35,6 +35,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="+", choices=list(BY_NAME), help="these stages, in order")
     p.add_argument("--print", action="store_true", help="print the commands; run nothing")
     p.add_argument(
+        "--precision",
+        choices=("auto", "bf16", "fp32"),
+        default="auto",
+        help="training precision: auto (the default) takes bf16 autocast where the hardware "
+        "computes bf16 natively (AMX, AVX512-BF16, a GPU) and fp32 elsewhere",
+    )
+    p.add_argument(
         "--weights",
         type=Path,
         default=PROGRESS,
@@ -50,7 +57,9 @@ def main(argv: list[str] | None = None) -> int:
         argv, extra = argv[: argv.index("--")], argv[argv.index("--") + 1 :]
     args = parser().parse_args(argv)
     try:
-        todo = commands(args.data, args.runs, args.only, tuple(extra), args.weights)
+        todo = commands(
+            args.data, args.runs, args.only, tuple(extra), args.weights, args.precision
+        )
         if args.print:
             print("\n".join(c.shell() for c in todo))
             return 0

@@ -16,6 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from perception.data.pose_dataset import Augmentation
 from perception.errors import PerceptionError
 from perception.nn.registry import TRAINABLE
 from perception.training.loop import add_arguments, loop_config
@@ -58,9 +59,24 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--refine-iterations", type=int, default=2)
     p.add_argument("--objects", type=int, nargs="*", help="BOP obj_ids (default: all)")
     p.add_argument("--val-samples", type=int, default=400)
+    p.add_argument(
+        "--appearance",
+        type=_chance,
+        default=0.0,
+        metavar="P",
+        help="the chance that a sample's colours are remixed (channels mixed, hue turned or "
+        "grey), against reliance on the training textures' colours; default 0",
+    )
     add_arguments(p, steps=12000, batch=16, lr=1e-3, eval_every=500)
     p.add_argument("--cache", type=Path, default=None, help="where decoded crops are kept")
     return p
+
+
+def _chance(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text} is not a chance: give a number from 0 to 1")
+    return value
 
 
 def config(args: argparse.Namespace) -> PoseTrainConfig:
@@ -88,6 +104,7 @@ def config(args: argparse.Namespace) -> PoseTrainConfig:
         objects=tuple(args.objects or ()),
         val_samples=args.val_samples,
         cache=args.cache,
+        augmentation=Augmentation(appearance=args.appearance),
     )
 
 

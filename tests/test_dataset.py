@@ -4,7 +4,13 @@ import numpy as np
 import torch
 
 from perception.data.crops import CropCache
-from perception.data.pose_dataset import EVALUATION, PoseDataset, SampleConfig
+from perception.data.pose_dataset import (
+    EVALUATION,
+    Augmentation,
+    PoseDataset,
+    SampleConfig,
+    remix_colours,
+)
 
 
 def test_samples_are_consistent_with_their_ground_truth(tiny_bop):
@@ -64,3 +70,29 @@ def test_depth_noise_moves_the_points_a_little_and_has_its_own_cache(tiny_bop):
     c, n = clean[0]["points"].numpy(), noisy[0]["points"].numpy()
     assert not np.allclose(c, n)
     assert abs(np.median(c[:, 2]) - np.median(n[:, 2])) < 0.01
+
+
+def test_remixed_colours_keep_the_crops_edges_and_change_its_hues():
+    rng = np.random.default_rng(0)
+    crop = np.zeros((8, 8, 3), np.float32)
+    crop[:, 4:] = (0.9, 0.2, 0.1)  # a red half beside a black one
+    remixed = [remix_colours(crop, np.random.default_rng(s)) for s in range(40)]
+    for out in remixed:
+        assert out.shape == crop.shape and out.min() >= 0 and out.max() <= 1
+        assert np.all(out[:, :4] == 0)  # black stays black: the edge is where it was
+        assert np.ptp(out[:, 4:].reshape(-1, 3), axis=0).max() < 1e-6  # one colour still
+    colours = np.array([out[0, 7] for out in remixed])
+    assert np.any(colours[:, 1] > colours[:, 0])  # some red halves are no longer red
+    assert np.any(np.ptp(colours, axis=1) < 1e-6)  # and some are grey
+    np.testing.assert_array_equal(remix_colours(crop, rng), remix_colours(crop, np.random.default_rng(0)))
+
+
+def test_appearance_augmentation_remixes_some_samples_colours_only(tiny_bop):
+    plain = replace(EVALUATION, augmentation=Augmentation.none())
+    remix = replace(plain, augmentation=replace(Augmentation.none(), appearance=1.0))
+    ids = list(range(1, 22))
+    a = PoseDataset(tiny_bop, "train", ids, plain, progress=False)[0]
+    b = PoseDataset(tiny_bop, "train", ids, remix, progress=False)[0]
+    assert not torch.equal(a["rgb"], b["rgb"])
+    for key in ("points", "choose", "target", "R", "t"):
+        assert torch.equal(a[key], b[key]), key

@@ -9,13 +9,23 @@ import torch
 from perception.nn import checkpoint
 from perception.recipe import main
 from perception.training.loop import TrainingError
-from perception.training.recipe import STAGES, Command, commands, missing_inputs, progress, run
+from perception.training.precision import native_bf16
+from perception.training.recipe import (
+    BY_NAME,
+    STAGES,
+    Command,
+    commands,
+    missing_inputs,
+    progress,
+    run,
+)
 
 
 def test_the_recipe_feeds_each_stage_what_the_one_before_wrote():
     todo = commands(Path("d"), Path("r"), extra=("--threads", "1"), weights=Path("w"))
     assert all(c.weights == Path("w") for c in todo)  # the data and the ablation too
-    assert [c.stage for c in todo][:5] == ["data"] * 4 + ["colour"]
+    n_data = len(BY_NAME["data"].steps)
+    assert [c.stage for c in todo][: n_data + 1] == ["data"] * n_data + ["colour"]
     assert [s.name for s in STAGES] == list(dict.fromkeys(c.stage for c in todo))
     by_stage = {c.stage: c.shell() for c in todo}
     assert "--init-colour w/colour.pt" in by_stage["wposenet"]
@@ -30,11 +40,17 @@ def test_the_recipe_feeds_each_stage_what_the_one_before_wrote():
 def test_every_recipe_command_is_one_its_command_line_accepts():
     from perception.train import config
 
+    mix = "train+views_rest+train_textures+train_pile+train_packed"
     for c in commands(Path("d"), Path("r")):
         args = importlib.import_module(c.module).parser().parse_args(list(c.argv))
         if c.module == "perception.train":
             cfg = config(args)
-            assert cfg.split == "train+views_rest" and cfg.loop.out.parent == Path("r")
+            assert cfg.loop.out.parent == Path("r")
+            # the third round, and the refiners on its estimators, train on the mix
+            third = "round3" in str(cfg.loop.out) or cfg.stage == "refiner"
+            assert cfg.split == (mix if third else "train+views_rest")
+            assert cfg.augmentation.appearance == (0.2 if third else 0.0)
+            assert cfg.val_split == ("val+val_pile" if third else "val")
 
 
 def test_the_two_networks_share_one_budget():
@@ -45,15 +61,18 @@ def test_the_two_networks_share_one_budget():
 
 def test_a_long_stage_runs_in_parts_each_from_the_last_ones_weights():
     todo = [c for c in commands(Path("d"), Path("r"), weights=Path("w")) if c.stage == "wposenet"]
-    assert [c.stop_at for c in todo] == list(range(3000, 30001, 3000))
+    assert [c.stop_at for c in todo] == list(range(3000, 42001, 3000))
 
     def option(c, name):
         return c.argv[c.argv.index(name) + 1]
 
     # the first round on one schedule to 12000, the second on one to 30000 in a folder of its
-    # own, so that its first part starts a new optimiser from the first round's weights
-    assert [option(c, "--steps") for c in todo] == ["12000"] * 4 + ["30000"] * 6
-    assert [option(c, "--out") for c in todo] == ["r/wposenet"] * 4 + ["r/wposenet_round2"] * 6
+    # own, so that its first part starts a new optimiser from the first round's weights; the
+    # third likewise to 42000
+    steps = ["12000"] * 4 + ["30000"] * 6 + ["42000"] * 4
+    assert [option(c, "--steps") for c in todo] == steps
+    outs = ["r/wposenet"] * 4 + ["r/wposenet_round2"] * 6 + ["r/wposenet_round3"] * 4
+    assert [option(c, "--out") for c in todo] == outs
     assert all(c.out == Path(option(c, "--out")) for c in todo)
     assert "--continue-from" not in todo[0].argv
     assert all(option(c, "--continue-from") == "w/wposenet.pt" for c in todo[1:])
@@ -63,6 +82,8 @@ def test_a_refiner_waits_for_its_estimators_last_round(tmp_path):
     checkpoint.save(tmp_path / "wposenet.pt", {"architecture": "wposenet", "step": 12000})
     assert missing_inputs("wposenet_refiner", tmp_path) == [tmp_path / "wposenet.pt"]
     checkpoint.save(tmp_path / "wposenet.pt", {"architecture": "wposenet", "step": 30000})
+    assert missing_inputs("wposenet_refiner", tmp_path) == [tmp_path / "wposenet.pt"]
+    checkpoint.save(tmp_path / "wposenet.pt", {"architecture": "wposenet", "step": 42000})
     assert missing_inputs("wposenet_refiner", tmp_path) == []
 
 
@@ -101,6 +122,7 @@ def test_a_stage_in_parts_keeps_each_parts_weights_and_goes_on_from_them_elsewhe
     parts = [json.loads(line) for line in (weights / "parts.jsonl").read_text().splitlines()]
     assert [(p["from_step"], p["to_step"]) for p in parts] == [(0, 4), (4, 8)]
     assert all(p["seconds"] > 0 for p in parts)
+    assert all(p["precision"] == "fp32" for p in parts)  # the commands asked for no --bf16
     messages = []
     run(second, log=messages.append)  # done already: skipped, nothing written
     assert "skipped" in messages[0] and len(parts) == 2
@@ -119,3 +141,23 @@ def test_print_writes_the_script_and_passes_options_after_the_separator(tmp_path
     assert len(lines) == 2  # the colour stage's two parts
     assert all(x.startswith("python -m perception.train --data d") for x in lines)
     assert all(x.endswith("--bf16") for x in lines)
+
+
+def test_bf16_only_where_the_cpu_computes_it_natively(monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert not native_bf16({"avx2", "fma", "avx512f"})
+    assert native_bf16({"avx2", "avx512_bf16"}) and native_bf16({"amx_bf16"})
+
+
+@pytest.mark.parametrize("native", [False, True])
+def test_the_recipe_chooses_the_precision_by_itself_unless_told(monkeypatch, native):
+    monkeypatch.setattr("perception.training.recipe.native_bf16", lambda: native)
+
+    def bf16(precision):
+        todo = commands(Path("d"), Path("r"), only=["wposenet"], precision=precision)
+        return {"--bf16" in c.argv for c in todo}
+
+    assert bf16("auto") == {native}
+    assert bf16("bf16") == {True} and bf16("fp32") == {False}
+    with pytest.raises(TrainingError, match="choose one of auto, bf16, fp32"):
+        bf16("fp16")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Dataset, Subset
 
 from perception.data.bop import object_entries
 from perception.data.crops import CropConfig
@@ -87,6 +87,14 @@ class PoseTrainConfig:
         return "refiner" if self.stage == "refiner" else self.model
 
 
+def _spread(ds: JoinedDataset, n: int) -> Dataset:
+    """n samples evenly spaced over the joined splits, so that validation (which scores its
+    first `val_samples`) sees every split in proportion, not only the first."""
+    if len(ds) <= n:
+        return ds
+    return Subset(ds, np.linspace(0, len(ds) - 1, n).round().astype(int).tolist())
+
+
 def network_config(cfg: PoseTrainConfig, n_objects: int):
     enc = EncoderConfig(width=cfg.width, crop=cfg.crop, n_points=cfg.points)
     cls = registry.ARCHITECTURES[cfg.architecture][1]
@@ -123,6 +131,7 @@ def run_config(cfg: PoseTrainConfig, objects: list[dict]) -> dict:
             "model_points": cfg.model_points,
             "refine_iterations": cfg.refine_iterations,
             "bf16": loop.bf16,
+            "appearance": cfg.augmentation.appearance,
             "data": str(cfg.data),
             "split": cfg.split,
             "estimator": str(cfg.estimator) if cfg.estimator else None,
@@ -336,9 +345,11 @@ class PoseTask(TrainingTask):
         parts = [self._data(s, self.cfg.augmentation, progress) for s in self.cfg.split.split("+")]
         ds = parts[0] if len(parts) == 1 else JoinedDataset(parts)
         self.val_loader = None
-        val = self.cfg.val_split
-        if val and (self.cfg.data / val).is_dir() and rank == 0:
-            val_ds = self._data(val, EVALUATION.augmentation, not self.cfg.loop.quiet)
+        # Several validation splits (`val+val_pile`) are scored as one.
+        vals = [v for v in (self.cfg.val_split or "").split("+") if v]
+        if vals and all((self.cfg.data / v).is_dir() for v in vals) and rank == 0:
+            val_parts = [self._data(v, EVALUATION.augmentation, not self.cfg.loop.quiet) for v in vals]
+            val_ds = val_parts[0] if len(val_parts) == 1 else _spread(JoinedDataset(val_parts), self.cfg.val_samples)
             self.val_loader = DataLoader(val_ds, batch_size=self.cfg.loop.batch, shuffle=False)
         return ds
 

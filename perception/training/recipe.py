@@ -20,17 +20,47 @@ import torch
 
 from perception.nn import checkpoint
 from perception.training.loop import TrainingError
+from perception.training.precision import native_bf16, precision_of
 from scenes.machine import cpu_name
 
 # Frames for training and for choosing checkpoints, test frames only for the report, and cheap
-# views of objects resting as frames' do (docs/perception.md, "Data sets").
+# views of objects resting as frames' do (docs/perception.md, "Data sets"). The third round's
+# frames follow: objects wearing random appearances, piled and packed clutter (half of them
+# wearing random appearances too), and clutter for validation and the report.
 DATA = (
     ("perception.generate", "--out {data} --split train --seed 100 --frames 1500"),
     ("perception.generate", "--out {data} --split val --seed 200 --frames 200"),
     ("perception.generate", "--out {data} --split test --seed 300 --frames 200"),
     ("perception.generate_views", "--out {data} --split views_rest --views 2000 --seed 600"),
+    (
+        "perception.generate",
+        "--out {data} --split train_textures --seed 110 --frames 1500 --random-textures 0.7",
+    ),
+    (
+        "perception.generate",
+        "--out {data} --split train_pile --seed 120 --frames 500 --placement pile "
+        "--random-textures 0.5",
+    ),
+    (
+        "perception.generate",
+        "--out {data} --split train_packed --seed 130 --frames 250 --placement packed "
+        "--random-textures 0.5",
+    ),
+    ("perception.generate", "--out {data} --split val_pile --seed 210 --frames 40 --placement pile"),
+    (
+        "perception.generate",
+        "--out {data} --split test_pile --seed 700 --frames 100 --placement pile",
+    ),
 )
-_TRAIN = "--data {data} --split train+views_rest --crop 64 --seed 0"
+# The rounds' data: the first two on the proxies' own textures, the third on the mix, its
+# samples' colours remixed one time in five (`perception.train --appearance`).
+_PROXIES = "--split train+views_rest"
+_MIX = (
+    "--split train+views_rest+train_textures+train_pile+train_packed --val-split val+val_pile "
+    "--appearance 0.2"
+)
+ROUND_DATA = (_PROXIES, _PROXIES, f"{_MIX} --lr 2e-3")
+_TRAIN = "--data {data} --crop 64 --seed 0"
 # Where each training stage's progress is kept: its weights at the end of its latest part, in
 # half precision, meant to be committed, so that a stopped run or a new machine loses at most
 # the part under way (a run folder's last.pt outside the checkout is only a convenience).
@@ -51,6 +81,8 @@ class Stage:
     # steps, each a separate command that stops at its share of the round's schedule.
     rounds: tuple[int, ...] = ()
     part: int = 0
+    # Each round's own options (its data, say), appended to `steps`' command; () for none.
+    round_args: tuple[str, ...] = ()
 
     @property
     def total(self) -> int:
@@ -76,20 +108,26 @@ class Stage:
         return runs / name
 
 
-def _training(name: str, options: str, rounds: tuple[int, ...], part: int, needs=()) -> Stage:
+def _training(
+    name: str, options: str, rounds: tuple[int, ...], part: int, needs=(), round_args=None
+) -> Stage:
     return Stage(
         name,
         (("perception.train", f"{_TRAIN} {options}"),),
         needs=tuple(needs),
         rounds=rounds,
         part=part,
+        round_args=tuple(round_args or (_PROXIES,) * len(rounds)),
     )
 
 
 # Parts of at most about 40 minutes of one core on the 2-vCPU Xeon (docs/benchmarks.md): far
 # under the three hours that a part may take at most. Each network's second round (steps
 # 12000-30000, a warm restart at 0.65 of the peak rate) was added once the first had ended on
-# a validation curve still rising by 12 points per tenfold samples (docs/orientation.md).
+# a validation curve still rising by 12 points per tenfold samples (docs/orientation.md). The
+# third (30000-42000) adds random appearances and clutter (issue 46): W-PoseNet trained on
+# the proxies' textures alone failed on photographic ones; its peak rate 2e-3 restarts it at
+# 0.19 of that (3.8e-4), about where the second round had decayed to at its midpoint.
 STAGES = (
     Stage("data", DATA),
     _training("colour", "--model colour_coordinates --eval-every 500", (6000,), 3000),
@@ -97,9 +135,10 @@ STAGES = (
         _training(
             model,
             f"--model {model} --init-colour {{weights}}/colour.pt --eval-every 1000",
-            rounds=(12000, 30000),
+            rounds=(12000, 30000, 42000),
             part=3000,
             needs=("colour",),
+            round_args=ROUND_DATA,
         )
         for model in ("wposenet", "densefusion")
     ),
@@ -110,6 +149,7 @@ STAGES = (
             rounds=(3000,),
             part=3000,
             needs=(model,),
+            round_args=(_MIX,),
         )
         for model in ("wposenet", "densefusion")
     ),
@@ -126,6 +166,9 @@ STAGES = (
     ),
 )
 BY_NAME = {s.name: s for s in STAGES}
+
+
+PRECISIONS = ("auto", "bf16", "fp32")
 
 
 @dataclass(frozen=True)
@@ -151,14 +194,20 @@ def commands(
     only: list[str] | None = None,
     extra: tuple[str, ...] = (),
     weights: Path = PROGRESS,
+    precision: str = "auto",
 ) -> list[Command]:
     """The recipe's commands, in order; `extra` (the training loop's options: --threads,
     --bf16, --time-budget, ...) goes to every `perception.train` command. A training stage's
     part after the first goes on from the one before's weights (`--continue-from`) where its run
-    folder is gone."""
+    folder is gone. `precision` 'auto' trains in bf16 where the hardware computes it natively
+    (`perception.training.precision`), 'bf16' or 'fp32' forces one."""
+    if precision not in PRECISIONS:
+        raise TrainingError(f"precision {precision!r}: choose one of {', '.join(PRECISIONS)}")
     unknown = sorted(set(only or ()) - set(BY_NAME))
     if unknown:
         raise TrainingError(f"unknown stages {unknown}; the recipe has {', '.join(BY_NAME)}")
+    bf16 = precision == "bf16" or (precision == "auto" and native_bf16())
+    autocast = ("--bf16",) if bf16 and "--bf16" not in extra else ()
     out = []
     for stage in STAGES:
         if only and stage.name not in only:
@@ -171,10 +220,12 @@ def commands(
             for k in range(1, stage.parts + 1):
                 stop = stage.part * k
                 out_dir = stage.run_folder(runs, stop)
-                steps = str(stage.rounds[stage.round_of(stop)])
-                schedule = ("--out", str(out_dir), "--steps", steps, "--stop-at", str(stop))
+                r = stage.round_of(stop)
+                round_data = tuple(stage.round_args[r].split())
+                schedule = ("--out", str(out_dir), "--steps", str(stage.rounds[r]))
+                schedule += ("--stop-at", str(stop))
                 init = ("--continue-from", str(weights / f"{stage.name}.pt")) if k > 1 else ()
-                full = argv + schedule + init + extra
+                full = argv + round_data + schedule + init + autocast + extra
                 out.append(Command(stage.name, module, full, stop, weights))
     return out
 
@@ -251,6 +302,7 @@ def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> N
         "inputs": {need: progress(need, weights) for need in BY_NAME[command.stage].needs},
         "seconds": round(seconds, 1),
         "threads": torch.get_num_threads(),
+        "precision": precision_of(command.argv),
         "cpu": cpu_name(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
