@@ -25,7 +25,7 @@ from perception.nn import (
 )
 from perception.nn.encoder import EncoderConfig  # noqa: E402
 from perception.nn.rotation import quaternion_to_matrix  # noqa: E402
-from perception.segmentation.guided_filter import DEFAULT as DEFAULT_GUIDED  # noqa: E402
+from perception.segmentation.guided_settings import DEFAULT as DEFAULT_GUIDED  # noqa: E402
 from perception.training import losses
 from perception.training.pose_training import pose_loss  # noqa: E402
 

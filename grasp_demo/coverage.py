@@ -15,10 +15,10 @@ import json
 import sys
 from pathlib import Path
 
-from grasp_demo.evaluation.coverage import OUTPUTS, CoverageConfig, markdown, plot, run, summary
-from grasp_demo.hands import HANDS
+from grasp_demo.hands import HAND_NAMES
 from scenes.arguments import seed
 from scenes.outputs import refuse_overwrite
+from scenes.robot.names import ROBOTS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,13 +26,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenes", type=int, default=50)
     p.add_argument("--seed", type=seed, default=3000)
     p.add_argument("--n-objects", type=int, default=5)
-    p.add_argument("--hands", nargs="+", default=["franka", "suction"], choices=list(HANDS))
+    p.add_argument("--hands", nargs="+", default=["franka", "suction"], choices=HAND_NAMES)
     p.add_argument("--placement", default="drop", choices=("drop", "upright"))
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
-    p.add_argument("--robot", default="embedded")
+    p.add_argument("--robot", default="embedded", choices=ROBOTS)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--force", action="store_true")
     args = p.parse_args(argv)
+    from grasp_demo.evaluation.coverage import (
+        OUTPUTS,
+        CoverageConfig,
+        markdown,
+        plot,
+        run,
+        summary,
+    )
+
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     cfg = CoverageConfig(

@@ -21,46 +21,39 @@ import json
 import sys
 from pathlib import Path
 
-from grasp_demo.episodes import pose_sources, second_look
-from grasp_demo.episodes.placement_arguments import add_placement_arguments, n_objects
-from grasp_demo.episodes.pose_sources import POSE_SOURCES
-from grasp_demo.evaluation.grasp_success import (
-    JOURNAL,
-    OUTPUTS,
-    EvaluationConfig,
-    run_episodes,
-    write_report,
-)
+from grasp_demo.episodes import options
+from grasp_demo.episodes.options import POSE_SOURCES
 from grasp_demo.hands import HAND_CHOICES
-from perception.segmentation.mask_source import MASK_SOURCES
-from scenes import cluster
+from perception.segmentation.mask_choice import choose_masks
+from scenes import SCENE_NAMES, cluster
 from scenes.arguments import seed
 from scenes.outputs import refuse_overwrite
+from scenes.robot.names import ROBOTS
 
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m grasp_demo.evaluate", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--scene", default="ycb_table")
+    p.add_argument("--scene", default="ycb_table", choices=SCENE_NAMES)
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--pose-source", nargs="+", default=["oracle"], choices=POSE_SOURCES)
     p.add_argument("--checkpoint", type=Path)
     p.add_argument("--refiner", type=Path)
-    p.add_argument("--robot", default="embedded")
+    p.add_argument("--robot", default="embedded", choices=ROBOTS)
     p.add_argument("--hand", default="franka", choices=HAND_CHOICES)
-    second_look.add_arguments(p)
-    pose_sources.add_arguments(p)
-    p.add_argument(
-        "--masks",
-        default="learned",
-        choices=MASK_SOURCES,
-        help="the shipped segmentation network (default), its foreground named by the models "
-        "(instances: for textures it was not trained on), or the renderer's (oracle)",
-    )
+    options.add_second_look_arguments(p)
+    options.add_frame_prior_arguments(p)
+    options.add_mask_arguments(p)
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
-    add_placement_arguments(p)
+    options.add_placement_arguments(p)
+    p.add_argument(
+        "--compare-second-look",
+        action="store_true",
+        help="run each verified pose source's episodes with the second look and without it, on "
+        "the same seeds, side by side",
+    )
     p.add_argument("--max-attempts", type=int, default=3, help="grasps tried per object")
     cluster.add_arguments(p, "the episodes", "actors")
     p.add_argument("--out", type=Path, default=Path("grasp_eval"))
@@ -71,40 +64,70 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """Impossible input is refused before any worker starts (pose sources by their choices)."""
+def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> bool:
+    """Impossible input is refused before any worker starts (pose sources by their choices);
+    whether the episodes take a second look."""
     for name in ("episodes", "n_objects", "max_attempts"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
-    second_look.check_arguments(p, args.second_look, args.look_margin, args.looks)
     cluster.check_arguments(p, args.workers, args.ray)
+    look = options.second_look(
+        p,
+        args.second_look,
+        not args.no_hand_camera,
+        args.look_margin,
+        args.looks,
+        tuple(args.pose_source),
+    )
+    if args.compare_second_look and not look:
+        p.error(
+            "--compare-second-look compares the second look with none: drop "
+            "--no-second-look (and --no-hand-camera), and give a verified pose source"
+        )
+    return look
 
 
 def main(argv: list[str] | None = None) -> int:
     p = parser()
     args = p.parse_args(argv)
-    check(p, args)
+    look = check(p, args)
+    masks, why = choose_masks(args.masks, args.models)
+    # What the episodes run with loads once the arguments are read (`--help` answers at once).
+    from grasp_demo.evaluation.grasp_success import (
+        JOURNAL,
+        OUTPUTS,
+        EvaluationConfig,
+        run_episodes,
+        write_report,
+    )
+
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     if args.from_json is not None:
         saved = json.loads(args.from_json.read_text())
         episodes, command = saved["episodes"], saved["command"]
     else:
+        print(
+            f"{args.episodes} episodes from seed {args.seed}: masks {masks} ({why}), second "
+            f"look {'on' if look else 'off'}, hand {args.hand}",
+            flush=True,
+        )
         cfg = EvaluationConfig(
             episodes=args.episodes,
             seed=args.seed,
             pose_sources=tuple(args.pose_source),
             scene=args.scene,
-            n_objects=n_objects(args.placement, args.n_objects),
+            n_objects=options.n_objects(args.placement, args.n_objects),
             placement=args.placement,
             robot=args.robot,
             hand=args.hand,
             hand_camera=not args.no_hand_camera,
             frame_priors=not args.no_frame_priors,
-            second_look=args.second_look,
+            second_look=look,
+            compare_look=args.compare_second_look,
             look_margin=args.look_margin,
             looks=args.looks,
-            masks=args.masks,
+            masks=masks,
             models=args.models,
             max_attempts=args.max_attempts,
             checkpoint=args.checkpoint,

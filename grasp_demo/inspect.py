@@ -10,8 +10,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from grasp_demo.recording.reader import read_recording
-
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
@@ -19,6 +17,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("recording", type=Path)
     args = p.parse_args(argv)
+    from grasp_demo.recording.reader import read_recording
+
     try:
         rec = read_recording(args.recording)
     except (FileNotFoundError, OSError, ValueError, RuntimeError) as exc:  # rerun: not a recording

@@ -6,3 +6,11 @@ from __future__ import annotations
 
 class PerceptionError(ValueError):
     """Data, a configuration or a request that perception cannot use as given."""
+
+
+class CheckpointError(PerceptionError):
+    """A checkpoint that is missing, damaged, or of another architecture or object set."""
+
+
+class TrainingError(PerceptionError):
+    """A run that cannot start as asked: another run in its folder, too little data."""

@@ -15,10 +15,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-import torch
-
 from perception.errors import PerceptionError
-from perception.evaluation.pose_evaluation import OUTPUTS, EvalConfig, evaluate, write_outputs
 from perception.shipped import pose_weights
 from scenes.outputs import refuse_overwrite
 
@@ -90,9 +87,11 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def configs(args: argparse.Namespace) -> list[EvalConfig]:
-    """One configuration per mask source; the shipped weights when neither a checkpoint nor
+def configs(args: argparse.Namespace) -> list:
+    """One EvalConfig per mask source; the shipped weights when neither a checkpoint nor
     --icp is given."""
+    from perception.evaluation.pose_evaluation import EvalConfig
+
     checkpoint, refiner = args.checkpoint, args.refiner
     if checkpoint is None and not args.icp:
         checkpoint, shipped_refiner = pose_weights()
@@ -122,6 +121,11 @@ def configs(args: argparse.Namespace) -> list[EvalConfig]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    # What evaluation needs loads once the arguments are read (`--help` answers at once).
+    import torch
+
+    from perception.evaluation.pose_evaluation import OUTPUTS, evaluate, write_outputs
+
     outputs = OUTPUTS + (("dcm.md", "dcm.json") if args.dcm else ())
     if refuse_overwrite(args.out, outputs, args.force):
         return 2

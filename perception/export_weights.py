@@ -11,8 +11,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception.nn import checkpoint
-
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
@@ -26,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.out.exists() and not args.force:
         print(f"error: {args.out} exists; pass --force to replace it", file=sys.stderr)
         return 2
+    from perception.nn import checkpoint
+
     try:
         written = checkpoint.export(args.checkpoint, args.out, half=args.half)
     except checkpoint.CheckpointError as exc:

@@ -14,16 +14,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception.data.generation import GenerationConfig, GenerationMismatch, generate, worker_init
-from scenes import cluster
+from scenes import SCENE_NAMES, cluster
 from scenes.arguments import seed
+from scenes.errors import SceneError
+from scenes.placement_rules import PLACEMENTS, check_placement
 
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m perception.generate", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--scene", default="ycb_table")
+    p.add_argument("--scene", default="ycb_table", choices=SCENE_NAMES)
     p.add_argument("--frames", type=int, required=True)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--seed", type=seed, default=0)
@@ -33,7 +34,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--placement",
         default="drop",
-        choices=("drop", "upright", "pile", "packed"),
+        choices=PLACEMENTS,
         help="where the objects start: scattered (drop), standing apart (upright), heaped from a "
         "lifted box (pile), standing at touching distance (packed); default drop",
     )
@@ -61,7 +62,8 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def report(cfg: GenerationConfig, summary: dict) -> str:
+def report(cfg, summary: dict) -> str:
+    """The line a finished run prints: where its frames are and how fast they came."""
     rate = summary["frames_per_second"]
     return (
         f"{cfg.out}/{cfg.split}: {summary['frames']} frames "
@@ -79,16 +81,18 @@ def main(argv: list[str] | None = None) -> int:
     if not 0.0 <= args.random_textures <= 1.0:
         p.error("--random-textures is a chance: give a number from 0 to 1")
     cluster.check_arguments(p, args.workers, args.ray)
-    worker_init()
-    from scenes import SCENES, SceneError
-    from scenes.placements import check_placement
-
-    if args.scene not in SCENES:
-        p.error(f"--scene {args.scene!r} is not a scene; choose one of {', '.join(SCENES)}")
     try:
         check_placement(args.placement, args.n_objects)
     except SceneError as exc:
         p.error(str(exc))
+    from perception.data.generation import (
+        GenerationConfig,
+        GenerationMismatch,
+        generate,
+        worker_init,
+    )
+
+    worker_init()
 
     cfg = GenerationConfig(
         out=args.out,

@@ -14,8 +14,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception.data.generation import worker_init
-from perception.data.views import ViewsConfig, ViewsMismatch, generate_views
 from scenes.arguments import seed
 
 
@@ -44,8 +42,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.views < 1 or args.views_per_chunk < 1:
         p.error("--views and --views-per-chunk must be at least 1")
-    worker_init()
+    from perception.data.generation import worker_init
+    from perception.data.views import ViewsConfig, ViewsMismatch, generate_views
     from scenes import SceneError
+
+    worker_init()
 
     cfg = ViewsConfig(
         out=args.out,

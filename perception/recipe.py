@@ -6,14 +6,15 @@
 Stages, in order: data, colour, wposenet, densefusion, wposenet_refiner, densefusion_refiner,
 ablation. A long training stage runs in parts of 3,000 steps (colour 2, each network 14: a
 first round of 4 on one schedule to step 12000, a second of 6 to 30000, then a third of 4 to
-42000 on random appearances and clutter); at each part's end its weights are exported in half precision to DIR/STAGE.pt (default perception/weights/recipe,
-in the checkout: commit them, with DIR/parts.jsonl, the parts' cost), and the next part
-starts from them where RUNS no longer holds the run, on another machine say. Every command
-resumes where it stopped, so rerunning this command after a stop loses at most 100 steps
-with RUNS, at most the part under way without. On two cores run the two networks side by
-side once `colour` is done: `--only wposenet wposenet_refiner -- --threads 1` in one process,
-`--only densefusion densefusion_refiner -- --threads 1` in another. Options after `--` go to
-every `perception.train` command. `--print` prints the commands as a shell script.
+42000 on random appearances and clutter); at each part's end its weights are exported in half
+precision to DIR/STAGE.pt (default perception/weights/recipe, in the checkout: commit them,
+with DIR/parts.jsonl, the parts' cost), and the next part starts from them where RUNS no longer
+holds the run, on another machine say. Every command resumes where it stopped, so rerunning
+this command after a stop loses at most 100 steps with RUNS, at most the part under way
+without. On two cores run the two networks side by side once `colour` is done: `--only wposenet
+wposenet_refiner -- --threads 1` in one process, `--only densefusion densefusion_refiner --
+--threads 1` in another. Options after `--` go to every `perception.train` command. `--print`
+prints the commands as a shell script.
 """
 
 from __future__ import annotations
@@ -57,9 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         argv, extra = argv[: argv.index("--")], argv[argv.index("--") + 1 :]
     args = parser().parse_args(argv)
     try:
-        todo = commands(
-            args.data, args.runs, args.only, tuple(extra), args.weights, args.precision
-        )
+        todo = commands(args.data, args.runs, args.only, tuple(extra), args.weights, args.precision)
         if args.print:
             print("\n".join(c.shell() for c in todo))
             return 0

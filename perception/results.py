@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 from perception.errors import PerceptionError
-from perception.evaluation.results_report import ReportConfig, report
 from perception.shipped import WEIGHTS
 from scenes.outputs import refuse_overwrite
 
@@ -47,6 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     if refuse_overwrite(args.out, ("results.md",), args.force):
         return 2
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from perception.evaluation.results_report import ReportConfig, report
+
     cfg = ReportConfig(
         data=args.data,
         out=args.out,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from perception.nn.checkpoint import CheckpointError
+from perception.errors import CheckpointError
 
 WEIGHTS = Path(__file__).resolve().parent / "weights"
 SEGMENTATION = WEIGHTS / "segmentation.pt"

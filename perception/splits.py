@@ -13,9 +13,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception.data.generation import GenerationMismatch, worker_init
 from perception.data.splits import DEFAULT_SEED, STANDARD, render_splits, split_configs
 from perception.generate import report
+from scenes import SCENE_NAMES
 from scenes.arguments import seed
 
 
@@ -25,7 +25,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--seed", type=seed, default=DEFAULT_SEED, help="base seed")
-    p.add_argument("--scene", default="ycb_table")
+    p.add_argument("--scene", default="ycb_table", choices=SCENE_NAMES)
     p.add_argument("--models", type=Path, default=None, help="YCB-Video-layout object models")
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     p.add_argument(
@@ -36,8 +36,10 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    worker_init()
+    from perception.data.generation import GenerationMismatch, worker_init
     from scenes import SceneError
+
+    worker_init()
 
     cfgs = split_configs(
         args.out, args.seed, args.scene, args.models, args.workers, tuple(args.only or ())

@@ -16,11 +16,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception.data.pose_dataset import Augmentation
 from perception.errors import PerceptionError
-from perception.nn.registry import TRAINABLE
-from perception.training.loop import add_arguments, loop_config
-from perception.training.pose_training import PoseTrainConfig, train
+from perception.nn.architectures import TRAINABLE
+from perception.training.loop_config import add_arguments, loop_config
 
 
 def parser() -> argparse.ArgumentParser:
@@ -79,7 +77,11 @@ def _chance(text: str) -> float:
     return value
 
 
-def config(args: argparse.Namespace) -> PoseTrainConfig:
+def config(args: argparse.Namespace):
+    """The PoseTrainConfig that the options describe."""
+    from perception.data.pose_dataset import Augmentation
+    from perception.training.pose_training import PoseTrainConfig
+
     loop = loop_config(vars(args))
     return PoseTrainConfig(
         data=args.data,
@@ -110,6 +112,8 @@ def config(args: argparse.Namespace) -> PoseTrainConfig:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    from perception.training.pose_training import train
+
     try:
         train(config(args))
     except (PerceptionError, ValueError, FileNotFoundError) as exc:

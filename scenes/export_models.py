@@ -10,8 +10,6 @@ import sys
 from pathlib import Path
 
 from scenes.errors import SceneError
-from scenes.objects.object_set import ObjectSet
-from scenes.objects.ycb_layout import write_models
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,6 +20,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--objects", nargs="*", default=None, help="a subset (default: all 21)")
     p.add_argument("--force", action="store_true", help="overwrite existing model folders")
     args = p.parse_args(argv)
+    from scenes.objects.object_set import ObjectSet
+    from scenes.objects.ycb_layout import write_models
+
     objects = ObjectSet.embedded()
     try:
         names = args.objects or objects.names

@@ -10,13 +10,14 @@ import json
 import sys
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from scenes import SCENE_NAMES
 from scenes.arguments import seed
 from scenes.errors import SceneError
 from scenes.outputs import refuse_overwrite
-from scenes.placements import PLACEMENTS
+from scenes.placement_rules import PLACEMENTS
+from scenes.robot.names import ROBOTS
 
 OUTPUTS = (
     "rgb.png",
@@ -30,7 +31,7 @@ OUTPUTS = (
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m scenes.show", description=__doc__.splitlines()[0])
-    p.add_argument("--scene", default="ycb_table")
+    p.add_argument("--scene", default="ycb_table", choices=SCENE_NAMES)
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument(
         "--n-objects",
@@ -39,7 +40,7 @@ def _parser() -> argparse.ArgumentParser:
         help="objects on the table (default: 5 for drop and upright, 10 for pile and packed; "
         "at most 12 in clutter)",
     )
-    p.add_argument("--robot", default="embedded", help="embedded or menagerie")
+    p.add_argument("--robot", default="embedded", choices=ROBOTS, help="the Panda model")
     p.add_argument(
         "--models",
         type=Path,
@@ -61,6 +62,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _label(img: np.ndarray, text: str) -> np.ndarray:
+    import cv2
+
     img = img.copy()
     cv2.putText(img, text, (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2, cv2.LINE_AA)
     return img
@@ -70,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
+    import cv2
+
     from scenes import DepthNoiseModel, Randomization, build_scene
     from scenes.images import colourize_depth, colourize_segmentation
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from scenes import placements
+from scenes import placement_rules, placements
 from scenes.camera import CameraIntrinsics, add_camera, look_at
 from scenes.errors import SceneError
 from scenes.objects.mjcf import COLLISION_GROUP, add_object
@@ -217,7 +217,7 @@ def _choose_objects(
         if len(set(chosen)) != len(chosen):
             raise SceneError(f"each object appears at most once in a scene, got {chosen}")
         return chosen
-    n = placements.check_placement(config.placement, config.n_objects)
+    n = placement_rules.check_placement(config.placement, config.n_objects)
     if config.randomization.object_count is not None:
         lo, hi = config.randomization.object_count
         # A smaller object set than the range's top (five scanned objects) caps the draw; the
@@ -527,10 +527,10 @@ def build_ycb_table(
     seed: int = 0, object_set: ObjectSet | None = None, config: YcbTableConfig = YcbTableConfig()
 ) -> Scene:
     object_set = object_set or ObjectSet.embedded()
-    placements.check_placement(config.placement, config.n_objects)
+    placement_rules.check_placement(config.placement, config.n_objects)
     rng = np.random.default_rng(seed)
     problems: list[str] = []
-    clutter = config.placement in placements.CLUTTER
+    clutter = config.placement in placement_rules.CLUTTER
     attempts = config.clutter_attempts if clutter else config.max_attempts
     for _attempt in range(attempts):
         chosen = _choose_objects(object_set, config, rng)

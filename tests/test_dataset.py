@@ -84,7 +84,9 @@ def test_remixed_colours_keep_the_crops_edges_and_change_its_hues():
     colours = np.array([out[0, 7] for out in remixed])
     assert np.any(colours[:, 1] > colours[:, 0])  # some red halves are no longer red
     assert np.any(np.ptp(colours, axis=1) < 1e-6)  # and some are grey
-    np.testing.assert_array_equal(remix_colours(crop, rng), remix_colours(crop, np.random.default_rng(0)))
+    np.testing.assert_array_equal(
+        remix_colours(crop, rng), remix_colours(crop, np.random.default_rng(0))
+    )
 
 
 def test_appearance_augmentation_remixes_some_samples_colours_only(tiny_bop):

@@ -3,6 +3,7 @@ in the episodes of another evaluation."""
 
 import json
 import sys
+from dataclasses import replace
 
 import pytest
 
@@ -44,6 +45,9 @@ def test_a_stopped_evaluation_resumes_without_rerunning_finished_episodes(tmp_pa
     # The same seed, the same episode (up to the wall-clock seconds each pick took).
     assert _sim(resumed[1]) == _sim(first[1])
     assert resumed[1]["wall_seconds"] != first[1]["wall_seconds"]  # this one was run again
+    # the cut line is gone, not glued to the episode written after it
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 2 and all(json.loads(line) for line in lines)
 
 
 def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
@@ -74,6 +78,9 @@ def test_a_journal_of_another_evaluation_is_refused_by_name(tmp_path, capsys):
         (["--second-look", "--look-margin", "-0.1"], "at least 0"),
         (["--looks", "3"], "pass --second-look with them"),
         (["--second-look", "--looks", "0"], "--looks must be at least 1"),
+        (["--second-look", "--no-hand-camera"], "looks with the hand camera"),
+        (["--compare-second-look"], "give a verified pose source"),
+        (["--pose-source", "icp+verify", "--no-second-look", "--compare-second-look"], "drop"),
     ],
 )
 def test_impossible_input_is_refused_before_anything_starts(tmp_path, capsys, argv, message):
@@ -99,18 +106,29 @@ def test_an_unusable_ray_cluster_is_refused_before_anything_starts(
 
 def test_the_second_look_runs_each_verified_source_with_and_without_it_on_the_same_seeds():
     cfg = EvaluationConfig(
-        episodes=3, seed=7, pose_sources=("oracle", "icp+verify"), second_look=True
+        episodes=3,
+        seed=7,
+        pose_sources=("oracle", "icp+verify"),
+        second_look=True,
+        compare_look=True,
     )
     jobs = [(j.pose_source, j.second_look, j.seed) for j in cfg.episode_configs()]
     assert jobs == [("oracle", False, s) for s in (7, 8, 9)] + [
         ("icp+verify", look, s) for look in (False, True) for s in (7, 8, 9)
+    ]
+    alone = replace(cfg, compare_look=False)  # the default: the verified source looks
+    jobs = [(j.pose_source, j.second_look, j.seed) for j in alone.episode_configs()]
+    assert jobs == [("oracle", False, s) for s in (7, 8, 9)] + [
+        ("icp+verify", True, s) for s in (7, 8, 9)
     ]
     assert label({"pose_source": "icp+verify", "second_look": True}) == "icp+verify + second look"
     assert label({"pose_source": "oracle"}) == "oracle"  # journals from before the option
 
 
 def test_a_look_margin_is_part_of_the_episodes_it_ran(tmp_path):
-    cfg = EvaluationConfig(episodes=1, pose_sources=("icp+verify",), second_look=True)
+    cfg = EvaluationConfig(
+        episodes=1, pose_sources=("icp+verify",), second_look=True, compare_look=True
+    )
     plain, looked = (j.plain() for j in cfg.episode_configs())
     assert "look_margin" not in plain and looked["look_margin"] == MEAN_MARGIN
     old = {k: v for k, v in looked.items() if k != "look_margin"}  # the one view's, before
@@ -118,9 +136,7 @@ def test_a_look_margin_is_part_of_the_episodes_it_ran(tmp_path):
     journal.write_text(json.dumps({"config": old}) + "\n")
     with pytest.raises(ValueError, match="another evaluation"):
         read_journal(journal, cfg.episode_configs())
-    other = EvaluationConfig(
-        episodes=1, pose_sources=("icp+verify",), second_look=True, look_margin=0.2
-    )
+    other = replace(cfg, look_margin=0.2)
     plain, looked = (j.plain() for j in other.episode_configs())
     assert "look_margin" not in plain and looked["look_margin"] == 0.2
     # A journal of the default margin is another evaluation's.

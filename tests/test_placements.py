@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from scenes import SceneError, build_scene
-from scenes.placements import DEFAULT_OBJECTS, MAX_OBJECTS, check_placement
+from scenes.placement_rules import DEFAULT_OBJECTS, MAX_OBJECTS, check_placement
 from scenes.ycb_table import PILE_BOX, TABLE_TOP
 
 

@@ -36,8 +36,10 @@ def test_run_prints_outcomes_and_writes_a_recording(tmp_path, capsys):
 
 
 def test_bad_input_is_named(tmp_path, capsys):
-    assert run_main(["--scene", "kitchen", "--no-record"]) == 2
-    assert "unknown scene" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        run_main(["--scene", "kitchen", "--no-record"])
+    assert e.value.code == 2
+    assert "argument --scene: invalid choice: 'kitchen'" in capsys.readouterr().err
     assert run_main(["--target", "999_teapot", "--no-record"]) == 2
     assert "999_teapot" in capsys.readouterr().err
     missing = tmp_path / "nowhere.pt"

@@ -2,6 +2,7 @@ import json
 
 import cv2
 import numpy as np
+import pytest
 
 from scenes.export_models import main as export_main
 from scenes.show import OUTPUTS
@@ -29,8 +30,10 @@ def test_show_never_overwrites(tmp_path, capsys):
 
 
 def test_show_reports_bad_input_without_a_traceback(tmp_path, capsys):
-    assert show_main(["--scene", "kitchen", "--out", str(tmp_path)]) == 2
-    assert "unknown scene" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        show_main(["--scene", "kitchen", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    assert "argument --scene: invalid choice: 'kitchen'" in capsys.readouterr().err
     assert show_main(["--models", str(tmp_path / "none"), "--out", str(tmp_path)]) == 2
     assert "does not exist" in capsys.readouterr().err
 

@@ -39,7 +39,7 @@ from perception.geometry import metrics
 from perception.verification import multiview
 from perception.verification.score import Observation
 from scenes import build_scene
-from scenes.placements import CLUTTER
+from scenes.placement_rules import CLUTTER
 from scenes.profiling import phase
 from scenes.robot import names
 from scenes.scene import Scene

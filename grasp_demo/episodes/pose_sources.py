@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from grasp_demo.episodes.options import POSE_SOURCES
 from perception.geometry.icp import PointToPlaneIcp
-from perception.segmentation.mask_source import MASK_SOURCES, oracle_masks
+from perception.segmentation.mask_choice import MASK_SOURCES
+from perception.segmentation.mask_source import oracle_masks
 from scenes.frame import Frame
 from scenes.profiling import timed
 from scenes.scene import Scene
 
-POSE_SOURCES = ("oracle", "icp", "wposenet", "wposenet+icp", "wposenet+verify", "icp+verify")
-DEFAULT_POSE_SOURCE = "wposenet+verify"
 MIN_POINTS = 50
 ICP_POINTS = 400  # fix a rigid pose as well as thousands do, at a tenth of the cost
 
@@ -72,16 +72,6 @@ class Masks:
         if self._net is None:
             return oracle_masks(frame), {}
         return self._net.masks(frame.rgb, frame.depth, frame.K)
-
-
-def add_arguments(p) -> None:
-    """`--no-frame-priors`, for the commands that run episodes."""
-    p.add_argument(
-        "--no-frame-priors",
-        action="store_true",
-        help="verify every object with the full search in every frame, instead of from its "
-        "last verification where it has not moved",
-    )
 
 
 class PoseSource:

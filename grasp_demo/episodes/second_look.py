@@ -13,63 +13,19 @@ reachable without coming near the table or an object; none is worth the trip bel
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from grasp_demo.episodes.options import LOOKS
 from perception.verification.verifier import VerifierConfig
 from scenes.camera import CameraIntrinsics, look_at
 
 # The default margin after a look, as an episode's configuration records it: the one view's over
 # the square root of the views (perception.verification.multiview.mean_margin)
 MEAN_MARGIN = f"{VerifierConfig.margin:g}/sqrt(views)"
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """`--second-look` and `--no-hand-camera`, for the commands that run episodes."""
-    p.add_argument(
-        "--second-look",
-        action="store_true",
-        help="where a target's verified pose is ambiguous, look again with the hand camera from "
-        "the view that tells the rival poses apart, and verify against both views",
-    )
-    p.add_argument(
-        "--look-margin",
-        type=float,
-        metavar="M",
-        help="the score margin over the views (their mean score) above which a pose looked at "
-        "again is confident (default: the one view's 0.3 over the square root of the number of "
-        "views; the evaluation reports what others give)",
-    )
-    p.add_argument(
-        "--looks",
-        type=int,
-        default=SecondLookConfig.looks,
-        metavar="N",
-        help="views the hand camera takes at most while a pose stays ambiguous (default "
-        f"{SecondLookConfig.looks})",
-    )
-    p.add_argument(
-        "--no-hand-camera",
-        action="store_true",
-        help="the Panda without the RGB-D camera on its flange (as before it was mounted)",
-    )
-
-
-def check_arguments(
-    p: argparse.ArgumentParser, look: bool, margin: float | None, looks: int
-) -> None:
-    """A margin or a number of views without the look they are for, a negative margin or no
-    view at all is refused."""
-    if looks < 1:
-        p.error(f"--looks must be at least 1, got {looks}")
-    if not look and (margin is not None or looks != SecondLookConfig.looks):
-        p.error("--look-margin and --looks are the second look's: pass --second-look with them")
-    if margin is not None and margin < 0:
-        p.error(f"--look-margin is a difference of scores, at least 0; got {margin}")
 
 
 @dataclass(frozen=True)
@@ -85,7 +41,7 @@ class SecondLookConfig:
     # before left; a view whose camera is within `apart` metres of one taken is not taken again.
     # Two, chosen on validation seeds 5000-5149 (docs/grasping.md): the share of targets still
     # ambiguous when planned 15.0% with one, 12.7% with two, against 25.6% without a look.
-    looks: int = 2
+    looks: int = LOOKS
     apart: float = 0.05
     # The score margin (of the mean over the views) above which the pose is confident; None:
     # the one view's (0.3) over the square root of the number of views

@@ -55,7 +55,9 @@ class EvaluationConfig:
     hand: str = "franka"
     hand_camera: bool = True
     frame_priors: bool = True  # verification from each object's last one (EpisodeConfig's)
-    second_look: bool = False
+    second_look: bool = False  # the verified sources' episodes look again where ambiguous
+    # ... and run once without the look as well, on the same seeds (rows side by side)
+    compare_look: bool = False
     look_margin: float | None = None  # the margin over the views (None: mean_margin's)
     looks: int = SecondLookConfig.looks  # the hand camera's views at most, per ambiguous pose
     masks: str = "learned"
@@ -68,8 +70,8 @@ class EvaluationConfig:
     progress: bool = True
 
     def episode_configs(self) -> list[EpisodeConfig]:
-        """Every episode to run: each seed under every pose source, and with `second_look` each
-        verified source both without the look and with it, on the same seeds."""
+        """Every episode to run: each seed under every pose source, a verified source's with
+        the look where `second_look` (and also without it where `compare_look`)."""
         return [
             EpisodeConfig(
                 scene=self.scene,
@@ -90,9 +92,14 @@ class EvaluationConfig:
                 max_attempts=self.max_attempts,
             )
             for source in self.pose_sources
-            for look in ((False, True) if self.second_look and "verify" in source else (False,))
+            for look in self._looks(source)
             for k in range(self.episodes)
         ]
+
+    def _looks(self, source: str) -> tuple[bool, ...]:
+        if not (self.second_look and "verify" in source):
+            return (False,)
+        return (False, True) if self.compare_look else (True,)
 
 
 def label(config: dict) -> str:
@@ -132,6 +139,19 @@ def read_journal(journal: Path, jobs: list[EpisodeConfig]) -> dict[str, dict]:
     return done
 
 
+def drop_cut_line(journal: Path) -> None:
+    """Truncate the journal after its last whole line: a stop in the middle of a write leaves
+    a line cut short, which the episodes appended next would otherwise be glued onto."""
+    if not journal.exists():
+        return
+    data = journal.read_bytes()
+    keep = data.rfind(b"\n") + 1  # 0 where not even one line is whole
+    if keep < len(data):
+        with journal.open("r+b") as f:
+            f.truncate(keep)
+            os.fsync(f.fileno())
+
+
 def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dict]:
     """Every episode's summary, in parallel processes or on Ray actors (`episode_worker`),
     sorted by pose source and seed. With a `journal` (a JSON-lines file) each finished episode
@@ -142,6 +162,8 @@ def run_episodes(cfg: EvaluationConfig, journal: Path | None = None) -> list[dic
     jobs = cfg.episode_configs()
     keys = [_key(job.plain()) for job in jobs]
     done = read_journal(journal, jobs) if journal is not None else {}
+    if journal is not None:
+        drop_cut_line(journal)
     todo = [job for job, key in zip(jobs, keys, strict=True) if key not in done]
     if done and cfg.progress:
         print(f"resuming: {len(done)} of {len(jobs)} episodes already in {journal}")

@@ -34,7 +34,8 @@ import trimesh
 
 from grasp_demo.recording.columns import ColumnBuffer
 from grasp_demo.recording.layout import HAND_IMAGE, blueprint
-from grasp_demo.recording.sinks import RecordingOptions, open_stream
+from grasp_demo.recording.options import RecordingOptions
+from grasp_demo.recording.sinks import open_stream
 from scenes.frame import Frame
 from scenes.geom_meshes import GeomMesh, body_meshes
 from scenes.objects.model import ObjectModel

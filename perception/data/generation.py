@@ -68,7 +68,7 @@ def _render_one(job: tuple) -> tuple[int, dict[str, bytes], dict]:
     scene, seed, index, randomize, models, textures, placement, n_objects = job
     from perception.data import bop
     from scenes import Randomization, build_scene
-    from scenes.placements import CLUTTER
+    from scenes.placement_rules import CLUTTER
 
     rand = Randomization.full() if randomize else Randomization()
     rand = dataclasses.replace(rand, textures=textures)

@@ -14,28 +14,11 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, Dataset
 
+from perception.data.augmentation import DEFAULT_AUGMENTATION, Augmentation, remix_colours
 from perception.data.bop import BopModel, BopSplit, read_models
 from perception.data.crops import DEFAULT_CROP, CropCache, CropConfig, MaskPredictor
 from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
 from perception.data.views import chunk_folders, is_views_split
-
-
-@dataclass(frozen=True)
-class Augmentation:
-    colour: float = 0.25  # brightness / contrast / per-channel gain jitter
-    translation: float = 0.02  # metres, uniform per axis, added to cloud and target alike
-    depth_noise: float = 0.002  # metres, std. dev. along the viewing ray
-    occluder: float = 0.3  # probability of an occluding rectangle over part of the crop
-    # Probability that a sample's colours are remixed (channels permuted and mixed, hue turned,
-    # or grey), so that an object's identity and turn cannot rest on its texture's colours alone.
-    appearance: float = 0.0
-
-    @classmethod
-    def none(cls) -> Augmentation:
-        return cls(colour=0.0, translation=0.0, depth_noise=0.0, occluder=0.0, appearance=0.0)
-
-
-DEFAULT_AUGMENTATION = Augmentation()
 
 
 @dataclass(frozen=True)
@@ -194,19 +177,6 @@ def _rescale(crop: np.ndarray, choose: np.ndarray, size: int) -> tuple[np.ndarra
     v = ((choose // old + 0.5) * size / old).astype(np.int64)
     u = ((choose % old + 0.5) * size / old).astype(np.int64)
     return small, np.clip(v, 0, size - 1) * size + np.clip(u, 0, size - 1)
-
-
-def remix_colours(crop: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """The (H, W, 3) crop in [0, 1] with its colours remixed: grey with chance 1/4, else its
-    channels permuted and mixed by a random stochastic matrix (each output a blend led by one
-    input channel), which keeps the crop's shading and edges and changes its hues."""
-    if rng.random() < 0.25:
-        grey = crop @ np.array([0.299, 0.587, 0.114], np.float32)
-        return np.repeat(grey[..., None], 3, axis=2)
-    mix = rng.dirichlet(np.full(3, 0.5), size=3).astype(np.float32)
-    mix[np.arange(3), rng.permutation(3)] += 1.0
-    mix /= mix.sum(axis=1, keepdims=True)
-    return np.clip(crop @ mix.T, 0, 1)
 
 
 class JoinedDataset(ConcatDataset):

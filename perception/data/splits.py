@@ -11,8 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from perception.data.generation import GenerationConfig, generate
+if TYPE_CHECKING:  # the renderer loads when splits are made, not when the command starts
+    from perception.data.generation import GenerationConfig
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,8 @@ def split_configs(
     only: tuple[str, ...] = (),
 ) -> list[GenerationConfig]:
     """The generation of each standard split (or of those in `only`), each from its own seed."""
+    from perception.data.generation import GenerationConfig
+
     return [
         GenerationConfig(
             out=out,
@@ -62,4 +66,6 @@ def split_configs(
 
 def render_splits(cfgs: list[GenerationConfig]) -> list[dict]:
     """Render (or resume) each split; their summaries."""
+    from perception.data.generation import generate
+
     return [generate(c) for c in cfgs]

@@ -21,7 +21,7 @@ from perception.evaluation import pose_evaluation as evaluate
 from perception.evaluation.pose_evaluation import EvalConfig, confidence_lines, run_methods
 from perception.evaluation.verified_evaluation import ICP_VERIFIED
 from perception.nn import checkpoint
-from perception.segmentation.guided_filter import DEFAULT as DEFAULT_GUIDED
+from perception.segmentation.guided_settings import DEFAULT as DEFAULT_GUIDED
 from perception.segmentation.mask_source import pipeline_key
 from perception.shipped import SEGMENTATION as SHIPPED_SEGMENTATION
 from perception.shipped import WEIGHTS

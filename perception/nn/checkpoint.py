@@ -9,13 +9,9 @@ from pathlib import Path
 
 import torch
 
-from perception.errors import PerceptionError
+from perception.errors import CheckpointError
 
 FORMAT = "wposenet-grasp/1"
-
-
-class CheckpointError(PerceptionError):
-    """A checkpoint that is missing, damaged, or of another architecture or object set."""
 
 
 def save(path: Path, payload: dict) -> None:

@@ -10,6 +10,7 @@ import torch
 from torch import nn
 
 from perception.nn import checkpoint
+from perception.nn.architectures import ESTIMATORS, TRAINABLE  # noqa: F401  (re-exported)
 from perception.nn.colour_coordinates import ColourCoordinates, ColourCoordinatesConfig
 from perception.nn.densefusion import DenseFusion, DenseFusionConfig
 from perception.nn.encoder import EncoderConfig
@@ -25,8 +26,6 @@ ARCHITECTURES = {
     "colour_coordinates": (ColourCoordinates, ColourCoordinatesConfig),
     SegNet.architecture: (SegNet, SegNetConfig),
 }
-ESTIMATORS = ("wposenet", "densefusion")
-TRAINABLE = (*ESTIMATORS, "colour_coordinates")  # --model of perception.train
 
 
 def config_to_dict(cfg) -> dict:

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from perception.errors import PerceptionError
-from perception.segmentation import guided_filter
+from perception.segmentation import guided_settings
 
 BANDS = 4  # distances 1, 2, 3 and 4 or more pixels
 
@@ -50,7 +50,7 @@ class ErrorAnalysisConfig:
     frames: int = 60  # frames showing the object
     min_pixels: int = 500  # frames where it is smaller are skipped
     checkpoint: Path | None = None  # default: the shipped weights
-    guided: guided_filter.GuidedRefinement | None = guided_filter.DEFAULT
+    guided: guided_settings.GuidedRefinement | None = guided_settings.DEFAULT
     progress: bool = True
 
 

@@ -11,10 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from perception.data.bop import atomic_write_json
 from perception.errors import PerceptionError
-from perception.segmentation import guided_filter
-from perception.segmentation.error_analysis import ErrorAnalysisConfig, analyse, describe
+from perception.segmentation import guided_settings
 from scenes.outputs import refuse_overwrite
 
 
@@ -30,7 +28,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped weights")
     p.add_argument("--out", type=Path, default=None, help="also write the numbers as JSON")
     p.add_argument("--force", action="store_true", help="replace an earlier --out file")
-    guided_filter.add_arguments(p)
+    guided_settings.add_arguments(p)
     return p
 
 
@@ -38,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.out and refuse_overwrite(args.out.parent, (args.out.name,), args.force):
         return 2
+    from perception.data.bop import atomic_write_json
+    from perception.segmentation.error_analysis import ErrorAnalysisConfig, analyse, describe
+
     cfg = ErrorAnalysisConfig(
         data=args.data,
         object=args.object,
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         frames=args.frames,
         min_pixels=args.min_pixels,
         checkpoint=args.checkpoint,
-        guided=guided_filter.from_options(
+        guided=guided_settings.from_options(
             args.no_guided_filter, args.guided_radius, args.guided_eps
         ),
     )

@@ -10,11 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
-import torch
-
 from perception.errors import PerceptionError
-from perception.segmentation import guided_filter
-from perception.segmentation.evaluation import OUTPUTS, SegEvalConfig, evaluate, write_outputs
+from perception.segmentation import guided_settings
 from perception.shipped import SEGMENTATION_APPEARANCE
 from scenes.outputs import refuse_overwrite
 
@@ -48,12 +45,16 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, default=Path("eval_segmentation"))
     p.add_argument("--force", action="store_true")
-    guided_filter.add_arguments(p)
+    guided_settings.add_arguments(p)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    import torch
+
+    from perception.segmentation.evaluation import OUTPUTS, SegEvalConfig, evaluate, write_outputs
+
     if refuse_overwrite(args.out, OUTPUTS, args.force):
         return 2
     torch.set_flush_denormal(True)
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         pose_check=args.pose_check,
         masks=args.masks,
         foreground=args.foreground,
-        guided=guided_filter.from_options(
+        guided=guided_settings.from_options(
             args.no_guided_filter, args.guided_radius, args.guided_eps
         ),
     )

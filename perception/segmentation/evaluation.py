@@ -19,7 +19,7 @@ import numpy as np
 from perception.data.bop import BopSplit, read_models
 from perception.geometry import metrics
 from perception.geometry.icp import PointToPlaneIcp
-from perception.segmentation import guided_filter
+from perception.segmentation import guided_settings
 from perception.segmentation.data import label_map
 from perception.segmentation.mask_source import LearnedMasks
 from perception.segmentation.postprocess import instances_from_labels
@@ -43,7 +43,7 @@ class SegEvalConfig:
     split: str = "test"
     checkpoint: Path | None = None  # default: the shipped weights
     pose_check: int = 100  # images on which poses from learned and true masks are compared
-    guided: guided_filter.GuidedRefinement | None = guided_filter.DEFAULT
+    guided: guided_settings.GuidedRefinement | None = guided_settings.DEFAULT
     progress: bool = True
     # "learned": the network's classes; "instances": its foreground named by the data set's
     # models (`perception.segmentation.instances`)

@@ -14,13 +14,13 @@ import torch.nn.functional as F
 from perception.nn import checkpoint, registry
 from perception.nn.segnet import SegNet
 from perception.segmentation.data import depth_to_network, normalise, to_network
-from perception.segmentation.guided_filter import DEFAULT, GuidedRefinement, refine_labels
+from perception.segmentation.guided_filter import refine_labels
+from perception.segmentation.guided_settings import DEFAULT, GuidedRefinement
 from perception.segmentation.postprocess import Detections, instances_from_labels
 from perception.shipped import SEGMENTATION
 
 # "instances": the network's foreground named by the scene's models (`instances.py`), for
 # appearances the network was not trained on
-MASK_SOURCES = ("learned", "instances", "oracle")
 # Bumped when the same weights give other masks (2: maps of top-left-trained networks shifted
 # back half a camera pixel; 3: outlines refined by the guided filter), so that evaluations
 # cached by the weights' digest are redone.

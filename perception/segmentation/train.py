@@ -16,8 +16,7 @@ import sys
 from pathlib import Path
 
 from perception.errors import PerceptionError
-from perception.segmentation.training import SegTrainConfig, train
-from perception.training.loop import add_arguments, loop_config
+from perception.training.loop_config import add_arguments, loop_config
 
 
 def parser() -> argparse.ArgumentParser:
@@ -55,7 +54,10 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def config(args: argparse.Namespace) -> SegTrainConfig:
+def config(args: argparse.Namespace):
+    """The SegTrainConfig that the options describe."""
+    from perception.segmentation.training import SegTrainConfig
+
     loop = loop_config(vars(args))
     return SegTrainConfig(
         data=args.data,
@@ -70,8 +72,11 @@ def config(args: argparse.Namespace) -> SegTrainConfig:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    from perception.segmentation.training import train
+
     try:
-        train(config(parser().parse_args(argv)))
+        train(config(args))
     except (PerceptionError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -12,10 +12,8 @@ import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from perception.data.crops import CropConfig
-from perception.data.pose_dataset import PoseDataset, SampleConfig
-from perception.training.loop import LoopConfig
-from perception.training.pose_training import PoseTrainConfig
+from perception.training.loop_config import LoopConfig
+from perception.training.pose_config import PoseTrainConfig
 
 ENCODINGS = ("els", "con", "lrbp")
 # Six objects of different shapes, sizes and textures; the report names them.
@@ -88,6 +86,9 @@ def _train(run: PoseTrainConfig) -> str | None:
 
 def run_ablation(cfg: AblationConfig) -> dict[Path, str | None]:
     """Train (or resume) the six variants; run folder -> None when done, else the error."""
+    from perception.data.crops import CropConfig
+    from perception.data.pose_dataset import PoseDataset, SampleConfig
+
     runs = variants(cfg)
     crop = CropConfig(crop=runs[0].crop)
     splits = [*runs[0].split.split("+"), runs[0].val_split]

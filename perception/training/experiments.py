@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.data.bop import atomic_write_json
+from perception.errors import TrainingError
 from perception.training.ablation import DEFAULT_OBJECTS
-from perception.training.loop import LoopConfig, TrainingError
-from perception.training.pose_training import PoseTrainConfig
+from perception.training.loop_config import LoopConfig
+from perception.training.pose_config import PoseTrainConfig
 
 
 @dataclass(frozen=True)
@@ -207,6 +207,8 @@ def report(cfg: ExperimentConfig, out: Path) -> dict:
         elif e.name in earlier:
             rows[e.name] = {**earlier[e.name], "earlier": True}
     rows |= {name: {**r, "earlier": True} for name, r in earlier.items() if name not in rows}
+    from perception.data.bop import atomic_write_json
+
     atomic_write_json(out / "experiments.json", {**_settings(cfg), "runs": rows})
     (out / "experiments.md").write_text(_markdown(cfg, rows))
     _plot(rows, out / "experiments.png")

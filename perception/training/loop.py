@@ -7,107 +7,21 @@ runs it. Under `torchrun` every process runs the loop; rank 0 validates, logs an
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import torch
 from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler
 
-from perception.errors import PerceptionError
+from perception.errors import TrainingError
 from perception.nn import checkpoint
 from perception.training import distributed
+from perception.training.loop_config import LoopConfig
 from perception.training.run_log import RunLog
-from scenes.arguments import seed
-
-
-class TrainingError(PerceptionError):
-    """A run that cannot start as asked: another run in its folder, too little data."""
-
-
-@dataclass(frozen=True)
-class LoopConfig:
-    """What every training run has, whatever it trains."""
-
-    out: Path  # the run folder: last.pt, best.pt, log.jsonl, curves.png, run.json
-    steps: int  # optimisation steps in all; the cosine schedule ends there
-    batch: int  # samples per step and process
-    lr: float
-    seed: int = 0
-    time_budget: float | None = None  # seconds; stop (and save) once spent
-    eval_every: int = 500
-    # Steps between writes of last.pt alone (besides every evaluation's), so that a stopped
-    # run loses at most this many steps; 0: at evaluations only.
-    save_every: int = 100
-    log_every: int = 25
-    bf16: bool = False  # bf16 autocast (CPUs with AMX, GPUs)
-    workers: int = 0  # DataLoader worker processes
-    threads: int | None = None  # CPU threads per process (default: an equal share)
-    quiet: bool = False
-    # One part of a long run: stop at this step, the schedule still running to `steps`.
-    stop_at: int | None = None
-    # Where OUT holds no run: go on from these weights (the previous part's export, with its
-    # step) with a new optimiser, its learning rate warmed up over `warmup` steps.
-    continue_from: Path | None = None
-    warmup: int = 200
-
-
-def add_arguments(
-    p: argparse.ArgumentParser, *, steps: int, batch: int, lr: float, eval_every: int
-) -> None:
-    """The loop's command-line options, with a trainer's defaults (for `loop_config`)."""
-    p.add_argument("--steps", type=int, default=steps, help="optimisation steps in all")
-    p.add_argument("--time-budget", type=float, default=None, help="stop after this many seconds")
-    p.add_argument("--batch", type=int, default=batch, help="samples per step and process")
-    p.add_argument("--lr", type=float, default=lr)
-    p.add_argument("--eval-every", type=int, default=eval_every)
-    p.add_argument(
-        "--save-every",
-        type=int,
-        default=LoopConfig.save_every,
-        help="steps between writes of last.pt besides the evaluations' (0: at evaluations only)",
-    )
-    p.add_argument("--log-every", type=int, default=25)
-    p.add_argument("--seed", type=seed, default=0)
-    p.add_argument("--bf16", action="store_true", help="bf16 autocast (CPUs with AMX, GPUs)")
-    p.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
-    p.add_argument(
-        "--threads",
-        type=int,
-        default=None,
-        help="CPU threads per process (default: the cores shared among the processes)",
-    )
-    p.add_argument("--quiet", action="store_true")
-    p.add_argument(
-        "--stop-at",
-        type=int,
-        default=None,
-        help="end this part of the run at this step; the schedule still runs to --steps",
-    )
-    p.add_argument(
-        "--continue-from",
-        type=Path,
-        default=None,
-        help="where OUT holds no run, go on from these exported weights at their step (the "
-        "previous part of a split run), with a new optimiser",
-    )
-    p.add_argument(
-        "--warmup",
-        type=int,
-        default=LoopConfig.warmup,
-        help="warm-up steps after --continue-from",
-    )
-
-
-def loop_config(options: Mapping[str, Any]) -> LoopConfig:
-    """The LoopConfig that the options of `add_arguments` (and `out`) describe."""
-    return LoopConfig(**{f.name: options[f.name] for f in fields(LoopConfig)})
 
 
 class TrainingTask(ABC):
@@ -210,6 +124,8 @@ class _State:
                 "optimizer": self.opt.state_dict(),
                 "step": self.step,
                 "since": self.since,
+                # torch's global generator, so that a resumed run draws what this one would
+                "rng": torch.get_rng_state(),
                 "history": self.log.history,
                 "best": self.log.best,
                 **self.task.extra_state(),
@@ -248,6 +164,8 @@ def _start(task: TrainingTask, cfg: LoopConfig, device: torch.device) -> _State:
         net.load_state_dict(saved["model"])
         opt.load_state_dict(saved["optimizer"])
         state.step, state.since = saved["step"], saved.get("since")
+        if "rng" in saved:
+            torch.set_rng_state(saved["rng"])
         state.log = RunLog(cfg.out, saved["history"], saved.get("best", -1.0))
         task.load_extra_state(saved)
     elif init is not None:
@@ -257,12 +175,16 @@ def _start(task: TrainingTask, cfg: LoopConfig, device: torch.device) -> _State:
     return state
 
 
-def _sampler(ds: Dataset, cfg: LoopConfig, epoch: int, world: int):
+def _sampler(ds: Dataset, cfg: LoopConfig, epoch: int, world: int, start: int = 0):
+    """The epoch's shuffled order (this process's share of it under DDP), from its `start`-th
+    sample: a run resumed part-way through an epoch takes the samples the run it resumes would
+    have taken next, not the epoch's first again."""
     if world > 1:
         sampler = DistributedSampler(ds, seed=cfg.seed)
         sampler.set_epoch(epoch)
-        return sampler
-    return RandomSampler(ds, generator=torch.Generator().manual_seed(cfg.seed + epoch))
+    else:
+        sampler = RandomSampler(ds, generator=torch.Generator().manual_seed(cfg.seed + epoch))
+    return list(sampler)[start:] if start else sampler
 
 
 class _Progress:
@@ -345,7 +267,9 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
     if rank == 0:
         (cfg.out / "run.json").write_text(json.dumps(st.run, indent=1))
     progress = _Progress(cfg, task.unit, world)
-    epoch = st.step // max(1, len(ds) // (cfg.batch * world))  # a resumed run goes on, not over
+    # A resumed run goes on where it stopped: in its epoch, past the batches already taken.
+    per_epoch = max(1, len(ds) // (cfg.batch * world))
+    epoch, taken = divmod(st.step, per_epoch)
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.bf16)
     st.net.train()
     done = st.step >= _end(cfg)
@@ -354,10 +278,13 @@ def train(task: TrainingTask, cfg: LoopConfig) -> dict:
         loader = DataLoader(
             ds,
             batch_size=cfg.batch,
-            sampler=_sampler(ds, cfg, epoch, world),
+            sampler=_sampler(ds, cfg, epoch, world, taken * cfg.batch),
             drop_last=True,
             num_workers=cfg.workers,
+            # its own generator: making the loader draws nothing from torch's global one
+            generator=torch.Generator().manual_seed(cfg.seed + epoch),
         )
+        taken = 0
         for batch in loader:
             task.begin_step(st.step)
             st.set_lr()

@@ -3,7 +3,6 @@ pose trainer's loss and validation, run by the shared loop (`perception.training
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,66 +24,9 @@ from perception.nn.encoder import EncoderConfig
 from perception.nn.rotation import quaternion_to_matrix
 from perception.training import losses
 from perception.training.curves import plot_run
-from perception.training.loop import LoopConfig, TrainingError, TrainingTask
+from perception.training.loop import TrainingError, TrainingTask
 from perception.training.loop import train as run_loop
-
-
-@dataclass(frozen=True)
-class PoseTrainConfig:
-    """One pose training run: what is trained, on what, and how (`loop` holds the schedule)."""
-
-    data: Path
-    loop: LoopConfig
-    split: str = "train"  # or several joined by "+": "train+views"
-    val_split: str = "val"  # chooses best.pt ("" for none)
-    stage: str = "estimator"  # or "refiner" (on the frozen `estimator`)
-    model: str = "wposenet"  # or "densefusion", "colour_coordinates"
-    # A colour_coordinates checkpoint whose PSPNet starts the colour encoder (W-PoseNet's or
-    # the DenseFusion baseline's: the same PixelEncoder).
-    init_colour: Path | None = None
-    estimator: Path | None = None
-    pair_encoding: str = "lrbp"  # or "els", "con"
-    dcm: bool = True
-    lambda_dcm: float = 1.0
-    # Steps at the start that train the DCM head alone (no pose loss): the per-pixel model
-    # coordinates, a dense and local signal, learn first.
-    dcm_first: int = 0
-    rotation: str = "quaternion"  # or "6d" (W-PoseNet)
-    allocentric: bool = False  # W-PoseNet regresses the rotation relative to the viewing ray
-    width: float = 0.5  # ResNet-18 width multiplier
-    crop: int = 96
-    points: int = 500
-    model_points: int = 500
-    refine_iterations: int = 2
-    objects: tuple[int, ...] = ()  # BOP obj_ids (default: all)
-    val_samples: int = 400
-    cache: Path | None = None  # where decoded crops are kept (default DATA/cache)
-    augmentation: Augmentation = field(default_factory=Augmentation)
-
-    def __post_init__(self) -> None:
-        if self.dcm_first and not (self.dcm and self.model == "wposenet"):
-            raise TrainingError("dcm_first needs W-PoseNet with its DCM head")
-        if self.crop % 8:
-            raise TrainingError(f"the crop must be a multiple of 8, got {self.crop}")
-        if self.stage not in ("estimator", "refiner"):
-            raise TrainingError(f"stage must be 'estimator' or 'refiner', got {self.stage!r}")
-        if self.model not in registry.TRAINABLE:
-            raise TrainingError(f"model must be one of {registry.TRAINABLE}, got {self.model!r}")
-        if self.init_colour is not None and (
-            self.stage != "estimator" or self.model not in ("wposenet", "densefusion")
-        ):
-            raise TrainingError(
-                "--init-colour initialises the colour encoder of W-PoseNet or the DenseFusion"
-                " baseline, not of the colour network itself or the refiner"
-            )
-        if self.stage == "refiner" and self.estimator is None:
-            raise TrainingError(
-                "the refiner stage needs a frozen estimator: --estimator CHECKPOINT"
-            )
-
-    @property
-    def architecture(self) -> str:
-        return "refiner" if self.stage == "refiner" else self.model
+from perception.training.pose_config import PoseTrainConfig
 
 
 def _spread(ds: JoinedDataset, n: int) -> Dataset:
@@ -348,8 +290,14 @@ class PoseTask(TrainingTask):
         # Several validation splits (`val+val_pile`) are scored as one.
         vals = [v for v in (self.cfg.val_split or "").split("+") if v]
         if vals and all((self.cfg.data / v).is_dir() for v in vals) and rank == 0:
-            val_parts = [self._data(v, EVALUATION.augmentation, not self.cfg.loop.quiet) for v in vals]
-            val_ds = val_parts[0] if len(val_parts) == 1 else _spread(JoinedDataset(val_parts), self.cfg.val_samples)
+            val_parts = [
+                self._data(v, EVALUATION.augmentation, not self.cfg.loop.quiet) for v in vals
+            ]
+            val_ds = (
+                val_parts[0]
+                if len(val_parts) == 1
+                else _spread(JoinedDataset(val_parts), self.cfg.val_samples)
+            )
             self.val_loader = DataLoader(val_ds, batch_size=self.cfg.loop.batch, shuffle=False)
         return ds
 

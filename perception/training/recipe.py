@@ -16,10 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-
-from perception.nn import checkpoint
-from perception.training.loop import TrainingError
+from perception.errors import TrainingError
 from perception.training.precision import native_bf16, precision_of
 from scenes.machine import cpu_name
 
@@ -46,7 +43,10 @@ DATA = (
         "--out {data} --split train_packed --seed 130 --frames 250 --placement packed "
         "--random-textures 0.5",
     ),
-    ("perception.generate", "--out {data} --split val_pile --seed 210 --frames 40 --placement pile"),
+    (
+        "perception.generate",
+        "--out {data} --split val_pile --seed 210 --frames 40 --placement pile",
+    ),
     (
         "perception.generate",
         "--out {data} --split test_pile --seed 700 --frames 100 --placement pile",
@@ -234,6 +234,8 @@ def progress(stage: str, weights: Path = PROGRESS) -> int:
     """The step a training stage's kept weights reached (0: none yet, or made from inputs other
     than the finished weights of the stages it needs, say a refiner for an estimator's earlier
     round)."""
+    from perception.nn import checkpoint
+
     path = weights / f"{stage}.pt"
     if not path.exists():
         return 0
@@ -292,6 +294,10 @@ def run(command: Command, log=print) -> None:
 
 def _keep(command: Command, last: Path, weights: Path, seconds: float, log) -> None:
     """Export the part's weights (half precision) into the progress folder, and log its cost."""
+    import torch
+
+    from perception.nn import checkpoint
+
     before = progress(command.stage, weights)
     target = weights / f"{command.stage}.pt"
     written = checkpoint.export(last, target, half=True)

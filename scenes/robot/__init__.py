@@ -1,31 +1,18 @@
-"""The Franka Panda: an embedded model written from its kinematics, or the Menagerie's."""
+"""The Franka Panda: an embedded model written from its kinematics, or the Menagerie's.
+
+`build_robot_spec` (in `scenes.robot.robots`) is imported on first use, so that `names` and the
+robots' vocabulary load without MuJoCo.
+"""
 
 from __future__ import annotations
 
-import mujoco
 
-from scenes.errors import SceneError
-from scenes.robot import names
-from scenes.robot.hand_camera import mount_hand_camera
-from scenes.robot.menagerie import build_menagerie_panda_spec
-from scenes.robot.panda import build_panda_spec
-from scenes.robot.suction_cup import mount_suction_cup
+def __getattr__(name: str):
+    if name in ("ROBOTS", "build_robot_spec"):
+        from scenes.robot import robots
 
-ROBOTS = {"embedded": build_panda_spec, "menagerie": build_menagerie_panda_spec}
-
-
-def build_robot_spec(
-    robot: str = "embedded", hand: str = "franka", hand_camera: bool = True
-) -> mujoco.MjSpec:
-    """The Panda's spec by name: "embedded" (default) or "menagerie", with the Franka hand
-    (default) or the vacuum cup ("suction") on its flange, and the RGB-D camera beside it."""
-    if robot not in ROBOTS:
-        raise SceneError(f"unknown robot {robot!r}; choose one of: {', '.join(ROBOTS)}")
-    if hand not in names.HANDS:
-        raise SceneError(f"unknown hand {hand!r}; choose one of: {', '.join(names.HANDS)}")
-    spec = ROBOTS[robot]()
-    spec = mount_suction_cup(spec) if hand == "suction" else spec
-    return mount_hand_camera(spec) if hand_camera else spec
+        return getattr(robots, name)
+    raise AttributeError(f"module 'scenes.robot' has no attribute {name!r}")
 
 
 __all__ = ["ROBOTS", "build_robot_spec"]

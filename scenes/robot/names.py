@@ -20,6 +20,8 @@ SUCTION_TOOL = "suction_tool"
 SUCTION_CUP = "suction_cup"
 SUCTION_ACTUATOR = "suction"
 HANDS = ("franka", "suction")
+# The Panda models a scene can be built with (scenes.robot.robots).
+ROBOTS = ("embedded", "menagerie")
 # The RGB-D camera on the flange (scenes.robot.hand_camera), whichever tool it carries.
 HAND_CAMERA = "hand_rgbd"
 HAND_CAMERA_BODY = "hand_camera"
