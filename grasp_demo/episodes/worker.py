@@ -27,13 +27,26 @@ class EpisodeWorker:
         self.resources = Resources()
 
     def run(self, cfg: EpisodeConfig) -> dict:
-        """The episode's summary, with its wall time."""
+        """The episode's summary, with its wall time and the worker that ran it (its process
+        and resident memory after the episode: what a long run's memory is followed by)."""
         from grasp_demo.episodes.episode import Episode
 
         start = time.perf_counter()
         summary = Episode(cfg, resources=self.resources).run().summary()
         summary["wall_seconds"] = time.perf_counter() - start
+        summary["worker"] = {"pid": os.getpid(), "rss_mb": resident_mb()}
         return summary
+
+
+def resident_mb() -> float | None:
+    """This process's resident memory (VmRSS), MB; None where /proc is not there."""
+    try:
+        for line in open("/proc/self/status"):
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return None
 
 
 _worker: EpisodeWorker | None = None  # a pool process's own
