@@ -17,3 +17,11 @@ def test_ci_runs_the_readme_commands():
     tests = _commands_after("# README: tests", ci)
     assert f"```bash\n{setup}\n```" in readme
     assert f"```bash\n{tests}\n```" in readme
+
+
+def test_the_readme_is_a_guide_not_a_history():
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 200, f"{len(lines)} lines: move detail and history to docs/"
+    results = lines[lines.index("## Results") :]
+    rows = [x for x in results[: results.index("## Dependencies")] if x.startswith("| ")]
+    assert len(rows) - 1 <= 12  # the header row aside
