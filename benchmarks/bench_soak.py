@@ -6,7 +6,8 @@ part-way, every episode in the journal once, and each actor's memory followed th
         [--out benchmarks/results/soak.json]
 
 The episodes are `grasp_demo.evaluate`'s (`run_episodes`, its journal in WORK, so a stopped soak
-resumes), split evenly over the pose sources, each seed under each source. Each episode's
+resumes), split evenly over the pose sources, each seed under each source, the sources taken
+in turn. Each episode's
 summary carries the resident memory of the actor that ran it, read as the episode ended; the
 growth of an actor is its memory at its last 10 episodes against its 50th (median of 11),
 after the caches of the first episodes have filled. When the journal holds `--kill-at` episodes,
@@ -202,8 +203,16 @@ def main() -> int:
     from grasp_demo.evaluation.grasp_success import JOURNAL, EvaluationConfig, run_episodes
     from scenes import cluster
 
+    class Interleaved(EvaluationConfig):
+        """The pose sources taken in turn, seed by seed (each seed under each source), so
+        that every actor loads what each source needs within its first episodes."""
+
+        def episode_configs(self):
+            jobs, n = super().episode_configs(), self.episodes
+            return [jobs[s * n + k] for k in range(n) for s in range(len(self.pose_sources))]
+
     per_source = args.episodes // len(args.pose_source)
-    cfg = EvaluationConfig(
+    cfg = Interleaved(
         episodes=per_source,
         seed=args.seed,
         pose_sources=tuple(args.pose_source),

@@ -16,7 +16,7 @@ def test_run_prints_outcomes_and_writes_a_recording(tmp_path, capsys):
     argv = ["--seed", "3", "--target", "061_foam_brick", "--record", str(rec)]
     assert run_main([*argv, "--profile", "--json", str(report)]) == 0
     out = capsys.readouterr().out
-    assert "masks learned" in out and rec.exists()
+    assert "masks learned" in out and "second look on" in out and rec.exists()
     # The profile: every phase of a verified pick, adding up to the wall time it measured.
     phases = json.loads(report.read_text())["profile"]
     for name in ("render", "segmentation", "pose network", "verification", "planning"):

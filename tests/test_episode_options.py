@@ -1,0 +1,51 @@
+"""The episode commands' shared options: the masks that fit the object set, and the second look
+on wherever it can be taken, unless told otherwise."""
+
+import argparse
+from pathlib import Path
+
+import pytest
+
+from grasp_demo.episodes import options
+from perception.segmentation.mask_choice import choose_masks
+
+
+def test_the_masks_fit_the_object_set_unless_one_is_asked_for():
+    assert choose_masks(None, None)[0] == "learned"  # the objects the network was trained on
+    kind, why = choose_masks(None, Path("my_objects"))
+    assert kind == "instances" and "my_objects" in why
+    assert choose_masks("oracle", Path("my_objects")) == ("oracle", "as asked (--masks)")
+    with pytest.raises(ValueError, match="choose one of learned, instances, oracle"):
+        choose_masks("magic", None)
+
+
+def _look(argv, sources=("wposenet+verify",)):
+    p = argparse.ArgumentParser()
+    options.add_second_look_arguments(p)
+    a = p.parse_args(argv)
+    return options.second_look(
+        p, a.second_look, not a.no_hand_camera, a.look_margin, a.looks, sources
+    )
+
+
+def test_the_second_look_is_on_where_the_hand_camera_and_verification_are():
+    assert _look([])
+    assert not _look([], ("oracle",)) and not _look([], ("icp",))
+    assert _look([], ("oracle", "icp+verify"))
+    assert not _look(["--no-hand-camera"]) and not _look(["--no-second-look"])
+    assert _look(["--second-look", "--looks", "1"])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--second-look", "--no-hand-camera"], "looks with the hand camera"),
+        (["--no-second-look", "--looks", "3"], "pass --second-look with them"),
+        (["--look-margin", "-1"], "at least 0"),
+        (["--looks", "0"], "at least 1"),
+    ],
+)
+def test_contradictions_name_the_flags(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        _look(argv)
+    assert message in capsys.readouterr().err
