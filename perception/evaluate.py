@@ -80,6 +80,13 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--segmentation", type=Path, help="segmentation checkpoint (default: shipped)")
     p.add_argument(
+        "--trained-models",
+        type=Path,
+        help="the BOP data root whose models the network was trained on (default: the embedded "
+        "objects): its poses are of those models' frames, carried over to the data's models "
+        "where they lie in others (perception.geometry.model_frames)",
+    )
+    p.add_argument(
         "--depth-noise",
         action="store_true",
         help="pass the split's clean depth through the sensor noise model (scenes.depth_noise)",
@@ -110,6 +117,7 @@ def configs(args: argparse.Namespace) -> list:
         verify=args.verify,
         max_images=args.max_images,
         verifier=tuple(args.verifier),
+        trained_models=args.trained_models,
     )
     if args.verifier:
         from perception.evaluation.verified_evaluation import verifier_config

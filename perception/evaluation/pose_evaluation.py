@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from perception.data.bop import object_entries
+from perception.data.bop import object_entries, read_models
 from perception.data.crops import CropConfig
 from perception.data.pose_dataset import EVALUATION, PoseDataset
 from perception.errors import PerceptionError
@@ -61,6 +61,9 @@ class EvalConfig:
     max_images: int | None = None  # verified methods: the first images only
     # Verifier settings other than the defaults, (field, value) pairs of `VerifierConfig`.
     verifier: tuple[tuple[str, str], ...] = ()
+    # The models the network was trained on (a BOP data root; None: the embedded object set):
+    # its poses are of their frames, carried over to the data's models where those differ.
+    trained_models: Path | None = None
 
     @property
     def with_coarse_icp(self) -> bool:
@@ -119,6 +122,40 @@ def _mask_source(cfg: EvalConfig):
     from perception.segmentation.mask_source import LearnedMasks
 
     return LearnedMasks.from_checkpoint(cfg.segmentation)
+
+
+def model_frames(objects: list[dict], models: dict, trained: Path | None) -> dict:
+    """obj_id -> FrameAlignment for each of the network's objects whose model in the data set
+    lies in another frame than the model the network was trained on."""
+    from perception.geometry.model_frames import frame_between
+
+    if trained is None:
+        from scenes.objects.object_set import ObjectSet
+
+        embedded = ObjectSet.embedded()
+        reference = {o["id"]: embedded.get(o["name"]).points for o in objects if o["id"] in models}
+    else:
+        reference = {i: m.points for i, m in read_models(trained).items()}
+    out = {}
+    for oid, pts in reference.items():
+        if oid in models:
+            alignment = frame_between(models[oid].points, pts)
+            if not alignment.same_frame:
+                out[oid] = alignment
+    return out
+
+
+def _carry(poses: dict, obj_ids: list[int], frames: dict) -> dict:
+    """The network's poses (of its training models' frames) as poses of the data's models."""
+    from perception.geometry.model_frames import carry_pose
+
+    for m, (R, t) in poses.items():
+        R, t = R.copy(), t.copy()
+        for j, oid in enumerate(obj_ids):
+            if oid in frames:
+                R[j], t[j] = carry_pose(R[j], t[j], frames[oid].T)
+        poses[m] = (R, t)
+    return poses
 
 
 def _network_poses(nets: _Networks, cfg: EvalConfig, b: dict, times: dict) -> dict:
@@ -212,6 +249,7 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
         cfg.progress,
     )
     methods = nets.methods(cfg)
+    frames = model_frames(nets.objects, ds.models, cfg.trained_models) if nets.net else {}
     records: dict[str, list] = {m: [] for m in methods}
     times: dict[str, list] = {m: [] for m in methods}
     meta, icps = [], {}
@@ -223,6 +261,8 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
     )
     for batch in DataLoader(ds, batch_size=16, shuffle=False):
         poses = _network_poses(nets, cfg, {k: v.to(device) for k, v in batch.items()}, times)
+        if frames:
+            poses = _carry(poses, [int(i) for i in batch["obj_id"]], frames)
         pts = batch["points"].numpy().astype(np.float64)
         for j in range(len(batch["obj"])):
             info = _instance_meta(batch, j)
@@ -246,6 +286,9 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
         "objects": [o for o in nets.objects if o["id"] in ds.models],
         "models": {o: (ds.models[o].diameter, ds.models[o].symmetric) for o in held},
         "missing": _missing(ds, held) if cfg.max_instances is None else {},
+        "model_frames": {
+            str(o): {"residual_mm": round(1000 * a.residual_m, 2)} for o, a in frames.items()
+        },
     }
 
 
@@ -273,7 +316,7 @@ def merge_runs(runs: list[dict], kinds: tuple[str, ...]) -> dict:
 
 
 def summarize(run: dict) -> dict:
-    out = {"methods": {}, "objects": run["objects"]}
+    out = {"methods": {}, "objects": run["objects"], "model_frames": run.get("model_frames", {})}
     for m in run["methods"]:
         rows = run["errors"][m]
         per_obj = {}
@@ -384,11 +427,26 @@ def occlusion_lines(summary: dict) -> list[str]:
 def markdown(summary: dict, title: str) -> str:
     methods = list(summary["methods"])
     head = "| object | " + " | ".join(f"{m} ADD-S | {m} ADD(S)" for m in methods) + " |"
+    frames = summary.get("model_frames") or {}
+    names = {str(o["id"]): o["name"] for o in summary["objects"]}
+    carried = (
+        [
+            "The network's poses are of its training models' frames; these objects' models lie "
+            "in others, and each pose was carried over (perception.geometry.model_frames; the "
+            "models' mean distance once aligned): "
+            + ", ".join(f"{names.get(k, k)} {v['residual_mm']:.1f} mm" for k, v in frames.items())
+            + ".",
+            "",
+        ]
+        if frames
+        else []
+    )
     lines = [
         f"# {title}",
         "",
         "AUC of the accuracy-threshold curve, thresholds 0 to 10 cm, %.",
         "",
+        *carried,
         head,
         "|---|" + "---:|---:|" * len(methods),
     ]
