@@ -17,7 +17,9 @@ def test_evaluate_defaults_to_the_shipped_weights_and_keeps_earlier_results(tiny
     overall = summary["methods"]["wposenet"]["all_instances"]
     # The shipped network scores 92 on these frames and 91 on the test split.
     assert overall["n"] >= 5 and overall["adds_auc"] > 80
-    for name in evaluate.OUTPUTS:
+    from perception.evaluation.pose_evaluation import OUTPUTS
+
+    for name in OUTPUTS:
         assert (out / name).stat().st_size > 0
     assert evaluate.main(["--data", str(tiny_bop), "--split", "val", "--out", str(out)]) == 2
 
