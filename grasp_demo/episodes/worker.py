@@ -5,6 +5,7 @@ actors (`--ray`). Each worker keeps its networks and verification's per-object p
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import time
@@ -34,6 +35,10 @@ class EpisodeWorker:
         start = time.perf_counter()
         summary = Episode(cfg, resources=self.resources).run().summary()
         summary["wall_seconds"] = time.perf_counter() - start
+        # An episode leaves reference cycles that hold the scene's native buffers (MuJoCo's
+        # model, data and renderers); Python's collector counts objects, not bytes, and reaches
+        # them rarely, so a long-lived worker would grow by megabytes an episode without this.
+        gc.collect()
         summary["worker"] = {"pid": os.getpid(), "rss_mb": resident_mb()}
         return summary
 
