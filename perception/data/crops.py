@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from perception.data.bop import BopInstance, BopSplit
+from scenes.outputs import remove_stale_temporaries
 
 
 @dataclass(frozen=True)
@@ -157,6 +158,7 @@ class CropCache:
         folder = cache_root / f"{split.split}_{cls.key(split, cfg, name, depth_noise)}"
         if (folder / "meta.json").exists():
             return cls(folder)
+        remove_stale_temporaries(folder.parent, folder.name)  # a killed decoder's
         tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)

@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 
 from perception.errors import CheckpointError
+from scenes.outputs import remove_stale_temporaries
 
 FORMAT = "wposenet-grasp/1"
 
@@ -18,6 +19,7 @@ def save(path: Path, payload: dict) -> None:
     """Write to a temporary file in the same folder, fsync, then rename: never half-written."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path.parent, f".{path.name}")  # a killed writer's
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     with open(tmp, "wb") as f:
         torch.save({"format": FORMAT, **payload}, f)
