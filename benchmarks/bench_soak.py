@@ -33,22 +33,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from report import cpu_name, write_json  # noqa: E402
 
+from grasp_demo.episodes.worker import ray_workers_in_an_episode  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 SETTLED = 50  # an actor's memory is measured against its 50th episode's
 GROWTH_LIMIT = 0.10
-
-
-def ray_workers_in_an_episode() -> list[int]:
-    """The processes of the Ray actors running an episode now."""
-    pids = []
-    for entry in os.listdir("/proc"):
-        try:
-            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
-        except (OSError, ValueError):
-            continue
-        if cmdline.startswith(b"ray::EpisodeWorker.run"):
-            pids.append(int(entry))
-    return pids
 
 
 def journal_lines(journal: Path) -> list[dict]:

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from grasp_demo import evaluate
+from grasp_demo.episodes.worker import ray_workers_in_an_episode
 from grasp_demo.evaluation.grasp_success import JOURNAL, EvaluationConfig, run_episodes
 
 pytestmark = pytest.mark.slow
@@ -44,25 +45,13 @@ def test_ray_actors_give_the_episodes_and_report_of_local_processes(tmp_path):
     assert len(local[0]) == 4 and local == on_ray
 
 
-def _ray_workers_running_an_episode() -> list[int]:
-    pids = []
-    for entry in os.listdir("/proc"):
-        try:
-            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
-        except (OSError, ValueError):
-            continue
-        if cmdline.startswith(b"ray::EpisodeWorker.run"):
-            pids.append(int(entry))
-    return pids
-
-
 def test_a_worker_killed_mid_episode_is_retried_and_its_episode_logged_once(tmp_path):
     killed: list[int] = []
 
     def kill_one() -> None:
         deadline = time.monotonic() + 120
         while not killed and time.monotonic() < deadline:
-            pids = _ray_workers_running_an_episode()
+            pids = ray_workers_in_an_episode()
             if pids:
                 time.sleep(1.0)  # well inside the episode, past its scene's build
                 os.kill(pids[0], signal.SIGKILL)

@@ -43,6 +43,20 @@ class EpisodeWorker:
         return summary
 
 
+def ray_workers_in_an_episode() -> list[int]:
+    """The processes of this machine's Ray actors running an episode now (to follow or kill)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                cmdline = f.read()
+        except (OSError, ValueError):
+            continue
+        if cmdline.startswith(b"ray::EpisodeWorker.run"):
+            pids.append(int(entry))
+    return pids
+
+
 def resident_mb() -> float | None:
     """This process's resident memory (VmRSS), MB; None where /proc is not there."""
     try:
