@@ -32,6 +32,9 @@ def test_every_instance_is_written_for_analysis(tiny_bop, tmp_path):
     n = summary["methods"]["wposenet"]["all_instances"]["n"]
     assert sum(r["method"] == "wposenet" for r in rows) == n
     assert all({"obj_id", "add_s", "re", "visib_fract"} <= set(r) for r in rows)
+    # Forgiving the shape's turns never adds error, and the tiny set's cans and boxes have some.
+    assert all(r["re_shape"] <= r["re"] + 1e-9 for r in rows)
+    assert any(n > 0 for n in summary["shape_turns"].values())
 
 
 def test_an_unknown_verifier_setting_is_refused_before_anything_runs(tiny_bop, tmp_path, capsys):

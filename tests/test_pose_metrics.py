@@ -79,3 +79,21 @@ def test_the_many_pose_errors_are_the_error_against_each_pose(many, one):
     assert errors[-1] == 0.0
     # ADD-S is never more than ADD.
     assert (metrics.add_many(R, t, Rs, ts, PTS) >= metrics.adds_many(R, t, Rs, ts, PTS)).all()
+
+
+def test_rotation_error_up_to_turns_forgives_the_turns_and_nothing_else():
+    half = Rotation.from_euler("z", 180, degrees=True).as_matrix()
+    R_gt = Rotation.random(random_state=3).as_matrix()
+    # The truth turned by the shape's half turn: a full error alone, none up to the turn.
+    assert metrics.rotation_error_deg(R_gt @ half, R_gt) == pytest.approx(180.0, abs=1e-4)
+    assert metrics.rotation_error_up_to_turns_deg(R_gt @ half, R_gt, [half]) == pytest.approx(
+        0.0, abs=1e-4
+    )
+    # A turn the shape does not have stays an error; no turns: the plain rotation error.
+    tilt = Rotation.from_euler("x", 30, degrees=True).as_matrix()
+    assert metrics.rotation_error_up_to_turns_deg(R_gt @ tilt, R_gt, [half]) == pytest.approx(
+        30.0, abs=1e-4
+    )
+    assert metrics.rotation_error_up_to_turns_deg(R_gt @ tilt, R_gt, []) == pytest.approx(
+        metrics.rotation_error_deg(R_gt @ tilt, R_gt)
+    )

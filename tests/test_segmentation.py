@@ -284,6 +284,24 @@ def test_training_crops_are_windows_around_an_object(tiny_bop):
     assert full[0][1].shape != (40, 56), "validation sees whole images"
 
 
+def test_several_splits_read_as_one_in_order(tiny_bop):
+    from perception.data.bop import read_models
+    from perception.segmentation.data import SegmentationData
+
+    ids = sorted(read_models(tiny_bop, n_points=8))
+    kw = dict(progress=False, depth=True)
+    train = SegmentationData(tiny_bop, "train", ids, 0.5, False, 3, **kw)
+    val = SegmentationData(tiny_bop, "val", ids, 0.5, False, 3, **kw)
+    both = SegmentationData(tiny_bop, "train+val", ids, 0.5, False, 3, **kw)
+    assert len(both) == len(train) + len(val) == 13
+    assert torch.equal(both[len(train) - 1][1], train[len(train) - 1][1])
+    assert torch.equal(both[len(train)][0], val[0][0]) and torch.equal(both[12][1], val[2][1])
+    with pytest.raises(IndexError):
+        both[13]
+    with pytest.raises(ValueError, match="no split named"):
+        SegmentationData(tiny_bop, "+", ids, 0.5, False, 3, **kw)
+
+
 @pytest.mark.slow
 def test_two_process_training_stops_together_on_its_time_budget(tiny_bop, tmp_path):
     """torchrun with two CPU processes (gloo): a time budget that runs out at different steps

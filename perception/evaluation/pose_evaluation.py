@@ -202,11 +202,14 @@ def _missing(ds: PoseDataset, ids: list[int]) -> dict[int, int]:
     return {k: max(0, v - int(kept[k])) for k, v in wanted.items()}
 
 
-def _error_rows(records: list, meta: list[dict], ds: PoseDataset) -> list[dict]:
+def _error_rows(
+    records: list, meta: list[dict], ds: PoseDataset, turns: dict[int, list[np.ndarray]]
+) -> list[dict]:
     rows = []
     for (R, t), info in zip(records, meta, strict=True):
         model = ds.models[info["obj_id"]]
         p = model.points
+        shape_turns = turns.get(info["obj_id"], [])
         rows.append(
             {
                 "obj_id": info["obj_id"],
@@ -214,6 +217,7 @@ def _error_rows(records: list, meta: list[dict], ds: PoseDataset) -> list[dict]:
                 "adds": metrics.adds(R, t, info["R"], info["t"], p),
                 "add_s": metrics.add_or_adds(R, t, info["R"], info["t"], p, model.symmetric),
                 "re": metrics.rotation_error_deg(R, info["R"]),
+                "re_shape": metrics.rotation_error_up_to_turns_deg(R, info["R"], shape_turns),
                 "te": metrics.translation_error(t, info["t"]),
                 "visib_fract": info["visib_fract"],
                 "invisib_surface": info["invisib_surface"],
@@ -279,9 +283,13 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
             break
     bar.close()
     held = [o for o in ids if o in ds.models]  # the network's objects this data set holds
+    from perception.evaluation.shape_turns import shape_turns
+
+    turns = {o: shape_turns(cfg.data, o) for o in held if not ds.models[o].symmetric}
     return {
         "methods": methods,
-        "errors": {m: _error_rows(records[m], meta, ds) for m in methods},
+        "errors": {m: _error_rows(records[m], meta, ds, turns) for m in methods},
+        "shape_turns": {str(o): len(v) for o, v in turns.items()},
         "times": times,
         "objects": [o for o in nets.objects if o["id"] in ds.models],
         "models": {o: (ds.models[o].diameter, ds.models[o].symmetric) for o in held},
@@ -316,11 +324,16 @@ def merge_runs(runs: list[dict], kinds: tuple[str, ...]) -> dict:
 
 
 def summarize(run: dict) -> dict:
-    out = {"methods": {}, "objects": run["objects"], "model_frames": run.get("model_frames", {})}
+    out = {
+        "methods": {},
+        "objects": run["objects"],
+        "model_frames": run.get("model_frames", {}),
+        "shape_turns": run.get("shape_turns", {}),
+    }
     for m in run["methods"]:
         rows = run["errors"][m]
         per_obj = {}
-        all_adds, all_addS, rot_nonsym = [], [], []
+        all_adds, all_addS, rot_nonsym, rot_shape = [], [], [], []
         for o in run["objects"]:
             diam, sym = run["models"][o["id"]]
             mine = [r for r in rows if r["obj_id"] == o["id"]]
@@ -331,6 +344,8 @@ def summarize(run: dict) -> dict:
             all_addS.extend(add_s.tolist())
             if not sym:  # a missed instance counts as the worst rotation
                 rot_nonsym.extend([r["re"] for r in mine] + [180.0] * miss)
+                # rows written before the shape's turns were measured lack them
+                rot_shape.extend([r.get("re_shape", np.nan) for r in mine] + [180.0] * miss)
             if len(adds) == 0:
                 continue
             per_obj[o["name"]] = {
@@ -360,6 +375,11 @@ def summarize(run: dict) -> dict:
                 "n": len(all_adds),
                 "rotation_error_median_non_symmetric_deg": float(np.median(rot_nonsym))
                 if rot_nonsym
+                else None,
+                "rotation_error_up_to_shape_turns_median_non_symmetric_deg": float(
+                    np.median(rot_shape)
+                )
+                if rot_shape and not np.isnan(rot_shape).any()
                 else None,
             },
             "ms_per_object": 1000 * float(np.mean(run["times"][m])) if run["times"][m] else None,
@@ -471,8 +491,9 @@ def markdown(summary: dict, title: str) -> str:
     lines += [
         "",
         "| method | ADD-S < 2 cm | ADD(S) < 10% diameter | rotation error, median over the "
-        "non-symmetric instances (deg) | ms per object |",
-        "|---|---:|---:|---:|---:|",
+        "non-symmetric instances (deg) | the same, up to the shape's turns (deg) | "
+        "ms per object |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
     for m in methods:
         v = summary["methods"][m]
@@ -480,14 +501,33 @@ def markdown(summary: dict, title: str) -> str:
         ms = f"{v['ms_per_object']:.1f}" if v["ms_per_object"] is not None else ""
         rot = v["all_instances"].get("rotation_error_median_non_symmetric_deg")
         rot = f"{rot:.1f}" if rot is not None else ""
+        shape = v["all_instances"].get("rotation_error_up_to_shape_turns_median_non_symmetric_deg")
+        shape = f"{shape:.1f}" if shape is not None else ""
         if mo:
             lines.append(
                 f"| {m} | {mo['adds_under_2cm']:.1f} | "
-                f"{mo['add_s_under_10pct_diameter']:.1f} | {rot} | {ms} |"
+                f"{mo['add_s_under_10pct_diameter']:.1f} | {rot} | {shape} | {ms} |"
             )
+    lines += turns_lines(summary)
     lines += confidence_lines(summary)
     lines += occlusion_lines(summary)
     return "\n".join(lines) + "\n"
+
+
+def turns_lines(summary: dict) -> list[str]:
+    """What "up to the shape's turns" forgave, object by object (markdown)."""
+    turns = summary.get("shape_turns", {})
+    if not turns:
+        return []
+    names = {str(o["id"]): o["name"] for o in summary["objects"]}
+    listed = ", ".join(f"{names.get(o, o)} {n}" for o, n in turns.items())
+    return [
+        "",
+        "Up to the shape's turns: the smallest rotation error over the truth and the truth turned "
+        "by each of its shape's near-symmetries (perception.verification.symmetries: turns about "
+        "its principal axes that land its surface within 3 mm at 80% of its points), what only "
+        f"the texture tells apart. Turns per non-symmetric object: {listed}.",
+    ]
 
 
 def confidence_lines(summary: dict) -> list[str]:

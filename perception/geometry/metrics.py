@@ -65,6 +65,22 @@ def rotation_error_deg(R_est, R_gt) -> float:
     return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
 
 
+def rotation_error_up_to_turns_deg(R_est, R_gt, turns: list[np.ndarray]) -> float:
+    """The rotation error once the shape's own turns are forgiven:
+
+        e_RE/S = min_{S in {I} + turns} arccos((tr(R_est (R_gt S)^T) - 1) / 2),
+
+    `turns` the 3x3 rotations that map the model's surface onto itself (a box's half turns, a
+    can's steps about its axis). What is left is what the shape alone tells; what is
+    forgiven only a texture can tell.
+    """
+    R_gt = np.asarray(R_gt)
+    return min(
+        [rotation_error_deg(R_est, R_gt)]
+        + [rotation_error_deg(R_est, R_gt @ np.asarray(S)) for S in turns]
+    )
+
+
 def translation_error(t_est, t_gt) -> float:
     """e_TE = || t_est - t_gt ||, metres."""
     return float(np.linalg.norm(np.asarray(t_est).ravel() - np.asarray(t_gt).ravel()))

@@ -1,4 +1,4 @@
-"""Images (and depth) and class maps of a BOP split at the network's scale, decoded once into
+"""Images (and depth) and class maps of BOP splits at the network's scale, decoded once into
 memory-mapped arrays, with per-sample colour, depth and flip augmentation and optional
 object-centred crops, seeded by (seed, epoch, index)."""
 
@@ -105,10 +105,15 @@ class SegmentationData(Dataset):
         depth: bool = False,
         crop: tuple[int, int] | None = None,
     ):
-        """`crop` (height, width at the network's scale): when augmenting, each sample is a
-        window of that size around a pixel of one of its objects (chosen uniformly among the
-        objects present, so that small objects are seen as often as large ones)."""
-        self.bop = BopSplit(root, split)
+        """`split`: one split, or several joined by "+" ("train+train_pile"), read as one, each
+        decoded into its own cache. `crop` (height, width at the network's scale): when
+        augmenting, each sample is a window of that size around a pixel of one of its objects
+        (chosen uniformly among the objects present, so that small objects are seen as often
+        as large ones)."""
+        names = [s for s in split.split("+") if s]
+        if not names:
+            raise ValueError(f"no split named in {split!r}: give one, or several joined by '+'")
+        self.split = split
         self.class_ids = list(class_ids)
         self.class_of = {o: k + 1 for k, o in enumerate(self.class_ids)}
         self.scale, self.augment, self.seed, self.epoch = scale, augment, seed, 0
@@ -116,22 +121,29 @@ class SegmentationData(Dataset):
         # Per class, how often a window centres on that class when present (`hard_class_weights`);
         # None: uniformly among the objects present.
         self.class_weights: np.ndarray | None = None
+        self.parts = [self._part(root, name, cache_root, progress) for name in names]
+        self._starts = np.cumsum([0] + [len(rgb) for rgb, _, _ in self.parts])
+
+    def _part(self, root: Path, split: str, cache_root: Path | None, progress: bool) -> tuple:
+        """(rgb, labels, depth or None) of one split, memory-mapped from its cache."""
+        bop = BopSplit(root, split)
         folder = (Path(cache_root) if cache_root else Path(root) / "cache") / (
-            f"seg_{split}_{len(self.bop.images)}_{scale}_{'-'.join(map(str, self.class_ids))}"
-            + ("_depth" if depth else "")
+            f"seg_{split}_{len(bop.images)}_{self.scale}_{'-'.join(map(str, self.class_ids))}"
+            + ("_depth" if self.with_depth else "")
             + "_centred"  # labels_to_network; caches without it hold top-left labels
         )
         if not (folder / "meta.json").exists():
-            self._build(folder, progress)
-        self.rgb = np.load(folder / "rgb.npy", mmap_mode="r")
-        self.labels = np.load(folder / "labels.npy", mmap_mode="r")
-        self.depth = np.load(folder / "depth.npy", mmap_mode="r") if depth else None
+            self._build(bop, folder, progress)
+        rgb = np.load(folder / "rgb.npy", mmap_mode="r")
+        labels = np.load(folder / "labels.npy", mmap_mode="r")
+        dep = np.load(folder / "depth.npy", mmap_mode="r") if self.with_depth else None
+        return rgb, labels, dep
 
-    def _build(self, folder: Path, progress: bool) -> None:
+    def _build(self, bop: BopSplit, folder: Path, progress: bool) -> None:
         from tqdm import tqdm
 
-        images = self.bop.images
-        first = to_network(self.bop.rgb(*images[0]), self.scale)
+        images = bop.images
+        first = to_network(bop.rgb(*images[0]), self.scale)
         h, w = first.shape[:2]
         tmp = folder.with_name(folder.name + f".tmp{os.getpid()}")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -143,14 +155,14 @@ class SegmentationData(Dataset):
             shape = (len(images), h, w)
             dep = np.lib.format.open_memmap(tmp / "depth.npy", "w+", np.float16, shape)
         for k, (sid, iid) in enumerate(
-            tqdm(images, desc=f"decoding {self.bop.split}", unit="image", disable=not progress)
+            tqdm(images, desc=f"decoding {bop.split}", unit="image", disable=not progress)
         ):
-            full = self.bop.rgb(sid, iid)
+            full = bop.rgb(sid, iid)
             rgb[k] = to_network(full, self.scale)
-            labels = label_map(self.bop, sid, iid, self.class_of, full.shape[:2])
+            labels = label_map(bop, sid, iid, self.class_of, full.shape[:2])
             lab[k] = labels_to_network(labels, self.scale)
             if dep is not None:
-                dep[k] = depth_to_network(self.bop.depth(sid, iid), self.scale)
+                dep[k] = depth_to_network(bop.depth(sid, iid), self.scale)
         for arr in (rgb, lab, dep):
             if arr is not None:
                 arr.flush()
@@ -160,15 +172,25 @@ class SegmentationData(Dataset):
         os.replace(tmp, folder)
 
     def __len__(self) -> int:
-        return len(self.rgb)
+        return int(self._starts[-1])
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
+    def _arrays(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        if not 0 <= i < len(self):
+            raise IndexError(f"sample {i} of {len(self)}")
+        k = int(np.searchsorted(self._starts, i, side="right")) - 1
+        rgb, labels, depth = self.parts[k]
+        j = i - int(self._starts[k])
+        return (
+            np.array(rgb[j]),
+            np.array(labels[j]),
+            np.array(depth[j], np.float32) if depth is not None else None,
+        )
+
     def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
-        rgb = np.array(self.rgb[i])
-        lab = np.array(self.labels[i])
-        depth = np.array(self.depth[i], np.float32) if self.depth is not None else None
+        rgb, lab, depth = self._arrays(i)
         if self.augment:
             rng = np.random.default_rng((self.seed, self.epoch, i))
             gain = 1 + rng.uniform(-0.25, 0.25, 3)

@@ -25,8 +25,12 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--data", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--split", default="train")
-    p.add_argument("--val-split", default="val")
+    p.add_argument(
+        "--split", default="train", help='a split, or several joined by "+": train+train_pile'
+    )
+    p.add_argument(
+        "--val-split", default="val", help='validation: a split, or several joined by "+"'
+    )
     add_arguments(p, steps=4000, batch=8, lr=2e-3, eval_every=250)
     p.add_argument(
         "--rgb-only", action="store_true", help="colour alone, without the depth channel"

@@ -178,7 +178,7 @@ class SegmentationTask(TrainingTask):
         )
         ds.class_weights = self.class_weights
         self.ds = ds
-        if rank == 0 and (c.data / c.val_split).is_dir():
+        if rank == 0 and all((c.data / v).is_dir() for v in c.val_split.split("+") if v):
             val = SegmentationData(
                 c.data,
                 c.val_split,
