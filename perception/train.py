@@ -65,6 +65,14 @@ def parser() -> argparse.ArgumentParser:
         help="the chance that a sample's colours are remixed (channels mixed, hue turned or "
         "grey), against reliance on the training textures' colours; default 0",
     )
+    p.add_argument(
+        "--colourless",
+        type=_chance,
+        default=0.0,
+        metavar="P",
+        help="the chance that a sample's crop is one flat colour, so that only its cloud tells "
+        "its pose (for textures the network never saw); default 0",
+    )
     add_arguments(p, steps=12000, batch=16, lr=1e-3, eval_every=500)
     p.add_argument("--cache", type=Path, default=None, help="where decoded crops are kept")
     return p
@@ -106,7 +114,7 @@ def config(args: argparse.Namespace):
         objects=tuple(args.objects or ()),
         val_samples=args.val_samples,
         cache=args.cache,
-        augmentation=Augmentation(appearance=args.appearance),
+        augmentation=Augmentation(appearance=args.appearance, colourless=args.colourless),
     )
 
 

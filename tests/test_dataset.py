@@ -89,6 +89,20 @@ def test_remixed_colours_keep_the_crops_edges_and_change_its_hues():
     )
 
 
+def test_colourless_samples_keep_their_geometry_and_lose_every_colour(tiny_bop):
+    plain = replace(EVALUATION, augmentation=Augmentation.none())
+    blank = replace(plain, augmentation=replace(Augmentation.none(), colourless=1.0))
+    ids = list(range(1, 22))
+    a = PoseDataset(tiny_bop, "train", ids, plain, progress=False)
+    b = PoseDataset(tiny_bop, "train", ids, blank, progress=False)
+    for i in range(3):
+        rgb = b[i]["rgb"].reshape(3, -1)
+        assert torch.all(rgb.max(dim=1).values == rgb.min(dim=1).values)  # one colour
+        for key in ("points", "choose", "target", "R", "t"):
+            assert torch.equal(a[i][key], b[i][key]), key
+    assert not torch.equal(b[0]["rgb"][:, 0, 0], b[1]["rgb"][:, 0, 0])  # not the same colour
+
+
 def test_appearance_augmentation_remixes_some_samples_colours_only(tiny_bop):
     plain = replace(EVALUATION, augmentation=Augmentation.none())
     remix = replace(plain, augmentation=replace(Augmentation.none(), appearance=1.0))

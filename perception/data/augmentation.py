@@ -17,6 +17,9 @@ class Augmentation:
     # Probability that a sample's colours are remixed (channels permuted and mixed, hue turned,
     # or grey), so that an object's identity and turn cannot rest on its texture's colours alone.
     appearance: float = 0.0
+    # Probability that a sample's crop is one flat colour: nothing but its cloud tells its
+    # pose, so that the geometry branch learns to hold where a texture is unfamiliar.
+    colourless: float = 0.0
 
     @classmethod
     def none(cls) -> Augmentation:

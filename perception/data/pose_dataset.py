@@ -133,6 +133,10 @@ class PoseDataset(Dataset):
             remix = np.random.default_rng((self.seed, self.epoch, int(self.offsets[ci]) + k, 1))
             if remix.random() < self.aug.appearance:
                 crop = remix_colours(crop, remix)
+        if self.aug.colourless > 0:
+            blank = np.random.default_rng((self.seed, self.epoch, int(self.offsets[ci]) + k, 2))
+            if blank.random() < self.aug.colourless:
+                crop = np.broadcast_to(blank.random(3).astype(np.float32), crop.shape).copy()
         if self.aug.colour > 0:
             gain = 1 + rng.uniform(-self.aug.colour, self.aug.colour, 3)
             bright = rng.uniform(-self.aug.colour, self.aug.colour) * 0.5

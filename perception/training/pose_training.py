@@ -74,6 +74,7 @@ def run_config(cfg: PoseTrainConfig, objects: list[dict]) -> dict:
             "refine_iterations": cfg.refine_iterations,
             "bf16": loop.bf16,
             "appearance": cfg.augmentation.appearance,
+            "colourless": cfg.augmentation.colourless,
             "data": str(cfg.data),
             "split": cfg.split,
             "estimator": str(cfg.estimator) if cfg.estimator else None,
