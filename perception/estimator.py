@@ -66,10 +66,52 @@ class PoseEstimator:
         self.min_points = self.crop.min_points
         self.models: Path | None = None  # textured models for verification (None: embedded)
         self._verifier = None
+        # name -> 4x4 from the user's model to the one the network was trained on, where the
+        # verifier's models lie in other frames (a scan's axes and origin are its own)
+        self._frames: dict[str, np.ndarray | None] = {}
+        self.train_data = train.get("data")  # the data set it was trained on, where known
+        self._training_models: dict[str, np.ndarray] | None = None
 
     def use_verifier(self, verifier) -> None:
-        """Verify with this `PoseVerifier` (e.g. over a scene's own models)."""
+        """Verify with this `PoseVerifier` (e.g. over a scene's own models). Its models are the
+        user's: where one lies in another frame than the model the network was trained on,
+        the network's pose is carried over to it (`perception.geometry.model_frames`)."""
         self._verifier = verifier
+        self._frames = {}
+
+    def frame_of(self, name: str) -> np.ndarray | None:
+        """4x4 carrying a point of the user's model of `name` into the frame of the model the
+        network was trained on; None where they share a frame (or no user model was given)."""
+        if name not in self._frames:
+            self._frames[name] = None
+            user_models = self._verifier is not None or self.models is not None
+            trained = self._trained_points(name) if user_models else None
+            if trained is not None:
+                from perception.geometry.model_frames import kept_frame_between
+
+                a = kept_frame_between(self.verifier.models[name].points, trained)
+                self._frames[name] = None if a.same_frame else a.T
+        return self._frames[name]
+
+    def _trained_points(self, name: str) -> np.ndarray | None:
+        """Surface samples of the model of `name` the network was trained on: its training
+        data's (where that data set is on this machine), else the embedded proxy's (the shipped
+        networks'); None where neither holds it."""
+        root = Path(self.train_data) / "models" if self.train_data else None
+        if root is not None and (root / "models_info.json").exists():
+            from perception.data.bop import read_models
+
+            if self._training_models is None:
+                models = read_models(root.parent).values()
+                self._training_models = {m.name: m.points for m in models}
+            if name in self._training_models:
+                return self._training_models[name]
+        from scenes.objects.object_set import embedded_model
+        from scenes.objects.registry import YCB_VIDEO_OBJECTS
+
+        if name not in {o.name for o in YCB_VIDEO_OBJECTS}:
+            return None
+        return embedded_model(name).points
 
     @property
     def verifier(self):
@@ -192,11 +234,14 @@ class PoseEstimator:
         if iterations > 0:
             R, t = predict.refine(self.refiner, batch, emb, R, t, iterations)
         for j, (name, *_rest) in enumerate(items):
-            result[name] = PoseEstimate(
-                R[j].cpu().numpy().astype(np.float64),
-                t[j].cpu().numpy().astype(np.float64),
-                float(score[j]),
-            )
+            Rj = R[j].cpu().numpy().astype(np.float64)
+            tj = t[j].cpu().numpy().astype(np.float64)
+            T = self.frame_of(name)
+            if T is not None:  # the pose of the user's model, not the training model's
+                from perception.geometry.model_frames import carry_pose
+
+                Rj, tj = carry_pose(Rj, tj, T)
+            result[name] = PoseEstimate(Rj, tj, float(score[j]))
         if verify:
             self._verify(result, rgb, depth, K, masks, priors or {})
         return result

@@ -95,3 +95,48 @@ def test_the_shipped_weights_load_without_a_path_and_locate_objects(tiny_bop):
                 errors.append(np.linalg.norm(poses[name].t - i.t))
     # The shipped network places objects to about a centimetre (median 0.9 cm on val).
     assert len(errors) >= 5 and np.median(errors) < 0.03
+
+
+def test_poses_are_of_the_users_models_where_those_lie_in_other_frames(tiny_bop):
+    """A scan in its own frame (here an embedded model turned and shifted): the network's pose
+    of its training model is carried over, so that the user's model lands where it sees it."""
+    from scipy.spatial.transform import Rotation
+
+    from perception.verification.appearance import TexturedModel
+    from perception.verification.verifier import PoseVerifier
+    from scenes.objects.object_set import embedded_model
+
+    split = BopSplit(tiny_bop, "val")
+    sid, iid = split.images[0]
+    insts = [i for i in split.instances_of(sid, iid) if i.visib_fract > 0.5]
+    rgb, depth, K = split.rgb(sid, iid), split.depth(sid, iid), split.K(sid, iid)
+    plain = PoseEstimator.from_checkpoint()
+    masks = {plain.object_names[plain.by_id[i.obj_id]]: split.mask_visib(i) for i in insts}
+    before = plain.estimate(rgb, depth, K, masks, verify=False)
+    # the drill: no near-symmetry, so that its frame has one answer; the box stays as it is
+    moved, kept = "035_power_drill", "004_sugar_box"
+    assert {moved, kept} <= set(before)
+    T_user = np.eye(4)
+    T_user[:3, :3] = Rotation.from_euler("xyz", [90, 0, 35], degrees=True).as_matrix()
+    T_user[:3, 3] = [0.02, -0.05, 0.01]
+    models = {}
+    for name in masks:
+        mesh = embedded_model(name).trimesh()
+        if name == moved:
+            mesh.apply_transform(T_user)
+        models[name] = TexturedModel.from_mesh(name, mesh, seed=0)
+    user = PoseEstimator.from_checkpoint()
+    user.use_verifier(PoseVerifier(models))
+    after = user.estimate(rgb, depth, K, masks, verify=False)  # the same masks, in order
+    pts = embedded_model(moved).points
+    user_pts = pts @ T_user[:3, :3].T + T_user[:3, 3]
+    # the same place to the alignment of two samples of its surface: millimetres on average
+    gap = np.linalg.norm(
+        (user_pts @ after[moved].R.T + after[moved].t)
+        - (pts @ before[moved].R.T + before[moved].t),
+        axis=1,
+    )
+    assert gap.mean() < 0.002 and gap.max() < 0.006
+    assert np.degrees(Rotation.from_matrix(after[moved].R @ before[moved].R.T).magnitude()) > 30
+    assert user.frame_of(kept) is None
+    np.testing.assert_allclose(after[kept].R, before[kept].R, atol=1e-9)

@@ -82,6 +82,26 @@ def frame_between(
     return FrameAlignment(T, float(distance(T)), False)
 
 
+VERSION = 1  # raise when how an alignment is found changes: the kept ones are then stale
+
+
+def kept_frame_between(user: np.ndarray, trained: np.ndarray) -> FrameAlignment:
+    """`frame_between`, kept on disk by the two models' content (`scenes.disk_cache`): an
+    object set is aligned once per machine, not once per episode."""
+    from scenes import disk_cache
+
+    user, trained = np.asarray(user, np.float64), np.asarray(trained, np.float64)
+    key = disk_cache.content_key([user, trained], f"{VERSION} {MARGIN_M}")
+    path = disk_cache.cache_root() / "model_frames" / f"{key}.npz"
+
+    def compute() -> dict[str, np.ndarray]:
+        a = frame_between(user, trained)
+        return {"T": a.T, "residual_m": np.array(a.residual_m), "same": np.array(a.same_frame)}
+
+    kept = disk_cache.memoised(path, compute)
+    return FrameAlignment(np.asarray(kept["T"]), float(kept["residual_m"]), bool(kept["same"]))
+
+
 def carry_pose(R: np.ndarray, t: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The pose (R, t) of the trained model's frame as the pose of the user's model:
     x_cam = R (T x_user) + t."""
