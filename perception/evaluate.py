@@ -87,6 +87,13 @@ def parser() -> argparse.ArgumentParser:
         "where they lie in others (perception.geometry.model_frames)",
     )
     p.add_argument(
+        "--colour",
+        choices=("as-is", "grey", "none"),
+        default="as-is",
+        help="a diagnostic: the networks' colour input as it is, grey, or none (geometry "
+        "alone); verification still sees the image",
+    )
+    p.add_argument(
         "--depth-noise",
         action="store_true",
         help="pass the split's clean depth through the sensor noise model (scenes.depth_noise)",
@@ -118,6 +125,7 @@ def configs(args: argparse.Namespace) -> list:
         max_images=args.max_images,
         verifier=tuple(args.verifier),
         trained_models=args.trained_models,
+        colour=args.colour,
     )
     if args.verifier:
         from perception.evaluation.verified_evaluation import verifier_config
@@ -145,7 +153,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     summary["command"] = " ".join(sys.argv)
-    md = write_outputs(run, summary, args.out, f"Pose accuracy on {args.data}/{args.split}")
+    title = f"Pose accuracy on {args.data}/{args.split}"
+    if args.colour != "as-is":  # a diagnostic, not an accuracy: the title says so
+        title += f", the networks' colour input {'grey' if args.colour == 'grey' else 'removed'}"
+    md = write_outputs(run, summary, args.out, title)
     print(md)
     if args.dcm:
         from perception.evaluation.dcm_evaluation import dcm_errors, dcm_markdown

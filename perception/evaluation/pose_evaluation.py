@@ -21,6 +21,7 @@ from torch.utils.data import DataLoader
 
 from perception.data.bop import object_entries, read_models
 from perception.data.crops import CropConfig
+from perception.data.images import IMAGENET_MEAN, IMAGENET_STD
 from perception.data.pose_dataset import EVALUATION, PoseDataset
 from perception.errors import PerceptionError
 from perception.geometry import metrics
@@ -64,6 +65,9 @@ class EvalConfig:
     # The models the network was trained on (a BOP data root; None: the embedded object set):
     # its poses are of their frames, carried over to the data's models where those differ.
     trained_models: Path | None = None
+    # The networks' colour input, a diagnostic of what they rest on: "as-is", "grey" (its
+    # luminance), or "none" (one flat colour, the normalisation's mean: geometry alone).
+    colour: str = "as-is"
 
     @property
     def with_coarse_icp(self) -> bool:
@@ -92,6 +96,26 @@ class _Networks:
         if cfg.with_coarse_icp:
             out.append(ICP_COARSE)
         return out
+
+
+COLOUR_INPUTS = ("as-is", "grey", "none")
+_LUMA = (0.299, 0.587, 0.114)
+
+
+def colour_input(rgb: torch.Tensor, kind: str) -> torch.Tensor:
+    """A batch of normalised crops (B, 3, H, W) as the `kind` of colour input: as they are,
+    their luminance in every channel, or none (zeros: the normalisation's mean colour)."""
+    if kind == "as-is":
+        return rgb
+    if kind == "none":
+        return torch.zeros_like(rgb)
+    if kind != "grey":
+        known = ", ".join(COLOUR_INPUTS)
+        raise PerceptionError(f"colour input must be one of {known}, got {kind!r}")
+    mean = torch.tensor(IMAGENET_MEAN, dtype=rgb.dtype).view(1, 3, 1, 1)
+    std = torch.tensor(IMAGENET_STD, dtype=rgb.dtype).view(1, 3, 1, 1)
+    luma = ((rgb * std + mean) * torch.tensor(_LUMA, dtype=rgb.dtype).view(1, 3, 1, 1)).sum(1)
+    return (luma[:, None] - mean) / std
 
 
 def _networks(cfg: EvalConfig, device: torch.device) -> _Networks:
@@ -264,6 +288,7 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
         total=total, unit="instance", desc=f"evaluating {cfg.split}", disable=not cfg.progress
     )
     for batch in DataLoader(ds, batch_size=16, shuffle=False):
+        batch["rgb"] = colour_input(batch["rgb"], cfg.colour)
         poses = _network_poses(nets, cfg, {k: v.to(device) for k, v in batch.items()}, times)
         if frames:
             poses = _carry(poses, [int(i) for i in batch["obj_id"]], frames)
