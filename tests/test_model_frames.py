@@ -1,6 +1,7 @@
 """Carrying a network's pose over to a model of the same object in another frame."""
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from perception.geometry.model_frames import carry_pose, frame_between
@@ -19,6 +20,9 @@ def test_the_frame_of_a_moved_model_is_found_and_the_pose_carried_over():
     user = _moved(drill, T_user)
     found = frame_between(user, drill)
     assert not found.same_frame and found.residual_m < 0.002
+    # a rigid motion: a proper rotation, never scaled (the models are of one size)
+    np.testing.assert_allclose(found.T[:3, :3] @ found.T[:3, :3].T, np.eye(3), atol=1e-9)
+    assert np.linalg.det(found.T[:3, :3]) == pytest.approx(1.0, abs=1e-9)
     err = Rotation.from_matrix(found.T[:3, :3] @ T_user[:3, :3]).magnitude()
     assert np.degrees(err) < 1.0
     np.testing.assert_allclose(_moved(user, found.T), drill, atol=0.005)

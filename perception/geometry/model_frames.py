@@ -78,11 +78,13 @@ def frame_between(
     if own <= best[0] + MARGIN_M:
         return FrameAlignment(np.eye(4), own, True)
     # the winner polished on the whole clouds
-    T, _, _ = trimesh.registration.icp(user, trained, initial=best[1], max_iterations=60)
+    T, _, _ = trimesh.registration.icp(
+        user, trained, initial=best[1], max_iterations=60, scale=False
+    )
     return FrameAlignment(T, float(distance(T)), False)
 
 
-VERSION = 1  # raise when how an alignment is found changes: the kept ones are then stale
+VERSION = 2  # raise when how an alignment is found changes: the kept ones are then stale
 
 
 def kept_frame_between(user: np.ndarray, trained: np.ndarray) -> FrameAlignment:
