@@ -310,7 +310,9 @@ def run_methods(cfg: EvalConfig, device: torch.device) -> dict:
     held = [o for o in ids if o in ds.models]  # the network's objects this data set holds
     from perception.evaluation.shape_turns import shape_turns
 
-    turns = {o: shape_turns(cfg.data, o) for o in held if not ds.models[o].symmetric}
+    turns = {
+        o: shape_turns(cfg.data, o, ds.models[o].points) for o in held if not ds.models[o].symmetric
+    }
     return {
         "methods": methods,
         "errors": {m: _error_rows(records[m], meta, ds, turns) for m in methods},
@@ -544,14 +546,16 @@ def turns_lines(summary: dict) -> list[str]:
     turns = summary.get("shape_turns", {})
     if not turns:
         return []
+    from perception.evaluation.shape_turns import settings_text
+
     names = {str(o["id"]): o["name"] for o in summary["objects"]}
     listed = ", ".join(f"{names.get(o, o)} {n}" for o, n in turns.items())
     return [
         "",
         "Up to the shape's turns: the smallest rotation error over the truth and the truth turned "
-        "by each of its shape's near-symmetries (perception.verification.symmetries: turns about "
-        "its principal axes that land its surface within 3 mm at 80% of its points), what only "
-        f"the texture tells apart. Turns per non-symmetric object: {listed}.",
+        f"by each of its shape's near-symmetries (perception.verification.symmetries: "
+        f"{settings_text()}), what only the texture tells apart. Turns per non-symmetric "
+        f"object: {listed}.",
     ]
 
 

@@ -113,7 +113,6 @@ class SegmentationData(Dataset):
         names = [s for s in split.split("+") if s]
         if not names:
             raise ValueError(f"no split named in {split!r}: give one, or several joined by '+'")
-        self.split = split
         self.class_ids = list(class_ids)
         self.class_of = {o: k + 1 for k, o in enumerate(self.class_ids)}
         self.scale, self.augment, self.seed, self.epoch = scale, augment, seed, 0
