@@ -142,6 +142,32 @@ def heaped(
     return drops
 
 
+def _first_touch(
+    tree: cKDTree,
+    foot: np.ndarray,
+    direction: np.ndarray,
+    radius: float,
+    step: float,
+    gap: float,
+    batch: int = 32,
+) -> float:
+    """The first of radius, radius - step, ... (while above 0) at which `foot` moved that far
+    along `direction` comes within `gap` of the tree's points; the first radius at or below 0
+    if none does. The slide's positions are queried `batch` at a time, not one by one."""
+    radii = []
+    while radius > 0:
+        radii.append(radius)
+        radius -= step
+    for k in range(0, len(radii), batch):
+        chunk = np.array(radii[k : k + batch])
+        moved = foot[None] + chunk[:, None, None] * direction
+        d, _ = tree.query(moved.reshape(-1, 2), distance_upper_bound=gap)
+        close = (d.reshape(len(chunk), -1) < gap).any(axis=1)
+        if close.any():
+            return float(chunk[int(np.argmax(close))])
+    return radius
+
+
 def packed(
     object_set: ObjectSet,
     chosen: list[str],
@@ -173,11 +199,7 @@ def packed(
             # From just outside the group, so the slide is a few centimetres, not the table.
             reach = np.linalg.norm(np.vstack(placed) - group, axis=1).max()
             radius = reach + np.linalg.norm(foot, axis=1).max() + gap
-            while radius > 0:
-                d, _ = tree.query(foot + group + radius * direction)
-                if d.min() < gap:
-                    break
-                radius -= step
+            radius = _first_touch(tree, foot + group, direction, radius, step, gap)
             xy = group + (radius + step) * direction
         offset = xy - (pts[:, :2].max(axis=0) + pts[:, :2].min(axis=0)) / 2
         placed.append(foot + xy)

@@ -2,7 +2,14 @@
 
 import numpy as np
 
-from grasp_demo.planning.pick_order import Candidate, burdened, on_the_table, rank
+from grasp_demo.planning.pick_order import (
+    Candidate,
+    PickOrderConfig,
+    burdened,
+    on_the_table,
+    points_over,
+    rank,
+)
 
 
 def _slab(x: float, y: float, z: float, size: float = 0.06, n: int = 400) -> np.ndarray:
@@ -18,6 +25,19 @@ def test_an_object_with_another_lying_on_it_is_burdened():
     assert not burdened(under, _slab(0.7, 0.0, 0.85))  # beside it, not on it
     assert not burdened(under, _slab(0.5, 0.0, 0.795))  # level with it: a neighbour's edge
     assert not burdened(under, np.zeros((0, 3)))
+
+
+def test_points_over_counts_as_its_formula_by_brute_force():
+    rng = np.random.default_rng(3)
+    cfg = PickOrderConfig()
+    surface = np.column_stack([rng.uniform(0.4, 0.5, (300, 2)), rng.uniform(0.80, 0.84, 300)])
+    others = np.column_stack([rng.uniform(0.38, 0.52, (2000, 2)), rng.uniform(0.78, 0.88, 2000)])
+    d = np.linalg.norm(others[:, None, :2] - surface[None, :, :2], axis=2)
+    near = d <= cfg.footprint
+    highest = np.where(near, surface[None, :, 2], -np.inf).max(axis=1)
+    expected = int(np.count_nonzero(near.any(axis=1) & (others[:, 2] > highest + cfg.clearance)))
+    assert 0 < expected < len(others)
+    assert points_over(surface, others, cfg) == expected
 
 
 def test_free_objects_go_first_then_confident_ones_then_the_highest():

@@ -51,22 +51,49 @@ def on_the_table(
     return bool(inside and z > table_top - config.on_table)
 
 
+def points_over(
+    model_points: np.ndarray, others: np.ndarray, config: PickOrderConfig = PickOrderConfig()
+) -> int:
+    """How many of `others` (world points) lie over the surface `model_points`: within
+    `footprint` of one of its points in x-y and more than `clearance` above the highest of
+    those.
+
+        over = #{p in others : N(p) != {} and p_z > max_{q in N(p)} q_z + clearance},
+        N(p) = {q in model_points : |p_xy - q_xy| <= footprint}
+    """
+    if len(others) == 0 or len(model_points) == 0:
+        return 0
+    # Only points above the surface's lowest and over its footprint's box can count: in a
+    # heap that leaves a few hundred of tens of thousands.
+    lo = model_points[:, :2].min(axis=0) - config.footprint
+    hi = model_points[:, :2].max(axis=0) + config.footprint
+    keep = (
+        (others[:, 2] > model_points[:, 2].min() + config.clearance)
+        & np.all(others[:, :2] >= lo, axis=1)
+        & np.all(others[:, :2] <= hi, axis=1)
+    )
+    cand = others[keep]
+    if len(cand) == 0:
+        return 0
+    pairs = cKDTree(cand[:, :2]).sparse_distance_matrix(
+        cKDTree(model_points[:, :2]), config.footprint, output_type="ndarray"
+    )
+    if len(pairs) == 0:
+        return 0
+    highest = np.full(len(cand), -np.inf)
+    np.maximum.at(highest, pairs["i"], model_points[pairs["j"], 2])
+    # -inf where no surface point is near: such a point lies beside the object, not over it
+    over = np.isfinite(highest) & (cand[:, 2] > highest + config.clearance)
+    return int(np.count_nonzero(over))
+
+
 def burdened(
     model_points: np.ndarray, others: np.ndarray, config: PickOrderConfig = PickOrderConfig()
 ) -> bool:
     """Whether `others` (world points seen of the other objects) lie on an object whose
-    surface at its estimated pose is `model_points`: near it in x-y and above it there."""
-    if len(others) == 0 or len(model_points) == 0:
-        return False
-    tree = cKDTree(model_points[:, :2])
-    near = tree.query_ball_point(others[:, :2], config.footprint)
-    over = 0
-    for p, idx in zip(others, near, strict=True):
-        if idx and p[2] > model_points[idx, 2].max() + config.clearance:
-            over += 1
-            if over >= config.burden_points:
-                return True
-    return False
+    surface at its estimated pose is `model_points`: at least `burden_points` of them over it
+    (`points_over`)."""
+    return points_over(model_points, others, config) >= config.burden_points
 
 
 def rank(
