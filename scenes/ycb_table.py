@@ -62,6 +62,11 @@ class YcbTableConfig:
     # (scenes.placements)
     placement: str = "drop"
     pile_box: PileBox = field(default_factory=PileBox)
+    # Objects at rest stop being simulated until something awake touches them (MuJoCo's
+    # sleeping islands), from the moment the scene has settled: the settled scene, and so every
+    # rendered data set, is the same with or without it. The arm, being actuated, never sleeps.
+    sleep: bool = True
+    sleep_tolerance: float = 1e-4  # velocity (m/s, rad/s) under which a body may fall asleep
 
 
 # --- the static world --------------------------------------------------------------
@@ -479,7 +484,15 @@ def _problems(
     return found
 
 
+def _episode_physics(model: mujoco.MjModel, config: YcbTableConfig) -> None:
+    """The physics options that hold from the settled scene on (`YcbTableConfig.sleep`)."""
+    if config.sleep:
+        model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        model.opt.sleep_tolerance = config.sleep_tolerance
+
+
 def _scene(seed: int, config: YcbTableConfig, model, data, objects, base, settle_time) -> Scene:
+    _episode_physics(model, config)
     return Scene(
         name="ycb_table",
         seed=seed,

@@ -1,4 +1,5 @@
 import cv2
+import mujoco
 import numpy as np
 import pytest
 import trimesh
@@ -203,3 +204,32 @@ def test_an_unknown_placement_is_named():
         SceneError, match="unknown placement 'stacked'; choose one of drop, upright, pile, packed"
     ):
         build_scene("ycb_table", seed=0, placement="stacked")
+
+
+def test_objects_at_rest_fall_asleep_after_the_settle_and_the_arm_never_does():
+    with (
+        build_scene("ycb_table", seed=11, n_objects=4) as a,
+        build_scene("ycb_table", seed=11, n_objects=4, sleep=False) as b,
+    ):
+        # the settled scene, so every rendered data set, is the same with or without sleep
+        assert np.array_equal(a.data.qpos, b.data.qpos)
+        assert np.array_equal(a.render().rgb, b.render().rgb)
+        for s in (a, b):
+            for _ in range(500):  # one simulated second at rest
+                mujoco.mj_step(s.model, s.data)
+        m = a.model
+
+        def asleep(s, o) -> bool:
+            return bool(s.data.tree_asleep[m.body_treeid[m.body(o.names.body).id]] >= 0)
+
+        sleeping = [o for o in a.objects if asleep(a, o)]
+        assert sleeping  # (an object still creeping, slower than 1 mm/s, stays awake)
+        for o in sleeping:
+            dof = m.jnt_dofadr[m.joint(o.names.joint).id]
+            assert not a.data.qvel[dof : dof + 6].any()
+        assert not any(asleep(b, o) for o in b.objects)
+        arm = m.body_treeid[m.body("link1").id]
+        assert a.data.tree_asleep[arm] < 0 and b.data.tree_asleep[arm] < 0
+        for o in a.objects:  # asleep where the awake world leaves them
+            pa, pb = (s.data.body(o.names.body).xpos for s in (a, b))
+            assert np.linalg.norm(pa - pb) < 1e-3
