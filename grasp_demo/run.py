@@ -77,6 +77,7 @@ def parser() -> argparse.ArgumentParser:
     )
     options.add_second_look_arguments(p)
     options.add_frame_prior_arguments(p)
+    options.add_sleep_argument(p)
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     recording.add_arguments(p)
     p.add_argument("--viewer", action="store_true", help="watch in MuJoCo's passive viewer")
@@ -167,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         robot=args.robot,
         hand=args.hand,
         hand_camera=not args.no_hand_camera,
+        sleep=not args.no_sleep,
         frame_priors=not args.no_frame_priors,
         second_look=look,
         look=SecondLookConfig(margin=args.look_margin, looks=args.looks),

@@ -49,3 +49,21 @@ def test_contradictions_name_the_flags(argv, message, capsys):
     with pytest.raises(SystemExit):
         _look(argv)
     assert message in capsys.readouterr().err
+
+
+def test_no_sleep_reaches_every_episode_and_its_scene():
+    import mujoco
+
+    from grasp_demo.episodes.episode import Episode, EpisodeConfig
+    from grasp_demo.evaluation.grasp_success import EvaluationConfig
+
+    p = argparse.ArgumentParser()
+    options.add_sleep_argument(p)
+    assert not p.parse_args([]).no_sleep and p.parse_args(["--no-sleep"]).no_sleep
+    jobs = EvaluationConfig(episodes=2, sleep=False).episode_configs()
+    assert [j.sleep for j in jobs] == [False, False] and jobs[0].plain()["sleep"] is False
+    flag = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    for sleep in (True, False):
+        ep = Episode(EpisodeConfig(seed=2, n_objects=1, sleep=sleep))
+        with ep.scene:
+            assert bool(ep.scene.model.opt.enableflags & flag) == sleep

@@ -65,6 +65,7 @@ class EpisodeConfig:
     # a tool change to the cup for the objects the hand left on the table (either order)
     hand: str = "franka"
     hand_camera: bool = True  # the RGB-D camera on the flange (scenes.robot.hand_camera)
+    sleep: bool = True  # objects at rest sleep in the physics (scenes.ycb_table.YcbTableConfig)
     models: Path | None = None
     checkpoint: Path | None = None
     refiner: Path | None = None
@@ -164,6 +165,7 @@ class Episode:
             hand=self.hands[0],
             hand_camera=config.hand_camera,
             placement=config.placement,
+            sleep=config.sleep,
         )
         if config.target != "all":
             self.scene.object(config.target)  # fails early, naming what the scene holds

@@ -113,6 +113,16 @@ def second_look(
     return look
 
 
+def add_sleep_argument(p: argparse.ArgumentParser) -> None:
+    """--no-sleep."""
+    p.add_argument(
+        "--no-sleep",
+        action="store_true",
+        help="simulate every object at every step, at rest too: the physics of the rows "
+        "measured before objects slept (December 2026)",
+    )
+
+
 def add_frame_prior_arguments(p: argparse.ArgumentParser) -> None:
     """--no-frame-priors."""
     p.add_argument(

@@ -54,6 +54,7 @@ class EvaluationConfig:
     robot: str = "embedded"
     hand: str = "franka"
     hand_camera: bool = True
+    sleep: bool = True  # objects at rest sleep in the physics (EpisodeConfig's)
     frame_priors: bool = True  # verification from each object's last one (EpisodeConfig's)
     second_look: bool = False  # the verified sources' episodes look again where ambiguous
     # ... and run once without the look as well, on the same seeds (rows side by side)
@@ -82,6 +83,7 @@ class EvaluationConfig:
                 robot=self.robot,
                 hand=self.hand,
                 hand_camera=self.hand_camera,
+                sleep=self.sleep,
                 frame_priors=self.frame_priors,
                 second_look=look,
                 look=SecondLookConfig(margin=self.look_margin, looks=self.looks),
