@@ -4,7 +4,7 @@ process (networks loaded once, as an evaluation's worker keeps them), and each o
 object placed.
 
 python benchmarks/bench_clutter.py [--episodes 5] [--seed 9000]
-    [--pose-source wposenet+verify] [--masks learned] [--hand franka]
+    [--pose-source wposenet+verify] [--masks learned] [--hand franka] [--no-sleep]
     [--out benchmarks/results/clutter.json]
 """
 
@@ -65,6 +65,7 @@ def _config(args, placement: str, n: int, seed: int) -> EpisodeConfig:
         pose_source=args.pose_source,
         masks=args.masks,
         hand=args.hand,
+        sleep=not args.no_sleep,
     )
 
 
@@ -88,6 +89,7 @@ def main() -> None:
     p.add_argument("--pose-source", default="wposenet+verify")
     p.add_argument("--masks", default="learned")
     p.add_argument("--hand", default="franka")
+    p.add_argument("--no-sleep", action="store_true", help="every object simulated at rest too")
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/clutter.json"))
     args = p.parse_args()
     rows = run(args)
