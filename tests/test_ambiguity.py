@@ -107,3 +107,21 @@ def test_robust_keeps_exactly_the_grasps_its_definition_keeps():
             fast, _robust_by_loop(grasps, np.eye(4), others[:2], CFG, axisymmetric)
         )
         assert 0 < fast.sum() < len(fast)  # a case that tells the two apart
+
+
+def test_robust_among_a_subset_answers_as_over_all_and_false_elsewhere():
+    # The planner asks only about the candidates its cheaper tests left: their answers must be
+    # those of the whole set, the rest marked not robust.
+    can = ObjectSet.embedded().get("005_tomato_soup_can")
+    grasps = cached_grasps(can)
+    pose = np.eye(4)
+    pose[:3, 3] = [0.5, 0.0, 0.8]
+    v = _verification(np.eye(3), pose[:3, 3], _turned(np.eye(3), 2, 90))
+    others = rivals(v, np.eye(4), can.points, CFG)
+    among = np.random.default_rng(3).random(len(grasps)) < 0.3
+    full = robust(grasps, pose, others, CFG)
+    part = robust(grasps, pose, others, CFG, among=among)
+    assert np.array_equal(part[among], full[among])
+    assert not part[~among].any()
+    assert 0 < full[among].sum() < among.sum() or full[among].all()
+    assert not robust(grasps, pose, others, CFG, among=np.zeros(len(grasps), bool)).any()

@@ -143,3 +143,30 @@ def test_a_grasp_that_puts_the_wrist_on_the_object_itself_is_not_planned(resting
     ep = Episode(EpisodeConfig(target=drill, max_attempts=1), scene=scene)
     record = ep.pick(drill)
     assert record.outcome == "success", record.reason
+
+
+def test_the_robustness_test_is_asked_only_about_candidates_that_passed_the_cheaper_ones():
+    from grasp_demo.planning.planner import GraspPlanner
+    from scenes import build_scene
+
+    scene = build_scene("ycb_table", seed=1, objects=("061_foam_brick",))
+    planner = GraspPlanner(scene.model, scene.table_top_z)
+    grasps = FrankaHand().grasps(scene.objects[0].model)
+    pose = scene.object_pose("061_foam_brick")
+    asked = []
+
+    def nothing_robust(candidates: np.ndarray) -> np.ndarray:
+        asked.append(candidates.copy())
+        return np.zeros_like(candidates)
+
+    plan, why = planner.plan(grasps, pose, [], scene.data.qpos.copy(), allowed=nothing_robust)
+    assert plan is None and "depends on which pose is right" in why
+    world = candidates_in_world(grasps, pose)
+    from_below = -world[:, 2, 2] < np.cos(np.radians(PlannerConfig().max_tilt_deg))
+    (candidates,) = asked
+    assert from_below.any() and not candidates[from_below].any()
+    assert f"depends on which pose is right: {int(candidates.sum())}" in why
+    everything, _ = planner.plan(
+        grasps, pose, [], scene.data.qpos.copy(), allowed=lambda c: np.ones_like(c)
+    )
+    assert everything is not None

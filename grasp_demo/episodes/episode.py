@@ -7,6 +7,7 @@ fingers, after being held for 2 s of simulated time after the lift.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -403,8 +404,8 @@ class Episode:
                 obj.model.points,
                 self.cfg.ambiguity,
             )
-            allowed = ambiguity.robust(
-                grasps, est, others, self.cfg.ambiguity, self.hand.axisymmetric
+            allowed = functools.partial(
+                ambiguity.robust, grasps, est, others, self.cfg.ambiguity, self.hand.axisymmetric
             )
             record.rivals = len(others)
         plan, why = self.planner.plan(

@@ -48,12 +48,15 @@ def robust(
     others: list[np.ndarray],
     cfg: AmbiguityConfig,
     axisymmetric: bool = False,
+    among: np.ndarray | None = None,
 ) -> np.ndarray:
     """(K,) whether candidate k, planned at `pose`, is also a candidate of the object at each
     pose in `others` (the same TCP pose in the world, seen from that pose's object frame); for
-    an axisymmetric hand (the cup) the turn about the approach does not matter."""
-    keep = np.ones(len(grasps), bool)
-    if not others or not len(grasps):
+    an axisymmetric hand (the cup) the turn about the approach does not matter. Where `among`
+    (K,) is given only the candidates it marks are tested (the others come back False): the
+    planner asks about those that passed its cheaper tests, a fraction of a heap's thousands."""
+    keep = np.ones(len(grasps), bool) if among is None else np.asarray(among, bool).copy()
+    if not others or not keep.any():
         return keep
     # Neighbours in position and in the approach and closing axes at once (the axes scaled so
     # that the angle's chord weighs as the distance does): a superset of the matches, which

@@ -6,6 +6,7 @@ The plan is pre-grasp (the grasp backed off along its approach), grasp, close, a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mink
@@ -308,14 +309,15 @@ class GraspPlanner:
         obstacles: list[Obstacle],
         q_start: np.ndarray,
         exclude: frozenset[int] = frozenset(),
-        allowed: np.ndarray | None = None,
+        allowed: Callable[[np.ndarray], np.ndarray] | None = None,
         obj: ObjectModel | None = None,
         body: str | None = None,
     ) -> tuple[GraspPlan | None, str]:
         """The best feasible plan, or None and the reason none was found; candidates in
         `exclude` (indices in `grasps`: those that already failed) are not planned again,
-        where `allowed` (K,) is given only those it marks are (the grasps that hold whichever
-        pose hypothesis is right), where `obj` is given only those from which the hand can
+        where `allowed` is given only those it marks among the (K,) candidates it is handed
+        (those that passed the tests before it) are (the grasps that hold whichever pose
+        hypothesis is right), where `obj` is given only those from which the hand can
         carry its weight, and where `body` (the object's body in the model) is given only those
         at which the wrist keeps clear of the object."""
         if not grasps.feasible:
@@ -338,8 +340,9 @@ class GraspPlanner:
             reasons["too heavy for the hand there"] = int(heavy.sum())
             ok &= ~heavy
         if allowed is not None:
-            reasons["depends on which pose is right"] = int((ok & ~allowed).sum())
-            ok &= allowed
+            robust = allowed(ok) & ok
+            reasons["depends on which pose is right"] = int((ok & ~robust).sum())
+            ok = robust
         if exclude:
             tried = like_tried(grasps.poses, sorted(exclude), self.cfg, hand.axisymmetric)
             reasons["tried before, or like it"] = int((ok & tried).sum())
