@@ -2,12 +2,14 @@
 run would need to reach the paper's accuracy.
 
     python -m perception.scaling RUN [RUN ...] --out docs/scaling.png [--target 87.1]
-        [--ends STEP STEP ...]
+        [--ends STEP STEP ...] [--revalidate NAME CKPT [CKPT ...] --data D --split val]
 
 The trend is fitted to the first RUN: the later half of its validations, or with `--ends` the
 validations at the steps where its cosine schedules ended (a run in rounds, each a warm
 restart, compares like with like only there); the JSON beside the PNG holds the curves, the
-trend and the estimate (`perception.training.scaling`).
+trend and the estimate (`perception.training.scaling`). `--revalidate` adds a curve of
+checkpoints validated again on `--split` of `--data` as training validates: a run whose later
+round validated on other frames, put back on the set of the earlier rounds.
 """
 
 from __future__ import annotations
@@ -17,7 +19,15 @@ import json
 import sys
 from pathlib import Path
 
-from perception.training.scaling import PAPER_ADDS_AUC, batch_of, curve, fit, fit_at, plot
+from perception.training.scaling import (
+    PAPER_ADDS_AUC,
+    batch_of,
+    curve,
+    fit,
+    fit_at,
+    plot,
+    revalidated_curve,
+)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -35,6 +45,15 @@ def parser() -> argparse.ArgumentParser:
         nargs="+",
         help="fit the validations at these steps only: where each round's schedule ended",
     )
+    p.add_argument(
+        "--revalidate",
+        nargs="+",
+        action="append",
+        metavar=("NAME", "CKPT"),
+        help="a curve NAME of these checkpoints (one run's steps) validated again on --split",
+    )
+    p.add_argument("--data", type=Path, help="the data set of --revalidate")
+    p.add_argument("--split", default="val", help="the split of --revalidate")
     return p
 
 
@@ -43,9 +62,17 @@ def _label(run: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
+    for series in args.revalidate or []:
+        if len(series) < 2:
+            p.error(f"--revalidate {series[0]}: name a curve, then its checkpoints")
+        if args.data is None:
+            p.error("--revalidate needs --data, the data set holding --split")
     try:
         curves = {_label(r): curve(r) for r in args.runs}
+        for name, *ckpts in args.revalidate or []:
+            curves[name] = revalidated_curve([Path(c) for c in ckpts], args.data, args.split)
         samples, auc = curves[_label(args.runs[0])]
         trend = (
             fit(samples, auc)

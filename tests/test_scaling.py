@@ -53,3 +53,32 @@ def test_the_curve_is_read_from_exported_weights():
     s, a = curve(weights)
     assert len(s) >= 2 and s[0] > 0 and s[0] % 16 == 0 and np.all(np.diff(s) > 0)
     assert 0 < a.min() <= a.max() <= 100
+
+
+@pytest.mark.slow
+def test_a_checkpoint_validated_again_scores_what_its_training_logged(tiny_bop, tmp_path):
+    # `--revalidate` puts a run's checkpoints on one validation set: on the set the run itself
+    # validated on, it must give back the logged value (the same instances, points and seed).
+    from perception.nn import checkpoint
+    from perception.scaling import main
+    from perception.train import config, parser
+    from perception.training.pose_training import train
+    from perception.training.scaling import revalidated_curve
+
+    out = tmp_path / "run"
+    args = ["--steps", "20", "--batch", "4", "--eval-every", "10", "--width", "0.25", "--quiet"]
+    train(config(parser().parse_args(["--data", str(tiny_bop), "--out", str(out), *args])))
+    last = out / "last.pt"
+    ckpt = checkpoint.load(last, "wposenet")
+    logged = [e for e in ckpt["history"] if e.get("kind") == "val" and e["step"] == 20]
+    s, a = revalidated_curve([last], tiny_bop, "val")
+    assert s.tolist() == [20 * 4]
+    assert a[0] == pytest.approx(logged[0]["add_s_auc"], abs=1e-6)
+    png = tmp_path / "scaling.png"
+    again = ["--revalidate", "again", str(last), "--out", str(png)]
+    assert main([str(last), *again, "--data", str(tiny_bop)]) == 0
+    assert json.loads(png.with_suffix(".json").read_text())["runs"]["again"]["add_s_auc"] == [
+        pytest.approx(a[0])
+    ]
+    with pytest.raises(SystemExit):
+        main([str(last), *again])  # no --data to validate on

@@ -66,6 +66,42 @@ def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
     return s * batch, np.array([steps[k] for k in sorted(steps)])
 
 
+def revalidated_curve(
+    checkpoints: list[Path], data: Path, split: str, max_samples: int = 400
+) -> tuple[np.ndarray, np.ndarray]:
+    """(samples seen, ADD(S) AUC) of checkpoints of one run, each validated again on `split` of
+    `data` as training validates (its first `max_samples` instances, the checkpoint's own crop,
+    points and seed, no augmentation): a run whose rounds validated on different frames put
+    back on one set. W-PoseNet and the DenseFusion-style network only (the refiner needs its
+    estimator)."""
+    import torch
+    from torch.utils.data import DataLoader
+
+    from perception.data.crops import CropConfig
+    from perception.data.pose_dataset import EVALUATION, PoseDataset, SampleConfig
+    from perception.nn import registry
+    from perception.training.pose_training import validate
+
+    points = []
+    for path in checkpoints:
+        net, ckpt = registry.load(path, ("wposenet", "densefusion"))
+        cfg = ckpt["train"]
+        sample = SampleConfig(
+            CropConfig(crop=cfg["crop"]),
+            cfg["points"],
+            cfg["model_points"],
+            EVALUATION.augmentation,
+            cfg["seed"],
+        )
+        ds = PoseDataset(Path(data), split, [o["id"] for o in ckpt["objects"]], sample)
+        loader = DataLoader(ds, batch_size=int(cfg["batch"]), shuffle=False)
+        with torch.no_grad():
+            v = validate(ckpt["architecture"], net, loader, "cpu", cfg, None, max_samples)
+        points.append((int(ckpt["step"]) * int(cfg["batch"]), v["add_s_auc"]))
+    points.sort()
+    return np.array([p[0] for p in points], float), np.array([p[1] for p in points])
+
+
 def fit(samples: np.ndarray, auc: np.ndarray, later_share: float = 0.5) -> Trend:
     """Least squares of AUC on log10(samples) over the later `later_share` of the points (the
     early ones climb from the untrained start); at least two points."""
