@@ -181,7 +181,7 @@ class Scene:
     def with_hand(self, hand: str) -> Scene:
         """The same world with `hand` on the Panda's flange (a tool change), in this scene's
         state now: the positions and velocities of every joint both models have (the arm's and
-        the objects'), the arm's controls and the time carry over."""
+        the objects'), the arm's controls and the time carry over; the new hand starts open."""
         if self.rebuild is None:
             raise ValueError(f"the {self.name} scene cannot be rebuilt with another hand")
         new = self.rebuild(hand)
@@ -196,9 +196,12 @@ class Scene:
             va, vb = new_m.jnt_dofadr[j], old_m.jnt_dofadr[old]
             new.data.qpos[qa : qa + n_q] = self.data.qpos[qb : qb + n_q]
             new.data.qvel[va : va + n_v] = self.data.qvel[vb : vb + n_v]
+        # The new hand's own actuators (the fingers after the cup) keep the controls of its
+        # home, open: at zero the fingers would close on the way to the next grasp.
         for a in range(new_m.nu):
             old = mujoco.mj_name2id(old_m, mujoco.mjtObj.mjOBJ_ACTUATOR, new_m.actuator(a).name)
-            new.data.ctrl[a] = self.data.ctrl[old] if old >= 0 else 0.0
+            if old >= 0:
+                new.data.ctrl[a] = self.data.ctrl[old]
         new.data.time = self.data.time
         mujoco.mj_forward(new_m, new.data)
         return new

@@ -102,6 +102,20 @@ def test_a_tool_change_keeps_the_world_as_it_is(flat_box_scene):
     assert np.allclose(cup.camera_pose(), franka.camera_pose())  # the same camera, table, light
 
 
+def test_the_franka_hand_mounted_again_after_the_cup_is_open_and_stays_open(flat_box_scene):
+    # The hand's gripper actuator is not in the cup's model: it must come back at its open home
+    # control, not at zero, or the fingers close on the way to the next grasp.
+    import mujoco
+
+    back = flat_box_scene("franka").with_hand("suction").with_hand("franka")
+    m, d = back.model, back.data
+    gripper = m.actuator(names.GRIPPER_ACTUATOR).id
+    assert d.ctrl[gripper] == pytest.approx(names.GRIPPER_CTRL_OPEN)
+    fingers = [m.joint(j).qposadr[0] for j in names.FINGER_JOINTS]
+    mujoco.mj_step(m, d, nstep=500)  # a second of physics
+    assert np.allclose(d.qpos[fingers], names.FINGER_OPEN, atol=2e-3)
+
+
 def test_the_cup_takes_over_what_the_franka_hand_left(flat_box_scene, tmp_path):
     path = tmp_path / "change.rrd"
     ep = Episode(
