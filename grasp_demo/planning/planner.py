@@ -315,11 +315,11 @@ class GraspPlanner:
     ) -> tuple[GraspPlan | None, str]:
         """The best feasible plan, or None and the reason none was found; candidates in
         `exclude` (indices in `grasps`: those that already failed) are not planned again,
-        where `allowed` is given only those it marks among the (K,) candidates it is handed
-        (those that passed the tests before it) are (the grasps that hold whichever pose
-        hypothesis is right), where `obj` is given only those from which the hand can
-        carry its weight, and where `body` (the object's body in the model) is given only those
-        at which the wrist keeps clear of the object."""
+        where `allowed` is given only those it marks are (the grasps that hold whichever pose
+        hypothesis is right; it is handed the (K,) mask of the candidates that passed the
+        cheaper tests before it, and asked about those alone), where `obj` is given only those
+        from which the hand can carry its weight, and where `body` (the object's body in the
+        model) is given only those at which the wrist keeps clear of the object."""
         if not grasps.feasible:
             return None, "no feasible grasp for this object"
         hand = self.hand

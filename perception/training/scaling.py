@@ -82,7 +82,7 @@ def revalidated_curve(
     from perception.nn import registry
     from perception.training.pose_training import validate
 
-    points = []
+    points, sets = [], {}
     for path in checkpoints:
         net, ckpt = registry.load(path, ("wposenet", "densefusion"))
         cfg = ckpt["train"]
@@ -93,8 +93,10 @@ def revalidated_curve(
             EVALUATION.augmentation,
             cfg["seed"],
         )
-        ds = PoseDataset(Path(data), split, [o["id"] for o in ckpt["objects"]], sample)
-        loader = DataLoader(ds, batch_size=int(cfg["batch"]), shuffle=False)
+        ids = tuple(o["id"] for o in ckpt["objects"])
+        if (ids, sample) not in sets:  # one run's checkpoints share their frames: read once
+            sets[ids, sample] = PoseDataset(Path(data), split, list(ids), sample)
+        loader = DataLoader(sets[ids, sample], batch_size=int(cfg["batch"]), shuffle=False)
         with torch.no_grad():
             v = validate(ckpt["architecture"], net, loader, "cpu", cfg, None, max_samples)
         points.append((int(ckpt["step"]) * int(cfg["batch"]), v["add_s_auc"]))
