@@ -31,7 +31,7 @@ from grasp_demo.episodes.records import EpisodeResult, PickRecord, TableView
 from grasp_demo.episodes.resources import Resources
 from grasp_demo.episodes.second_look import MEAN_MARGIN, SecondLookConfig
 from grasp_demo.hands import HANDS, make_hand
-from grasp_demo.planning import ambiguity, pick_order
+from grasp_demo.planning import ambiguity, pick_order, unexplained
 from grasp_demo.planning.ambiguity import AmbiguityConfig
 from grasp_demo.planning.grasps import GraspSet
 from grasp_demo.planning.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
@@ -47,6 +47,8 @@ from scenes.scene import Scene
 from scenes.ycb_table import TABLE_GEOM, TABLE_X, TABLE_Y
 
 DROP_POSITION = np.array([0.25, -0.68, 1.05])  # beside the table: a dropped object leaves the scene
+# The planner's name for what the depth image shows that no detection explains
+UNEXPLAINED = "unexplained points"
 BIN_DEPTH = -3.0  # metres: the bin of clutter removal lies under the floor, out of every view
 
 
@@ -333,6 +335,19 @@ class Episode:
             self.recorder.observed(k, pts)
         return observed, self.pose_source.estimate(frame, masks), unseen
 
+    def _unexplained(self, frame, poses: dict[str, np.ndarray]) -> np.ndarray:
+        """The points over the table that no mask of this frame claims and no estimated model
+        lies near: an obstacle for the planner, though it has no name."""
+        in_scene = {o.name for o in self.scene.objects}
+        models = [
+            self.scene.object(k).model.points @ T[:3, :3].T + T[:3, 3]
+            for k, T in poses.items()
+            if k in in_scene
+        ]
+        return unexplained.in_frame(
+            frame, self._masks.values(), models, self.scene.table_top_z, TABLE_X, TABLE_Y
+        )
+
     def _obstacles(self, name: str, observed: dict, poses: dict) -> list[Obstacle]:
         """Other objects: whole models where their poses are known (the hidden side matters to
         fingers that reach around), else what the camera saw of them."""
@@ -365,7 +380,9 @@ class Episode:
         self.recorder.camera(frame)
         observed, result, unseen = self._perceive(frame)
         self.recorder.estimates(result.poses, result.verification, frame)
-        return TableView(frame, observed, result, unseen)
+        left = self._unexplained(frame, result.poses)
+        self.recorder.unexplained(left)
+        return TableView(frame, observed, result, unseen, left)
 
     def pick(
         self, name: str, exclude: frozenset[int] = frozenset(), view: TableView | None = None
@@ -396,6 +413,8 @@ class Episode:
             record.widened = bool(result.verification[name].widened)
         grasps = self._grasps(obj.model)
         obstacles = self._obstacles(name, observed, result.poses)
+        if len(view.unexplained):
+            obstacles.append(Obstacle(UNEXPLAINED, view.unexplained))
         allowed = None
         if result.confident.get(name) is False:
             others = ambiguity.rivals(

@@ -52,12 +52,14 @@ class PickRecord:
 @dataclass(frozen=True)
 class TableView:
     """One look of the fixed camera: the frame, every detection's observed world points, the
-    pose source's estimates, and why objects seen too little were not perceived."""
+    pose source's estimates, why objects seen too little were not perceived, and the points over
+    the table that neither a mask nor an estimate explains (`planning.unexplained`)."""
 
     frame: Frame
     observed: dict[str, np.ndarray]
     result: PoseResult
     unseen: dict[str, str]
+    unexplained: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 @dataclass

@@ -44,6 +44,7 @@ from scenes.robot import names
 from scenes.visibility import seen_points
 
 RED, GREY, GOLD, BLUE = (230, 50, 40), (150, 150, 150), (250, 190, 20), (90, 140, 230)
+ORANGE = (245, 130, 20)  # the unexplained points
 SEEN, HIDDEN = (60, 200, 90), (120, 90, 200)  # an estimate's surface the camera saw, and did not
 SURFACE_SHOWN = 800  # surface points per estimate
 TEXTURE_SIDE = 512  # textures are logged at most this large: a 5-object recording stays small
@@ -277,6 +278,15 @@ class Recorder:
         if self.enabled:
             shown = points_world[:: max(1, len(points_world) // OBSERVED_SHOWN)]
             self.rec.log(f"world/observed/{name}", rr.Points3D(shown, colors=[GREY], radii=0.001))
+
+    @timed("recording")
+    def unexplained(self, points_world: np.ndarray) -> None:
+        """What the camera saw over the table that no detection explains: the planner's obstacle
+        without a name (`grasp_demo.planning.unexplained`); cleared where there is none."""
+        if self.enabled:
+            self.rec.log(
+                "world/unexplained", rr.Points3D(points_world, colors=[ORANGE], radii=0.002)
+            )
 
     @timed("recording")
     def estimates(self, poses: dict, verification: dict, frame: Frame) -> None:
