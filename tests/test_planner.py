@@ -170,3 +170,30 @@ def test_the_robustness_test_is_asked_only_about_candidates_that_passed_the_chea
         grasps, pose, [], scene.data.qpos.copy(), allowed=lambda c: np.ones_like(c)
     )
     assert everything is not None
+
+
+def test_a_grasp_that_puts_the_hand_cameras_housing_on_the_table_is_not_planned():
+    """The housing stands 7 cm to the hand's side (its x): a side approach 8 cm over the table
+    with that side down puts it on the table, though the fingertips and the palm clear it; with
+    that side up it clears the table."""
+    from grasp_demo.planning.planner import GraspPlanner, _lowest_corner
+    from scenes import build_scene
+
+    scene = build_scene("ycb_table", seed=1, objects=("061_foam_brick",), hand="franka")
+    planner = GraspPlanner(scene.model, scene.table_top_z)
+    home = scene.data.qpos.copy()
+    clear = {}
+    for name, approach, x_axis in (
+        ("housing down", [0, -1, 0], [0, 0, -1]),
+        ("housing up", [0, 1, 0], [0, 0, 1]),
+    ):
+        side = np.eye(4)
+        side[:3, 0], side[:3, 2] = x_axis, approach
+        side[:3, 1] = np.cross(side[:3, 2], side[:3, 0])
+        side[:3, 3] = [0.55, 0.0, scene.table_top_z + 0.08]
+        lowest = _lowest_corner(side[None], FrankaHand.corners)[0]
+        assert lowest > scene.table_top_z + FrankaHand.table_clearance, name
+        q = planner.reachable(home, side)
+        assert q is not None, name
+        clear[name] = planner.clear_of_table(q, planner.above_table_geoms)
+    assert clear == {"housing down": False, "housing up": True}

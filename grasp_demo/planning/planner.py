@@ -66,6 +66,10 @@ class Obstacle:
     pose: np.ndarray | None = None
 
 
+def _has_body(model: mujoco.MjModel, name: str) -> bool:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
+
+
 HOME_X = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
 
 
@@ -160,6 +164,12 @@ class GraspPlanner:
         self.table_geom = table if table >= 0 else None
         self.hand_geoms = hand_collision_geoms(model)
         self.wrist_geoms = collision_geoms(model, WRIST_BODIES)
+        # What must clear the table at the grasp itself: not the fingers or the cup, which
+        # reach down to it by design (their corners are checked), but the camera's housing
+        # beside them and the wrist (the controller does not keep them off the table on the
+        # way in, and a housing on the table stalls the arm short of the grasp).
+        camera = (names.HAND_CAMERA_BODY,) if _has_body(model, names.HAND_CAMERA_BODY) else ()
+        self.above_table_geoms = collision_geoms(model, camera + WRIST_BODIES)
         self._posed = mujoco.MjData(model)  # scratch for the configurations checked
         self._geoms_of: dict[str, list[int]] = {}  # each object body's collision geoms
 
@@ -170,16 +180,16 @@ class GraspPlanner:
         d.qpos[:] = q
         return d
 
-    def clear_of_table(self, q: np.ndarray) -> bool:
-        """Whether the tool and the wrist at configuration `q` (nq,) keep `arm_clearance`
-        from the table (a world without a table: always)."""
+    def clear_of_table(self, q: np.ndarray, geoms: list[int] | None = None) -> bool:
+        """Whether `geoms` (default: the tool and the wrist) at configuration `q` (nq,) keep
+        `arm_clearance` from the table (a world without a table: always)."""
         if self.table_geom is None:
             return True
         d, gap = self._configure(q), self.cfg.arm_clearance
         mujoco.mj_kinematics(self.model, d)
         return all(
             mujoco.mj_geomDistance(self.model, d, g, self.table_geom, gap, None) >= gap
-            for g in self.hand_geoms
+            for g in (self.hand_geoms if geoms is None else geoms)
         )
 
     def clear_of_objects(
@@ -295,6 +305,8 @@ class GraspPlanner:
         q_grasp = self.reachable(q_pre, grasp)
         if q_grasp is None:
             return None, "unreachable"
+        if not self.clear_of_table(q_grasp, self.above_table_geoms):
+            return None, "on the table"
         if not self.clear_of_objects(q_grasp, self.wrist_geoms, target):
             return None, "on the object"
         if not self.clear_of_objects(q_grasp, self.hand_geoms, others):
