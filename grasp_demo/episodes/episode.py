@@ -339,14 +339,15 @@ class Episode:
         """The points over the table that no mask of this frame claims and no estimated model
         lies near: an obstacle for the planner, though it has no name."""
         in_scene = {o.name for o in self.scene.objects}
-        models = [
-            self.scene.object(k).model.points @ T[:3, :3].T + T[:3, 3]
-            for k, T in poses.items()
-            if k in in_scene
-        ]
-        return unexplained.in_frame(
-            frame, self._masks.values(), models, self.scene.table_top_z, TABLE_X, TABLE_Y
-        )
+        with phase("unexplained points"):
+            models = [
+                self.scene.object(k).model.points @ T[:3, :3].T + T[:3, 3]
+                for k, T in poses.items()
+                if k in in_scene
+            ]
+            return unexplained.in_frame(
+                frame, self._masks.values(), models, self.scene.table_top_z, TABLE_X, TABLE_Y
+            )
 
     def _obstacles(self, name: str, observed: dict, poses: dict) -> list[Obstacle]:
         """Other objects: whole models where their poses are known (the hidden side matters to
