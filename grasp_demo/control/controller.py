@@ -82,10 +82,14 @@ TOOL_BODIES = (
 WRIST_BODIES = ("link7", "link6")
 
 
+def present(model: mujoco.MjModel, bodies: tuple[str, ...]) -> tuple[str, ...]:
+    """Those of `bodies` this model has (the tools and the camera differ from model to model)."""
+    return tuple(b for b in bodies if _find(model, mujoco.mjtObj.mjOBJ_BODY, b) is not None)
+
+
 def hand_collision_geoms(model: mujoco.MjModel) -> list[int]:
     """The collision geoms of the mounted tool and of the wrist links."""
-    present = tuple(b for b in TOOL_BODIES if _find(model, mujoco.mjtObj.mjOBJ_BODY, b) is not None)
-    return collision_geoms(model, present + WRIST_BODIES)
+    return collision_geoms(model, present(model, TOOL_BODIES) + WRIST_BODIES)
 
 
 class ArmController:

@@ -13,7 +13,12 @@ import mink
 import mujoco
 import numpy as np
 
-from grasp_demo.control.controller import WRIST_BODIES, collision_geoms, hand_collision_geoms
+from grasp_demo.control.controller import (
+    WRIST_BODIES,
+    collision_geoms,
+    hand_collision_geoms,
+    present,
+)
 from grasp_demo.hands import FrankaHand, Hand
 from grasp_demo.planning.grasps import GraspSet
 from scenes.objects.model import ObjectModel
@@ -64,10 +69,6 @@ class Obstacle:
     points_world: np.ndarray
     body: str | None = None
     pose: np.ndarray | None = None
-
-
-def _has_body(model: mujoco.MjModel, name: str) -> bool:
-    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
 
 
 HOME_X = np.array([0.0, 1.0, 0.0])  # the TCP's x axis at the home pose points along +y
@@ -168,7 +169,7 @@ class GraspPlanner:
         # reach down to it by design (their corners are checked), but the camera's housing
         # beside them and the wrist (the controller does not keep them off the table on the
         # way in, and a housing on the table stalls the arm short of the grasp).
-        camera = (names.HAND_CAMERA_BODY,) if _has_body(model, names.HAND_CAMERA_BODY) else ()
+        camera = present(model, (names.HAND_CAMERA_BODY,))
         self.above_table_geoms = collision_geoms(model, camera + WRIST_BODIES)
         self._posed = mujoco.MjData(model)  # scratch for the configurations checked
         self._geoms_of: dict[str, list[int]] = {}  # each object body's collision geoms
