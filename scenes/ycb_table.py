@@ -66,7 +66,9 @@ class YcbTableConfig:
     # sleeping islands), from the moment the scene has settled: the settled scene, and so every
     # rendered data set, is the same with or without it. The arm, being actuated, never sleeps.
     sleep: bool = True
-    sleep_tolerance: float = 1e-4  # velocity (m/s, rad/s) under which a body may fall asleep
+    # velocity (m/s, rad/s) under which a body may fall asleep: at 1e-4 a settled heap's
+    # contacts kept it trembling above the line, awake through every pick (docs/world.md)
+    sleep_tolerance: float = 1e-3
 
 
 # --- the static world --------------------------------------------------------------

@@ -223,7 +223,7 @@ def test_objects_at_rest_fall_asleep_after_the_settle_and_the_arm_never_does():
             return bool(s.data.tree_asleep[m.body_treeid[m.body(o.names.body).id]] >= 0)
 
         sleeping = [o for o in a.objects if asleep(a, o)]
-        assert sleeping  # (an object still creeping, slower than 1 mm/s, stays awake)
+        assert sleeping  # (an object still creeping at 1 mm/s or more stays awake)
         for o in sleeping:
             dof = m.jnt_dofadr[m.joint(o.names.joint).id]
             assert not a.data.qvel[dof : dof + 6].any()
@@ -231,5 +231,22 @@ def test_objects_at_rest_fall_asleep_after_the_settle_and_the_arm_never_does():
         arm = m.body_treeid[m.body("link1").id]
         assert a.data.tree_asleep[arm] < 0 and b.data.tree_asleep[arm] < 0
         for o in a.objects:  # asleep where the awake world leaves them
+            pa, pb = (s.data.body(o.names.body).xpos for s in (a, b))
+            assert np.linalg.norm(pa - pb) < 1e-3
+
+
+@pytest.mark.slow
+def test_a_settled_heap_falls_asleep_where_the_awake_world_leaves_it():
+    # At 1e-4 m/s one object of this heap in ten slept after a second; its contacts keep the
+    # others trembling above that, so every pick's physics simulated the whole heap.
+    with (
+        build_scene("ycb_table", seed=5, placement="pile") as a,
+        build_scene("ycb_table", seed=5, placement="pile", sleep=False) as b,
+    ):
+        for s in (a, b):
+            mujoco.mj_step(s.model, s.data, nstep=500)  # one simulated second at rest
+        trees = a.model.body_treeid[[a.model.body(o.names.body).id for o in a.objects]]
+        assert (a.data.tree_asleep[trees] >= 0).all()
+        for o in a.objects:
             pa, pb = (s.data.body(o.names.body).xpos for s in (a, b))
             assert np.linalg.norm(pa - pb) < 1e-3
