@@ -218,21 +218,15 @@ def test_objects_at_rest_fall_asleep_after_the_settle_and_the_arm_never_does():
             for _ in range(500):  # one simulated second at rest
                 mujoco.mj_step(s.model, s.data)
         m = a.model
-
-        def asleep(s, o) -> bool:
-            return bool(s.data.tree_asleep[m.body_treeid[m.body(o.names.body).id]] >= 0)
-
-        sleeping = [o for o in a.objects if asleep(a, o)]
+        sleeping = [o for o in a.objects if _asleep(a, o)]
         assert sleeping  # (an object still creeping at 1 mm/s or more stays awake)
         for o in sleeping:
             dof = m.jnt_dofadr[m.joint(o.names.joint).id]
             assert not a.data.qvel[dof : dof + 6].any()
-        assert not any(asleep(b, o) for o in b.objects)
+        assert not any(_asleep(b, o) for o in b.objects)
         arm = m.body_treeid[m.body("link1").id]
         assert a.data.tree_asleep[arm] < 0 and b.data.tree_asleep[arm] < 0
-        for o in a.objects:  # asleep where the awake world leaves them
-            pa, pb = (s.data.body(o.names.body).xpos for s in (a, b))
-            assert np.linalg.norm(pa - pb) < 1e-3
+        _assert_where_the_awake_world_leaves_them(a, b)
 
 
 @pytest.mark.slow
@@ -245,8 +239,16 @@ def test_a_settled_heap_falls_asleep_where_the_awake_world_leaves_it():
     ):
         for s in (a, b):
             mujoco.mj_step(s.model, s.data, nstep=500)  # one simulated second at rest
-        trees = a.model.body_treeid[[a.model.body(o.names.body).id for o in a.objects]]
-        assert (a.data.tree_asleep[trees] >= 0).all()
-        for o in a.objects:
-            pa, pb = (s.data.body(o.names.body).xpos for s in (a, b))
-            assert np.linalg.norm(pa - pb) < 1e-3
+        assert all(_asleep(a, o) for o in a.objects)
+        _assert_where_the_awake_world_leaves_them(a, b)
+
+
+def _asleep(scene, obj) -> bool:
+    m = scene.model
+    return bool(scene.data.tree_asleep[m.body_treeid[m.body(obj.names.body).id]] >= 0)
+
+
+def _assert_where_the_awake_world_leaves_them(sleeping, awake) -> None:
+    for o in sleeping.objects:
+        pa, pb = (s.data.body(o.names.body).xpos for s in (sleeping, awake))
+        assert np.linalg.norm(pa - pb) < 1e-3
