@@ -87,6 +87,8 @@ def test_a_retry_follows_a_failed_first_attempt():
     (pick,) = result.picks
     assert pick.first_attempt == "failed" and pick.outcome == "success", pick
     assert pick.attempts == 2 and pick.earlier[0].startswith("failed")
+    # the candidate that failed is kept, and the retry planned another
+    assert len(pick.earlier_grasps) == 1 and pick.earlier_grasps[0] not in (None, pick.grasp)
     assert pick.pose_error == 0.0  # the pose the successful attempt was planned from
     assert result.cleared == 1 and result.on_table == [BOX[0]]
 

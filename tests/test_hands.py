@@ -125,6 +125,7 @@ def test_the_cup_takes_over_what_the_franka_hand_left(flat_box_scene, tmp_path):
     (record,) = ep.run().picks
     assert record.outcome == "success" and record.hand == "suction", record.reason
     assert record.earlier and record.earlier[0].startswith("franka: no grasp")
+    assert record.earlier_grasps == [None]  # the hand had no candidate to execute
     assert record.first_attempt == "success"  # the hand never attempted: the cup's was first
     rec = read_recording(path)
     for body in (names.SUCTION_TOOL, names.SUCTION_CUP, names.HAND):

@@ -71,6 +71,7 @@ def _merge(before: PickRecord | None, this: PickRecord) -> PickRecord:
     this.attempts = before.attempts + 1 if moved else 1
     this.first_attempt = before.first_attempt if moved else this.outcome
     this.earlier = before.earlier + ([f"{before.hand}: {before.outcome}: {before.reason}"])
+    this.earlier_grasps = before.earlier_grasps + [before.grasp]
     this.seconds += before.seconds
     this.sim_seconds += before.sim_seconds
     this.knocked_off = before.knocked_off + this.knocked_off

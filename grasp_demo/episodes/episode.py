@@ -133,6 +133,7 @@ def _after(earlier: PickRecord | None, later: PickRecord) -> PickRecord:
     later.earlier = (
         earlier.earlier + [f"{earlier.hand}: {earlier.outcome}: {earlier.reason}"] + later.earlier
     )
+    later.earlier_grasps = earlier.earlier_grasps + [earlier.grasp] + later.earlier_grasps
     later.seconds += earlier.seconds
     later.sim_seconds += earlier.sim_seconds
     return later
@@ -550,6 +551,7 @@ class Episode:
                 this.seconds += record.seconds
                 this.sim_seconds += record.sim_seconds
                 this.earlier = record.earlier + [f"{record.outcome}: {record.reason}"]
+                this.earlier_grasps = record.earlier_grasps + [record.grasp]
             this.attempts, this.first_attempt = (
                 attempt,
                 record.first_attempt if record else this.outcome,

@@ -32,6 +32,8 @@ class PickRecord:
     grasp: int | None = None  # the executed candidate's index in the object's GraspSet
     twist: float | None = None  # the weight's torque about the hand's weakest axis there, N m
     earlier: list[str] = field(default_factory=list)  # the outcomes of the attempts before
+    # the candidate each of `earlier` executed, its index in that hand's GraspSet (None: none)
+    earlier_grasps: list[int | None] = field(default_factory=list)
     rivals: int = 0  # an ambiguous pose: the other hypotheses every grasp had to suit
     # The second look, where one was taken: the rivals before it, the view's disagreement, its
     # wall time; "" where none was needed, else why none was taken or what it found.
