@@ -53,6 +53,21 @@ def test_free_objects_go_first_then_confident_ones_then_the_highest():
     assert order == ["high_sure", "on_top", "low_sure", "tall_unsure", "bottom"]
 
 
+def test_an_object_another_lies_wholly_on_carries_it_and_one_leaned_on_does_not():
+    surfaces = {
+        "bowl": _slab(0.5, 0.0, 0.80, size=0.12),
+        "box_in_it": _slab(0.5, 0.0, 0.84, size=0.04),  # all of it over the bowl
+        "leaning": _slab(0.59, 0.0, 0.83, size=0.06),  # its edge over the bowl's
+    }
+    ranked = {c.name: c for c in rank(surfaces, surfaces, {})}
+    assert ranked["bowl"].burdened and ranked["bowl"].carries
+    assert not ranked["box_in_it"].carries and not ranked["leaning"].carries
+    # the leaning one alone burdens the bowl but is not carried by it
+    alone = {k: surfaces[k] for k in ("bowl", "leaning")}
+    bowl = next(c for c in rank(alone, alone, {}) if c.name == "bowl")
+    assert bowl.burdened and not bowl.carries
+
+
 def test_the_order_key_reads_as_its_rule():
     free = Candidate("a", top=0.8, burdened=False, confident=None)
     assert free.key() < Candidate("b", top=0.9, burdened=True, confident=True).key()

@@ -1,7 +1,7 @@
 """The clutter-removal protocol (as VGN's and GIGA's): look, take the object the camera says
-should go next (`pick_order`), and again, until the table looks clear, two grasps in a row
-have failed, or no object seen has a plan; with tool changes, the other hand then goes on, in
-turn, for as long as a round of every hand lifts something.
+should go next (`pick_order`; never one another lies on), and again, until the table looks
+clear, two grasps in a row have failed, or no object seen has a plan; with tool changes, the
+other hand then goes on, in turn, for as long as a round of every hand lifts something.
 
 Only the scoring reads the simulator: which objects a pick knocked off the table or pushed out
 of the arm's reach (counted against that pick), and whether an attempt succeeded.
@@ -41,6 +41,8 @@ class Episode(Protocol):
 CLEAR = "the table looks clear"
 TWO_FAILED = "two failed grasps in a row"
 NO_PLAN = "no object seen has a plan"
+# ... but for those another lies on (`pick_order`: lifted from under, they would carry it along)
+ONLY_UNDER = "no object seen has a plan but those under another"
 LEFT = "left the table"
 NOT_ATTEMPTED = "not attempted"  # seen, but the episode stopped before its turn
 
@@ -106,8 +108,11 @@ def _clear_with(episode: Episode, hand: str, records: dict, turn: list[int], see
         }
         ranked = pick_order.rank(view.observed, open_, view.result.confident)
         before = _state(episode)
-        record = None
+        record, under = None, False
         for candidate in ranked:
+            if candidate.carries:
+                under = True
+                continue
             r = episode.pick(candidate.name, exclude=frozenset(tried[candidate.name]), view=view)
             r.hand = hand
             if r.outcome in ("no grasp", "not perceived"):
@@ -119,7 +124,7 @@ def _clear_with(episode: Episode, hand: str, records: dict, turn: list[int], see
             if k in known and k not in records:
                 records[k] = PickRecord(k, "not perceived", why, hand=hand)
         if record is None:
-            return NO_PLAN
+            return ONLY_UNDER if under else NO_PLAN
         turn[0] += 1
         record.turn = turn[0]
         _score_displacement(episode, record, before, records)

@@ -3,7 +3,8 @@ points and the estimated poses, never the simulator's state.
 
 A person clearing a heap takes first what nothing rests on, then what is surely seen, then
 what lies highest: lifting an object from under another drags it along, and an ambiguous pose
-is more likely to miss.
+is more likely to miss. What another lies on wholly (a box in a bowl) is not taken at all
+until that one is gone (`Candidate.carries`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,10 @@ class PickOrderConfig:
     clearance: float = 0.01  # metres: ... and this far above its surface there
     burden_points: int = 30  # observed points of others over it that make it burdened
     on_table: float = 0.02  # metres: a detection whose points lie this far below the top is off
+    # An object with another lying on it, most of the other's seen points over it (a box in a
+    # bowl), is no target: lifted from under, it carries the other along (a failure of the
+    # pick). Left on the table, it waits for a hand to take what lies on it.
+    carry_fraction: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -30,6 +35,7 @@ class Candidate:
     top: float  # the highest of its observed points, world z
     burdened: bool  # another object's observed points lie on it
     confident: bool | None  # verified sources: the pose's confidence; None without verification
+    carries: bool = False  # another object lies on it, most of that one's points over it
 
     def key(self) -> tuple:
         return (self.burdened, self.confident is False, -self.top)
@@ -104,18 +110,23 @@ def rank(
 ) -> list[Candidate]:
     """The objects with an estimated surface (`surfaces`: model points at the estimated pose,
     world), best first: nothing on it, then confident, then the highest. `observed` holds
-    every detection's world points, those of objects without a pose included."""
+    every detection's world points, those of objects without a pose included. A candidate
+    `carries` another where at least `burden_points` of that one's points, and at least
+    `carry_fraction` of them, lie over it."""
     out = []
     for name, surface in surfaces.items():
         seen = observed.get(name, surface)
-        others = [p for k, p in observed.items() if k != name]
-        rest = np.vstack(others) if others else np.zeros((0, 3))
+        over = {k: points_over(surface, p, config) for k, p in observed.items() if k != name}
         out.append(
             Candidate(
                 name=name,
                 top=float(seen[:, 2].max()),
-                burdened=burdened(surface, rest, config),
+                burdened=sum(over.values()) >= config.burden_points,
                 confident=confident.get(name),
+                carries=any(
+                    n >= config.burden_points and n >= config.carry_fraction * len(observed[k])
+                    for k, n in over.items()
+                ),
             )
         )
     return sorted(out, key=Candidate.key)
