@@ -1,5 +1,5 @@
-"""The clutter-removal protocol in physics: its three stop rules, and a knocked-off object
-counted against the pick that knocked it."""
+"""The clutter-removal protocol in physics: its stop rules, an object under another left
+alone, and a knocked-off object counted against the pick that knocked it."""
 
 import dataclasses
 
@@ -46,6 +46,24 @@ def test_a_pile_without_a_plan_ends_at_once():
     assert result.stopped == ["franka: " + clutter_removal.NO_PLAN]
     assert {p.outcome for p in result.picks} == {"no grasp"}
     assert all(p.turn is None for p in result.picks)
+
+
+def test_an_object_in_a_bowl_keeps_the_bowl_on_the_table_until_it_is_taken():
+    """The Franka hand has no grasp on the master chef can (wider than its opening), standing in
+    the bowl: lifted, the bowl would carry it, so the bowl is not a target either."""
+    ep = _episode(("024_bowl", "002_master_chef_can"), hand="franka")
+    data, top = ep.scene.data, ep.scene.table_top_z
+    for name, z in (("024_bowl", 0.03), ("002_master_chef_can", 0.10)):
+        joint = data.joint(ep.scene.object(name).names.joint)
+        joint.qpos[:], joint.qvel[:] = [0.5, 0.0, top + z, 1, 0, 0, 0], 0.0
+    mujoco.mj_step(ep.scene.model, data, nstep=1500)  # the can settles upright in the bowl
+    can, bowl = (ep.scene.object_pose(k)[:3, 3] for k in ("002_master_chef_can", "024_bowl"))
+    assert np.linalg.norm(can[:2] - bowl[:2]) < 0.03 and can[2] > bowl[2]
+    result = ep.run()
+    assert result.stopped == ["franka: " + clutter_removal.ONLY_UNDER]
+    picks = {p.object: p for p in result.picks}
+    assert picks["024_bowl"].outcome == clutter_removal.NOT_ATTEMPTED
+    assert picks["002_master_chef_can"].outcome == "no grasp"
 
 
 def test_a_knocked_off_object_counts_against_its_pick():
