@@ -67,8 +67,14 @@ def points_over(
         over = #{p in others : N(p) != {} and p_z > max_{q in N(p)} q_z + clearance},
         N(p) = {q in model_points : |p_xy - q_xy| <= footprint}
     """
+    return int(np.count_nonzero(_over(model_points, others, config)))
+
+
+def _over(model_points: np.ndarray, others: np.ndarray, config: PickOrderConfig) -> np.ndarray:
+    """(len(others),) whether each of `others` lies over the surface (`points_over`)."""
+    out = np.zeros(len(others), bool)
     if len(others) == 0 or len(model_points) == 0:
-        return 0
+        return out
     # Only points above the surface's lowest and over its footprint's box can count: in a
     # heap that leaves a few hundred of tens of thousands.
     lo = model_points[:, :2].min(axis=0) - config.footprint
@@ -80,17 +86,17 @@ def points_over(
     )
     cand = others[keep]
     if len(cand) == 0:
-        return 0
+        return out
     pairs = cKDTree(cand[:, :2]).sparse_distance_matrix(
         cKDTree(model_points[:, :2]), config.footprint, output_type="ndarray"
     )
     if len(pairs) == 0:
-        return 0
+        return out
     highest = np.full(len(cand), -np.inf)
     np.maximum.at(highest, pairs["i"], model_points[pairs["j"], 2])
     # -inf where no surface point is near: such a point lies beside the object, not over it
-    over = np.isfinite(highest) & (cand[:, 2] > highest + config.clearance)
-    return int(np.count_nonzero(over))
+    out[keep] = np.isfinite(highest) & (cand[:, 2] > highest + config.clearance)
+    return out
 
 
 def burdened(
@@ -116,16 +122,20 @@ def rank(
     out = []
     for name, surface in surfaces.items():
         seen = observed.get(name, surface)
-        over = {k: points_over(surface, p, config) for k, p in observed.items() if k != name}
+        others = [p for k, p in observed.items() if k != name]
+        rest = np.vstack(others) if others else np.zeros((0, 3))
+        # one pass over all the others' points, then each one's count of them over it
+        sizes = np.array([len(p) for p in others], int)
+        owner = np.repeat(np.arange(len(others)), sizes)
+        over = np.bincount(owner[_over(surface, rest, config)], minlength=len(others))
         out.append(
             Candidate(
                 name=name,
                 top=float(seen[:, 2].max()),
-                burdened=sum(over.values()) >= config.burden_points,
+                burdened=bool(over.sum() >= config.burden_points),
                 confident=confident.get(name),
-                carries=any(
-                    n >= config.burden_points and n >= config.carry_fraction * len(observed[k])
-                    for k, n in over.items()
+                carries=bool(
+                    np.any((over >= config.burden_points) & (over >= config.carry_fraction * sizes))
                 ),
             )
         )
