@@ -45,6 +45,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--hand", default="franka", choices=HAND_CHOICES)
     options.add_second_look_arguments(p)
     options.add_frame_prior_arguments(p)
+    options.add_experience_argument(p)
     options.add_sleep_argument(p)
     options.add_mask_arguments(p)
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
@@ -125,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             hand_camera=not args.no_hand_camera,
             sleep=not args.no_sleep,
             frame_priors=not args.no_frame_priors,
+            grasp_experience=args.grasp_experience,
             second_look=look,
             compare_look=args.compare_second_look,
             look_margin=args.look_margin,

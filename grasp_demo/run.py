@@ -77,6 +77,7 @@ def parser() -> argparse.ArgumentParser:
     )
     options.add_second_look_arguments(p)
     options.add_frame_prior_arguments(p)
+    options.add_experience_argument(p)
     options.add_sleep_argument(p)
     p.add_argument("--models", type=Path, help="object models in the YCB-Video layout")
     recording.add_arguments(p)
@@ -170,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         hand_camera=not args.no_hand_camera,
         sleep=not args.no_sleep,
         frame_priors=not args.no_frame_priors,
+        grasp_experience=args.grasp_experience,
         second_look=look,
         look=SecondLookConfig(margin=args.look_margin, looks=args.looks),
         models=args.models,

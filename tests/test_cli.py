@@ -78,3 +78,10 @@ def test_a_bad_value_names_the_flag_and_the_values_it_takes():
     assert "argument --seed" in err and "a whole number from 0 up" in err
     _, err = probe("perception.generate", "--frames", "2", "--out", "x", "--scene", "nope")
     assert "argument --scene: invalid choice: 'nope'" in err and "ycb_table" in err
+
+
+def test_a_missing_grasp_experience_file_is_named_with_the_fix(tmp_path):
+    result, err = probe("grasp_demo.evaluate", "--grasp-experience", str(tmp_path / "no.json"))
+    assert result["code"] == 2 and result["heavy"] == []
+    assert "argument --grasp-experience: no grasp experience at" in err
+    assert "python -m grasp_demo.experience" in err and "'none'" in err

@@ -33,6 +33,7 @@ from grasp_demo.episodes.second_look import MEAN_MARGIN, SecondLookConfig
 from grasp_demo.hands import HANDS, make_hand
 from grasp_demo.planning import ambiguity, pick_order, unexplained
 from grasp_demo.planning.ambiguity import AmbiguityConfig
+from grasp_demo.planning.experience import load_experience
 from grasp_demo.planning.grasps import GraspSet
 from grasp_demo.planning.planner import GraspPlanner, Obstacle, PlannerConfig, candidates_in_world
 from grasp_demo.recording import Recorder, RecordingOptions
@@ -86,6 +87,10 @@ class EpisodeConfig:
     # A verified pose source starts each object's verification from its last one (the same
     # camera), searching in full only where the object looks moved (perception's `priors`).
     frame_priors: bool = True
+    # The candidates' chance to hold from earlier trials ranks them beside their scores
+    # (grasp_demo.planning.experience): "default" the shipped trials, a file of one's own, or
+    # "none" (by score alone, as every row measured before 26 December 2026).
+    grasp_experience: str = "default"
     ambiguity: AmbiguityConfig = field(default_factory=AmbiguityConfig)
     look: SecondLookConfig = field(default_factory=SecondLookConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -98,8 +103,11 @@ class EpisodeConfig:
         plain = {
             k: _plain(v)
             for k, v in asdict(self).items()
-            if k not in ("controller", "planner", "ambiguity", "look")
+            if k not in ("controller", "planner", "ambiguity", "look", "grasp_experience")
         }
+        # Journals from before the experience hold none: they are a "none" evaluation's.
+        if self.grasp_experience != "none":
+            plain["grasp_experience"] = self.grasp_experience
         if self.second_look:
             plain["looks"] = self.look.looks
             # Journals of the earlier default (the one view's margin for any number of views)
@@ -176,6 +184,7 @@ class Episode:
         m, d = self.scene.model, self.scene.data
         self.viewer = LiveViewer(m, d) if config.viewer else None
         self.recorder = Recorder(config.record)
+        self.experience = load_experience(config.grasp_experience)
         self._attach(self.hands[0])
         if config.target == "all":
             self._prefetch_grasps()
@@ -219,13 +228,18 @@ class Episode:
         with phase("grasp candidates"):
             with ThreadPoolExecutor(min(len(models), os.cpu_count() or 1)) as pool:
                 sets = pool.map(self.hand.grasps, models)
-                self._grasp_sets.update(zip((m.name for m in models), sets, strict=True))
+                for model, grasps in zip(models, sets, strict=True):
+                    self._grasp_sets[model.name] = self._weighed(model, grasps)
 
     def _grasps(self, model) -> GraspSet:
         """The hand's candidates for `model`, read (or computed) once per hand and kept."""
         if model.name not in self._grasp_sets:
-            self._grasp_sets[model.name] = self.hand.grasps(model)
+            self._grasp_sets[model.name] = self._weighed(model, self.hand.grasps(model))
         return self._grasp_sets[model.name]
+
+    def _weighed(self, model, grasps: GraspSet) -> GraspSet:
+        """`grasps` with each candidate's chance to hold, where the experience knows them."""
+        return self.experience.weigh(self.hand.name, model.name, grasps)
 
     def change_hand(self, hand: str) -> None:
         """A tool change at home: the same world, in its state now, with `hand` on the flange."""

@@ -131,3 +131,26 @@ def add_frame_prior_arguments(p: argparse.ArgumentParser) -> None:
         help="verify every object with the full search in every frame, instead of from its "
         "last verification where it has not moved",
     )
+
+
+def add_experience_argument(p: argparse.ArgumentParser) -> None:
+    """--grasp-experience."""
+    p.add_argument(
+        "--grasp-experience",
+        default="default",
+        type=_experience,
+        metavar="FILE|default|none",
+        help="rank the grasp candidates by their chance to hold in earlier trials as well as "
+        "by their score: the shipped trials (default), a file from `python -m "
+        "grasp_demo.experience`, or none",
+    )
+
+
+def _experience(value: str) -> str:
+    from grasp_demo.planning.experience import load_experience
+
+    try:
+        load_experience(value)
+    except (OSError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+    return value

@@ -56,6 +56,7 @@ class EvaluationConfig:
     hand_camera: bool = True
     sleep: bool = True  # objects at rest sleep in the physics (EpisodeConfig's)
     frame_priors: bool = True  # verification from each object's last one (EpisodeConfig's)
+    grasp_experience: str = "default"  # the candidates' earlier trials (EpisodeConfig's)
     second_look: bool = False  # the verified sources' episodes look again where ambiguous
     # ... and run once without the look as well, on the same seeds (rows side by side)
     compare_look: bool = False
@@ -85,6 +86,7 @@ class EvaluationConfig:
                 hand_camera=self.hand_camera,
                 sleep=self.sleep,
                 frame_priors=self.frame_priors,
+                grasp_experience=self.grasp_experience,
                 second_look=look,
                 look=SecondLookConfig(margin=self.look_margin, looks=self.looks),
                 checkpoint=self.checkpoint,

@@ -69,6 +69,9 @@ class GraspSet:
     poses: np.ndarray  # (K, 4, 4) TCP poses in the object frame
     widths: np.ndarray  # (K,) distance between the contact points
     scores: np.ndarray  # (K,) in (0, 1], higher is more robust
+    # (K,) each candidate's chance to hold from earlier trials (grasp_demo.planning.experience),
+    # or None: no trials known
+    held: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.scores)

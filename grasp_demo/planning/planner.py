@@ -361,6 +361,8 @@ class GraspPlanner:
             reasons["tried before, or like it"] = int((ok & tried).sum())
             ok &= ~tried
         rank = grasps.scores * (0.5 + 0.5 * np.clip(down, 0, 1))
+        if grasps.held is not None:  # expected robustness: what held before, more likely again
+            rank = rank * grasps.held
         self._drop_colliding(world, ok, rank, obstacles, reasons)
         if not ok.any():
             return None, "no collision-free grasp (" + ", ".join(
