@@ -89,7 +89,7 @@ class EpisodeConfig:
     frame_priors: bool = True
     # The candidates' chance to hold from earlier trials ranks them beside their scores
     # (grasp_demo.planning.experience): "default" the shipped trials, a file of one's own, or
-    # "none" (by score alone, as every row measured before 26 December 2026).
+    # "none" (by score alone, as every row measured before commit 94da764).
     grasp_experience: str = "default"
     ambiguity: AmbiguityConfig = field(default_factory=AmbiguityConfig)
     look: SecondLookConfig = field(default_factory=SecondLookConfig)
