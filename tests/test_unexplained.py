@@ -67,3 +67,16 @@ def test_a_missed_detection_is_what_remains_unexplained():
     assert len(everything) < 0.1 * len(left)
     near = np.linalg.norm(left[:, None] - posed[missed][None], axis=2).min(axis=1)
     assert len(left) > 20 and np.mean(near < 0.01) > 0.9
+
+
+def test_a_posed_neighbour_keeps_what_the_camera_saw_off_its_estimate():
+    """A neighbour whose pose is off by 10 cm: its obstacle is its model where the estimate
+    puts it and the seen points the estimate leaves out, but not seen points on the target."""
+    model = np.array([[0.5, 0.0, 0.8], [0.52, 0.0, 0.8]])
+    target = np.array([[0.7, 0.0, 0.8]])
+    seen = np.array([[0.505, 0.0, 0.8], [0.6, 0.0, 0.8], [0.702, 0.0, 0.8]])
+    config = UnexplainedConfig(voxel=0.001)
+    obstacle = unexplained.posed_neighbour(seen, model, target, config)
+    assert np.allclose(obstacle, [*model, [0.6, 0.0, 0.8]])
+    alone = unexplained.posed_neighbour(seen, model, None, config)
+    assert np.allclose(alone, [*model, [0.6, 0.0, 0.8], [0.702, 0.0, 0.8]])

@@ -366,8 +366,14 @@ class Episode:
 
     def _obstacles(self, name: str, observed: dict, poses: dict) -> list[Obstacle]:
         """Other objects: whole models where their poses are known (the hidden side matters to
-        fingers that reach around), else what the camera saw of them."""
+        fingers that reach around), with what the camera saw of them where the estimate does
+        not lie (a pose that is off: the fingers meet the real object); else what the camera
+        saw of them."""
         in_scene = {o.name for o in self.scene.objects}
+        target = None
+        if name in poses and name in in_scene:
+            T = poses[name]
+            target = self.scene.object(name).model.points @ T[:3, :3].T + T[:3, 3]
         obstacles = []
         for k, pts in observed.items():
             if k == name:
@@ -375,7 +381,8 @@ class Episode:
             pose, body = poses.get(k), None
             if pose is not None and k in in_scene:
                 obj = self.scene.object(k)
-                pts = obj.model.points @ pose[:3, :3].T + pose[:3, 3]
+                model = obj.model.points @ pose[:3, :3].T + pose[:3, 3]
+                pts = unexplained.posed_neighbour(np.asarray(pts), model, target)
                 body = obj.names.body
             if len(pts):
                 obstacles.append(Obstacle(k, pts, body, pose if body else None))

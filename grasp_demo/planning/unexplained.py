@@ -77,6 +77,22 @@ def unexplained_points(
     return pts[~np.isfinite(d)]
 
 
+def posed_neighbour(
+    seen: np.ndarray,
+    model_world: np.ndarray,
+    target_world: np.ndarray | None = None,
+    config: UnexplainedConfig = UnexplainedConfig(),
+) -> np.ndarray:
+    """(K + M, 3) a posed neighbour as an obstacle: its model where its estimate puts it
+    (`model_world`, (K, 3)), and the points the camera saw of it (`seen`, (N, 3)) that neither
+    that model nor the target's (`target_world`) lies near, one per voxel. A neighbour whose
+    pose is off is still where the camera saw it: the fingers meet the real object. Seen points
+    near the target's estimate are left out, because they are the target's (a mask that bled
+    over)."""
+    explained = [model_world] if target_world is None else [model_world, target_world]
+    return np.vstack([model_world, unexplained_points(seen, explained, config)])
+
+
 def in_frame(
     frame: Frame,
     masks: Iterable[np.ndarray],
