@@ -14,7 +14,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
-from scenes.outputs import refuse_overwrite
+from scenes.outputs import command_line, refuse_overwrite
 
 
 def _named(item: str) -> tuple[str, Path]:
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     md = comparison.markdown(table)
     (args.out / "comparison.md").write_text(md)
     (args.out / "comparison.json").write_text(
-        json.dumps({"command": " ".join(sys.argv), "rows": [asdict(r) for r in table]}, indent=1)
+        json.dumps({"command": command_line(), "rows": [asdict(r) for r in table]}, indent=1)
     )
     comparison.plot(table, args.out / "comparison.png", args.title)
     print(md)

@@ -27,7 +27,7 @@ from grasp_demo.hands import HAND_CHOICES
 from perception.segmentation.mask_choice import choose_masks
 from scenes import SCENE_NAMES, cluster
 from scenes.arguments import seed
-from scenes.outputs import refuse_overwrite
+from scenes.outputs import command_line, refuse_overwrite
 from scenes.robot.names import ROBOTS
 
 
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, cluster.ClusterError) as e:  # another evaluation's journal; Ray
             print(f"error: {e}", file=sys.stderr)
             return 2
-        command = " ".join(sys.argv)
+        command = command_line()
     print(write_report(episodes, command, args.out))
     print(f"wrote {', '.join(OUTPUTS)} to {args.out}")
     return 0

@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         report = r / "grasp_results.json"
         if report.is_file():
             command = json.loads(report.read_text()).get("command", str(r)).split()
+            # reports from before scenes.outputs.command_line hold the module's file path
             if command and command[0].endswith("grasp_demo/evaluate.py"):
                 command[:1] = ["python", "-m", "grasp_demo.evaluate"]
             commands.append(" ".join(command))

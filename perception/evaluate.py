@@ -17,7 +17,7 @@ from pathlib import Path
 
 from perception.errors import PerceptionError
 from perception.shipped import pose_weights
-from scenes.outputs import refuse_overwrite
+from scenes.outputs import command_line, refuse_overwrite
 
 
 def _setting(item: str) -> tuple[str, str]:
@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     except (PerceptionError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    summary["command"] = " ".join(sys.argv)
+    summary["command"] = command_line()
     title = f"Pose accuracy on {args.data}/{args.split}"
     if args.colour != "as-is":  # a diagnostic, not an accuracy: the title says so
         title += f", the networks' colour input {'grey' if args.colour == 'grey' else 'removed'}"

@@ -1,9 +1,11 @@
 """Commands never overwrite what a user has, and leave nothing half written: the check every
-command runs before writing, and the clean-up of what a killed writer left."""
+command runs before writing, the clean-up of what a killed writer left, and the command line a
+report records so that anyone can run it again."""
 
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import sys
 from pathlib import Path
@@ -49,3 +51,15 @@ def remove_stale_temporaries(folder: Path, stem: str) -> list[Path]:
             shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
             removed.append(p)
     return removed
+
+
+def command_line(argv: list[str] | None = None) -> str:
+    """The command that is running, as one can type it again: `python -m MODULE ARGS` when it
+    was started with `-m` (whose argv[0] is the module's file path on this machine), else
+    argv as given."""
+    argv = list(sys.argv if argv is None else argv)
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    if spec is not None and spec.name and argv:
+        module = spec.name.removesuffix(".__main__")
+        return shlex.join(["python", "-m", module, *argv[1:]])
+    return shlex.join(argv)

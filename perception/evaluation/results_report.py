@@ -13,7 +13,6 @@ import hashlib
 import json
 import multiprocessing as mp
 import os
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from perception.shipped import SEGMENTATION as SHIPPED_SEGMENTATION
 from perception.shipped import WEIGHTS
 from perception.verification.verifier import VerifierConfig
 from scenes import machine
+from scenes.outputs import command_line
 
 # The paper's Table III (LineMOD ADD(S), %): the ordering the ablation is compared with.
 PAPER_ABLATION = {
@@ -512,7 +512,7 @@ def report(cfg: ReportConfig) -> str:
     runs = run_jobs(jobs, cfg.data, cfg.split, cfg.iterations, cfg.work, cfg.workers)
     fig_dir = cfg.out / "results"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    payload: dict = {"command": " ".join(sys.argv), "tables": {}}
+    payload: dict = {"command": command_line(), "tables": {}}
     tables, oracle_run = _tables(runs, plan, cfg.iterations, payload)
     lines = _header(cfg) + tables
     if oracle_run is not None:

@@ -13,7 +13,7 @@ from pathlib import Path
 from perception.errors import PerceptionError
 from perception.segmentation import guided_settings
 from perception.shipped import SEGMENTATION_APPEARANCE
-from scenes.outputs import refuse_overwrite
+from scenes.outputs import command_line, refuse_overwrite
 
 
 def parser() -> argparse.ArgumentParser:
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     except (PerceptionError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    r["command"] = " ".join(sys.argv)
+    r["command"] = command_line()
     print(write_outputs(r, args.out, f"Segmentation on {args.data}/{args.split}"))
     return 0
 
