@@ -350,16 +350,16 @@ class Episode:
             self.recorder.observed(k, pts)
         return observed, self.pose_source.estimate(frame, masks), unseen
 
+    def _posed_points(self, name: str, pose: np.ndarray) -> np.ndarray:
+        """(K, 3) world: the object's model points at `pose` (4x4, its estimate)."""
+        return metrics.transform(self.scene.object(name).model.points, pose[:3, :3], pose[:3, 3])
+
     def _unexplained(self, frame, poses: dict[str, np.ndarray]) -> np.ndarray:
         """The points over the table that no mask of this frame claims and no estimated model
         lies near: an obstacle for the planner, though it has no name."""
         in_scene = {o.name for o in self.scene.objects}
         with phase("unexplained points"):
-            models = [
-                self.scene.object(k).model.points @ T[:3, :3].T + T[:3, 3]
-                for k, T in poses.items()
-                if k in in_scene
-            ]
+            models = [self._posed_points(k, T) for k, T in poses.items() if k in in_scene]
             return unexplained.in_frame(
                 frame, self._masks.values(), models, self.scene.table_top_z, TABLE_X, TABLE_Y
             )
@@ -372,18 +372,16 @@ class Episode:
         in_scene = {o.name for o in self.scene.objects}
         target = None
         if name in poses and name in in_scene:
-            T = poses[name]
-            target = self.scene.object(name).model.points @ T[:3, :3].T + T[:3, 3]
+            target = self._posed_points(name, poses[name])
         obstacles = []
         for k, pts in observed.items():
             if k == name:
                 continue
             pose, body = poses.get(k), None
             if pose is not None and k in in_scene:
-                obj = self.scene.object(k)
-                model = obj.model.points @ pose[:3, :3].T + pose[:3, 3]
+                model = self._posed_points(k, pose)
                 pts = unexplained.posed_neighbour(np.asarray(pts), model, target)
-                body = obj.names.body
+                body = self.scene.object(k).names.body
             if len(pts):
                 obstacles.append(Obstacle(k, pts, body, pose if body else None))
         return obstacles
